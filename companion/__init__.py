@@ -1,0 +1,1 @@
+"""One UAV's companion: the CxBR agent, the vehicle link (MAVSDK) and the team link (Zenoh)."""

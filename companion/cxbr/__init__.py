@@ -1,0 +1,1 @@
+"""Context-Based Reasoning: a small, general framework (pure, no I/O)."""

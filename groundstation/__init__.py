@@ -1,0 +1,1 @@
+"""The ground station, the recorder/replayer and the `skyscout` command line."""

@@ -1,0 +1,1 @@
+"""The world process: JSBSim vehicles, controllers, PX4-style autopilots, MAVLink, sensors."""
