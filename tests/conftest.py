@@ -39,6 +39,12 @@ def free_port_block(count: int, kind: int = socket.SOCK_DGRAM) -> int:
 
 
 @pytest.fixture
+def port_block():
+    """A factory: ``port_block(count, kind=SOCK_DGRAM)`` gives the first of ``count`` free ports."""
+    return free_port_block
+
+
+@pytest.fixture
 def udp_port() -> int:
     return free_port(socket.SOCK_DGRAM)
 
