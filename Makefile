@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
 	$(BIN)/pip install --quiet --no-deps mavproxy
-	$(BIN)/pip install --quiet pyserial pynmeagps defusedxml
+	$(BIN)/pip install --quiet --no-warn-conflicts pyserial pynmeagps defusedxml
 	touch $(STAMP)
 
 lint: $(STAMP)
