@@ -1,0 +1,312 @@
+"""The companion's link to its autopilot, over MAVSDK 4.x (the C++ library bound directly).
+
+The link is the only place the companion touches MAVLink. It does not know whether the far
+end is the skyscout SITL or a real PX4: it connects by URL (``udpin://0.0.0.0:14540``,
+``serial:///dev/ttyACM0:921600``), waits for an autopilot, keeps a telemetry snapshot, pairs
+every range sweep with the pose the autopilot reported at the sweep's timestamp, and offers
+the few actions the mapping mission needs. Flight paths go up as ordinary MAVLink missions
+(MISSION_ITEM_INT waypoints with a DO_CHANGE_SPEED), which any PX4 flies and which keep
+flying if the companion dies; the rejected alternative, streaming offboard setpoints, makes
+the vehicle depend on the companion's loop rate and on a fast sim clock.
+
+Time: "now" is the autopilot's clock (GLOBAL_POSITION_INT.time_boot_ms), never the
+companion's; MAVSDK's own retries and timeouts are wall time, which is what a real link needs.
+
+Failures are typed: ``NoAutopilotError`` when nothing answers within the connect timeout,
+``VehicleCommandError(call, result)`` when the autopilot refuses or does not answer. A
+message with unusable fields is counted in ``rejected`` and dropped, never raised.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import bisect
+import contextlib
+import logging
+import math
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from mavsdk.plugins.action import ActionError
+from mavsdk.plugins.mission_raw import MissionItem, MissionRawError
+
+from companion.mavlink_convert import (
+    Pose,
+    Sweep,
+    TelemetryError,
+    parse_fields,
+    pose_from_global_position_int,
+    sweep_from_obstacle_distance,
+)
+
+log = logging.getLogger(__name__)
+
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_DO_CHANGE_SPEED = 178
+MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+MAV_FRAME_MISSION = 2
+SPEED_TYPE_GROUND = 1
+POSE_HISTORY = 64
+LINK_LOST_AFTER_S = 3.0  # wall seconds without a position: what MAVSDK itself uses for heartbeats
+
+
+class VehicleLinkError(RuntimeError):
+    """The vehicle link failed; ``call`` names what was being done."""
+
+    def __init__(self, call: str, detail: str):
+        super().__init__(f"{call}: {detail}")
+        self.call = call
+        self.detail = detail
+
+
+class NoAutopilotError(VehicleLinkError):
+    """No autopilot answered on the URL within the connect timeout."""
+
+
+class VehicleCommandError(VehicleLinkError):
+    """The autopilot refused a command or a mission, or did not answer it."""
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """A point to fly through: geodetic position and altitude above home [m]."""
+
+    lat_deg: float
+    lon_deg: float
+    relative_alt_m: float
+
+
+@dataclass(frozen=True)
+class VehicleStatus:
+    """The latest telemetry, as the mission's facts need it."""
+
+    connected: bool = False
+    armed: bool = False
+    in_air: bool = False
+    flight_mode: str = "UNKNOWN"
+    landed_state: str = "UNKNOWN"
+    battery_remaining: float = math.nan  # 0..1
+    mission_current: int = 0
+    mission_total: int = 0
+    pose: Pose | None = None
+
+
+@dataclass
+class LinkCounters:
+    """What the link has seen, for the ground station and the summary."""
+
+    poses: int = 0
+    sweeps: int = 0
+    rejected: int = 0
+    status_texts: list[str] = field(default_factory=list)
+
+
+class VehicleLink:
+    """One autopilot, reached by URL. ``__init__`` configures; ``open()`` connects."""
+
+    def __init__(self, url: str, connect_timeout_s: float = 10.0, sweep_queue_size: int = 256):
+        self.url = url
+        self.connect_timeout_s = connect_timeout_s
+        self.status = VehicleStatus()
+        self.counters = LinkCounters()
+        self._sweeps: asyncio.Queue[tuple[Sweep, Pose]] = asyncio.Queue(maxsize=sweep_queue_size)
+        self._poses: deque[Pose] = deque(maxlen=POSE_HISTORY)
+        self._pose_times: deque[int] = deque(maxlen=POSE_HISTORY)
+        self._last_pose_wall_s = -math.inf
+        self._mavsdk: Mavsdk | None = None
+        self._tasks: list[asyncio.Task] = []
+
+    async def __aenter__(self) -> VehicleLink:
+        await self.open()
+        return self
+
+    async def __aexit__(self, *exc) -> None:
+        await self.close()
+
+    async def open(self) -> None:
+        """Connect and wait for the autopilot; raises ``NoAutopilotError`` after the timeout."""
+        config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+        self._mavsdk = Mavsdk(config)
+        try:
+            await self._mavsdk.add_any_connection(self.url)
+        except Exception as err:  # MavsdkConnectionError carries the C++ library's reason
+            raise VehicleLinkError("connect", f"cannot open {self.url}: {err}") from err
+        system = await self._mavsdk.first_autopilot(timeout_s=self.connect_timeout_s)
+        if system is None:
+            await self.close()
+            raise NoAutopilotError("connect", f"no autopilot answered on {self.url} "
+                                              f"within {self.connect_timeout_s:g} s")
+        self._action = ActionAsync(system)
+        self._mission = MissionRawAsync(system)
+        self._telemetry = TelemetryAsync(system)
+        direct = MavlinkDirectAsync(system)
+        self.status = replace(self.status, connected=True)
+        telemetry = self._telemetry
+        streams = [
+            (direct.subscribe_message("GLOBAL_POSITION_INT"), self._on_position),
+            (direct.subscribe_message("OBSTACLE_DISTANCE"), self._on_sweep),
+            (telemetry.subscribe_armed(), self._on_armed),
+            (telemetry.subscribe_in_air(), self._on_in_air),
+            (telemetry.subscribe_flight_mode(), self._on_flight_mode),
+            (telemetry.subscribe_landed_state(), self._on_landed_state),
+            (telemetry.subscribe_battery(), self._on_battery),
+            (telemetry.subscribe_status_text(), self._on_status_text),
+            (self._mission.subscribe_mission_progress(), self._on_progress),
+        ]
+        self._tasks = [asyncio.create_task(self._follow(stream, handler)) for stream, handler in streams]
+
+    async def close(self) -> None:
+        for task in self._tasks:
+            task.cancel()
+        for task in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        self._tasks = []
+        if self._mavsdk is not None:
+            self._mavsdk.destroy()
+            self._mavsdk = None
+        self.status = replace(self.status, connected=False)
+
+    # ---- telemetry -------------------------------------------------------------------
+
+    @property
+    def link_ok(self) -> bool:
+        """True while positions keep arriving (wall time: a link is a real-time thing)."""
+        return time.monotonic() - self._last_pose_wall_s < LINK_LOST_AFTER_S
+
+    @property
+    def now_ms(self) -> int | None:
+        """The autopilot's clock at its latest position report."""
+        return self.status.pose.time_ms if self.status.pose else None
+
+    async def next_sweep(self, timeout_s: float | None = None) -> tuple[Sweep, Pose]:
+        """The next range sweep with the pose at its timestamp (waits up to ``timeout_s`` wall)."""
+        return await asyncio.wait_for(self._sweeps.get(), timeout_s)
+
+    def drain_sweeps(self) -> list[tuple[Sweep, Pose]]:
+        """Every sweep received since the last call, oldest first."""
+        sweeps = []
+        while not self._sweeps.empty():
+            sweeps.append(self._sweeps.get_nowait())
+        return sweeps
+
+    def pose_at(self, time_ms: int) -> Pose | None:
+        """The reported pose nearest in time to ``time_ms`` (None before the first)."""
+        if not self._poses:
+            return None
+        i = bisect.bisect_left(self._pose_times, time_ms)
+        candidates = [self._poses[j] for j in (i - 1, i) if 0 <= j < len(self._poses)]
+        return min(candidates, key=lambda pose: abs(pose.time_ms - time_ms))
+
+    async def _follow(self, stream, handler) -> None:
+        async for item in stream:
+            try:
+                handler(item)
+            except TelemetryError as err:
+                self.counters.rejected += 1
+                log.debug("dropped a telemetry message: %s", err)
+
+    def _on_position(self, message) -> None:
+        pose = pose_from_global_position_int(parse_fields(message.fields_json, "GLOBAL_POSITION_INT"))
+        if self._pose_times and pose.time_ms < self._pose_times[-1]:
+            self._poses.clear()  # the autopilot rebooted: its clock restarted
+            self._pose_times.clear()
+        self._poses.append(pose)
+        self._pose_times.append(pose.time_ms)
+        self._last_pose_wall_s = time.monotonic()
+        self.counters.poses += 1
+        self.status = replace(self.status, pose=pose)
+
+    def _on_sweep(self, message) -> None:
+        sweep = sweep_from_obstacle_distance(parse_fields(message.fields_json, "OBSTACLE_DISTANCE"))
+        pose = self.pose_at(sweep.time_ms)
+        if pose is None:
+            return
+        if self._sweeps.full():
+            self._sweeps.get_nowait()  # keep the newest: an old sweep is worth less than a fresh one
+        self._sweeps.put_nowait((sweep, pose))
+        self.counters.sweeps += 1
+
+    def _on_armed(self, armed: bool) -> None:
+        self.status = replace(self.status, armed=bool(armed))
+
+    def _on_in_air(self, in_air: bool) -> None:
+        self.status = replace(self.status, in_air=bool(in_air))
+
+    def _on_flight_mode(self, mode) -> None:
+        self.status = replace(self.status, flight_mode=getattr(mode, "name", str(mode)))
+
+    def _on_landed_state(self, state) -> None:
+        self.status = replace(self.status, landed_state=getattr(state, "name", str(state)))
+
+    def _on_battery(self, battery) -> None:
+        remaining = battery.remaining_percent
+        fraction = remaining / 100.0 if remaining > 1.0 else remaining
+        self.status = replace(self.status, battery_remaining=fraction)
+
+    def _on_status_text(self, text) -> None:
+        self.counters.status_texts.append(f"{getattr(text.type, 'name', text.type)}: {text.text}")
+        del self.counters.status_texts[:-50]
+
+    def _on_progress(self, progress) -> None:
+        self.status = replace(self.status, mission_current=progress.current, mission_total=progress.total)
+
+    # ---- actions ---------------------------------------------------------------------
+
+    async def arm(self) -> None:
+        await self._act("arm()", self._action.arm())
+
+    async def disarm(self) -> None:
+        await self._act("disarm()", self._action.disarm())
+
+    async def takeoff(self, relative_alt_m: float) -> None:
+        """Climb to ``relative_alt_m`` above home (sets MIS_TAKEOFF_ALT, as MAVSDK's takeoff needs)."""
+        await self._act("set_takeoff_altitude()", self._action.set_takeoff_altitude(relative_alt_m))
+        await self._act("takeoff()", self._action.takeoff())
+
+    async def land(self) -> None:
+        await self._act("land()", self._action.land())
+
+    async def return_to_launch(self) -> None:
+        await self._act("return_to_launch()", self._action.return_to_launch())
+
+    async def hold(self) -> None:
+        await self._act("hold()", self._action.hold())
+
+    async def fly_waypoints(self, waypoints: Sequence[Waypoint], speed_m_s: float,
+                            acceptance_radius_m: float) -> None:
+        """Replace the mission with ``waypoints`` at ``speed_m_s`` and fly it from its start."""
+        if not waypoints:
+            raise VehicleCommandError("fly_waypoints()", "no waypoints")
+        items = mission_items(waypoints, speed_m_s, acceptance_radius_m)
+        await self._act("upload_mission()", self._mission.upload_mission(items))
+        if self.status.flight_mode != "MISSION":
+            await self._act("start_mission()", self._mission.start_mission())
+
+    async def _act(self, call: str, awaitable) -> None:
+        try:
+            await awaitable
+        except (ActionError, MissionRawError) as err:
+            raise VehicleCommandError(call, getattr(err.result, "name", str(err.result))) from err
+
+
+def mission_items(waypoints: Sequence[Waypoint], speed_m_s: float, acceptance_radius_m: float) -> list:
+    """MISSION_ITEM_INT items: a DO_CHANGE_SPEED, then one NAV_WAYPOINT per point (no hold)."""
+    items = [MissionItem(seq=0, frame=MAV_FRAME_MISSION, command=MAV_CMD_DO_CHANGE_SPEED, current=1,
+                         autocontinue=1, param1=SPEED_TYPE_GROUND, param2=float(speed_m_s), param3=-1.0,
+                         param4=0.0, x=0, y=0, z=0.0, mission_type=0)]
+    for seq, point in enumerate(waypoints, start=1):
+        items.append(MissionItem(
+            seq=seq, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=MAV_CMD_NAV_WAYPOINT, current=0,
+            autocontinue=1, param1=0.0, param2=float(acceptance_radius_m), param3=0.0, param4=math.nan,
+            x=round(point.lat_deg * 1e7), y=round(point.lon_deg * 1e7), z=float(point.relative_alt_m),
+            mission_type=0,
+        ))
+    return items
