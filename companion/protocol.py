@@ -1,0 +1,544 @@
+"""Every team message and key expression of skyscout, declared once (DESIGN.md, "Team protocol").
+
+Keys live under ``skyscout/<team>/``:
+
+| key                    | message            | encoding |
+|------------------------|--------------------|----------|
+| ``agent/<id>/state``   | :class:`AgentState`  | JSON |
+| ``agent/<id>/intent``  | :class:`Intent` (a FIPA ``inform``) | JSON |
+| ``map/<id>/<tx>_<ty>`` | one tile of ``<id>``'s own evidence | the tile codec of ``maps.tiles`` |
+| ``msg/<id>``, ``msg/all`` | :class:`FipaMessage` | JSON envelope |
+| ``alive/<id>``         | liveliness token   | — |
+
+Each JSON message is a frozen dataclass with ``encode() -> bytes`` and a ``decode(bytes)``
+classmethod that validates everything a teammate (or an attacker on the network) could get
+wrong: the JSON itself, the exact field set, types (a bool is not a number), ranges, NaN and
+infinities, string sizes and id formats, the schema version. Every failure is a
+:class:`ProtocolError` that names the field and says which :class:`DropReason` the link counts
+it under. :func:`decode_sample` joins key and payload and rejects a payload whose sender is not
+the id in its key (spoofing).
+
+JSON was chosen over a binary struct for state, intent and messages: they travel at ~2 Hz per
+agent, are a few hundred bytes, and stay readable in ``z_sub`` and recordings; only tiles, the
+bulk of the traffic, are binary. Unknown fields are rejected rather than ignored: a new field
+comes with a new schema version, so a mismatch is visible instead of silently half-understood.
+This module does no I/O and never imports zenoh.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Any, Self
+
+SCHEMA_VERSION = 1
+KEY_ROOT = "skyscout"
+BROADCAST = "all"  # the receiver part of ``msg/all``; no agent may take this id
+
+ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,31}")
+TOKEN_PATTERN = re.compile(r"[A-Za-z0-9_.:-]{1,64}")  # modes, context names, conversation ids
+
+MAX_SIM_TIME_MS = 2**53  # exact in a JSON double
+MAX_ABS_XY_M = 1.0e6
+MAX_SPEED_M_S = 200.0
+MAX_ALT_M = 20_000.0
+MAX_RADIUS_M = 100_000.0
+MAX_TILE_INDEX = 65_535
+MAX_RECEIVERS = 64
+MAX_CONTENT_BYTES = 8192
+
+
+class DropReason(StrEnum):
+    """Why an inbound sample was dropped; the link counts drops per reason."""
+
+    BAD_KEY = "bad_key"
+    OVERSIZED = "oversized"
+    MALFORMED = "malformed"
+    WRONG_VERSION = "wrong_version"
+    SPOOFED = "spoofed"
+
+
+class ProtocolError(ValueError):
+    """A key or payload that does not follow the protocol; ``field`` names what is wrong."""
+
+    def __init__(self, reason: DropReason, field: str, detail: str):
+        super().__init__(f"{field}: {detail} ({reason.value})")
+        self.reason = reason
+        self.field = field
+        self.detail = detail
+
+
+class KeyClass(StrEnum):
+    """The kinds of key under a team; bandwidth is accounted per class."""
+
+    STATE = "state"
+    INTENT = "intent"
+    MAP = "map"
+    MSG = "msg"
+    ALIVE = "alive"
+
+
+MAX_PAYLOAD_BYTES: Mapping[KeyClass, int] = {
+    KeyClass.STATE: 2048,
+    KeyClass.INTENT: 1024,
+    KeyClass.MAP: 16_384,  # a 32 × 32 int8 tile is 1 KiB raw; compressed it is smaller
+    KeyClass.MSG: 16_384,
+    KeyClass.ALIVE: 0,
+}
+
+
+class Performative(StrEnum):
+    """The 22 FIPA-ACL performatives (thesis 2.2.3.1, Tables 2.1–2.5), spelled as FIPA spells them."""
+
+    # passing information (Table 2.1)
+    CONFIRM = "confirm"
+    DISCONFIRM = "disconfirm"
+    INFORM = "inform"
+    INFORM_IF = "inform-if"
+    INFORM_REF = "inform-ref"
+    # requesting information (Table 2.2; cancel is also an action)
+    CANCEL = "cancel"
+    QUERY_IF = "query-if"
+    QUERY_REF = "query-ref"
+    SUBSCRIBE = "subscribe"
+    # error handling (Table 2.3)
+    FAILURE = "failure"
+    NOT_UNDERSTOOD = "not-understood"
+    # performing actions (Table 2.4)
+    AGREE = "agree"
+    PROPAGATE = "propagate"
+    PROXY = "proxy"
+    REFUSE = "refuse"
+    REQUEST = "request"
+    REQUEST_WHEN = "request-when"
+    REQUEST_WHENEVER = "request-whenever"
+    # negotiation (Table 2.5)
+    ACCEPT_PROPOSAL = "accept-proposal"
+    CFP = "cfp"
+    PROPOSE = "propose"
+    REJECT_PROPOSAL = "reject-proposal"
+
+
+# ---------------------------------------------------------------------------------------------- keys
+
+
+def validate_id(value: object, field: str = "id") -> str:
+    """An agent or team id: 1–32 of ``[A-Za-z0-9_-]``, not starting with ``_``/``-``, not ``all``."""
+    if not isinstance(value, str) or not ID_PATTERN.fullmatch(value):
+        raise ProtocolError(DropReason.MALFORMED, field, f"not an id: {value!r:.40}")
+    if value == BROADCAST:
+        raise ProtocolError(DropReason.MALFORMED, field, f"{BROADCAST!r} is reserved for broadcast")
+    return value
+
+
+def team_prefix(team: str) -> str:
+    return f"{KEY_ROOT}/{validate_id(team, 'team')}"
+
+
+def state_key(team: str, agent_id: str) -> str:
+    return f"{team_prefix(team)}/agent/{validate_id(agent_id)}/state"
+
+
+def intent_key(team: str, agent_id: str) -> str:
+    return f"{team_prefix(team)}/agent/{validate_id(agent_id)}/intent"
+
+
+def tile_key(team: str, agent_id: str, tile_x: int, tile_y: int) -> str:
+    """``map/<id>/<tx>_<ty>``: tile column ``tx`` and row ``ty`` of ``agent_id``'s own evidence."""
+    for name, index in (("tile_x", tile_x), ("tile_y", tile_y)):
+        if not isinstance(index, int) or isinstance(index, bool) or not 0 <= index <= MAX_TILE_INDEX:
+            raise ProtocolError(DropReason.MALFORMED, name, f"not a tile index: {index!r}")
+    return f"{team_prefix(team)}/map/{validate_id(agent_id)}/{tile_x}_{tile_y}"
+
+
+def agent_tiles_selector(team: str, agent_id: str) -> str:
+    """Every tile of one agent: what its queryable answers and a late joiner asks for."""
+    return f"{team_prefix(team)}/map/{validate_id(agent_id)}/**"
+
+
+def msg_key(team: str, receiver: str | None) -> str:
+    """``msg/<receiver>``, or ``msg/all`` for the whole team when ``receiver`` is None."""
+    return f"{team_prefix(team)}/msg/{BROADCAST if receiver is None else validate_id(receiver, 'receiver')}"
+
+
+def alive_key(team: str, agent_id: str) -> str:
+    return f"{team_prefix(team)}/alive/{validate_id(agent_id)}"
+
+
+@dataclass(frozen=True)
+class TeamSelectors:
+    """The wildcard key expressions one team link subscribes to."""
+
+    state: str
+    intent: str
+    map: str
+    msg_all: str
+    alive: str
+
+    @classmethod
+    def for_team(cls, team: str) -> Self:
+        prefix = team_prefix(team)
+        return cls(
+            state=f"{prefix}/agent/*/state",
+            intent=f"{prefix}/agent/*/intent",
+            map=f"{prefix}/map/*/*",
+            msg_all=f"{prefix}/msg/{BROADCAST}",
+            alive=f"{prefix}/alive/*",
+        )
+
+
+@dataclass(frozen=True)
+class ParsedKey:
+    """A key taken apart; ``agent_id`` is the owner (for ``msg`` the receiver, None for ``msg/all``)."""
+
+    team: str
+    key_class: KeyClass
+    agent_id: str | None
+    tile_xy: tuple[int, int] | None = None
+
+
+_TILE_PART = re.compile(r"(0|[1-9][0-9]{0,4})_(0|[1-9][0-9]{0,4})")
+
+
+def parse_key(key: str) -> ParsedKey:
+    """Take a concrete skyscout key apart; raises :class:`ProtocolError` (BAD_KEY) for anything else."""
+    parts = str(key).split("/")
+
+    def bad(detail: str) -> ProtocolError:
+        return ProtocolError(DropReason.BAD_KEY, "key", f"{detail}: {str(key)[:80]!r}")
+
+    if len(parts) < 4 or parts[0] != KEY_ROOT:
+        raise bad("not a skyscout key")
+    try:
+        team = validate_id(parts[1], "team")
+        kind, rest = parts[2], parts[3:]
+        if kind == "agent" and len(rest) == 2 and rest[1] in (KeyClass.STATE, KeyClass.INTENT):
+            return ParsedKey(team, KeyClass(rest[1]), validate_id(rest[0]))
+        if kind == "map" and len(rest) == 2:
+            match = _TILE_PART.fullmatch(rest[1])
+            if match is None or max(int(match[1]), int(match[2])) > MAX_TILE_INDEX:
+                raise bad("bad tile part")
+            return ParsedKey(team, KeyClass.MAP, validate_id(rest[0]), (int(match[1]), int(match[2])))
+        if kind == "msg" and len(rest) == 1:
+            receiver = None if rest[0] == BROADCAST else validate_id(rest[0], "receiver")
+            return ParsedKey(team, KeyClass.MSG, receiver)
+        if kind == "alive" and len(rest) == 1:
+            return ParsedKey(team, KeyClass.ALIVE, validate_id(rest[0]))
+    except ProtocolError as error:
+        if error.reason is DropReason.BAD_KEY:
+            raise
+        raise bad(error.detail) from None
+    raise bad("unknown key layout")
+
+
+# ------------------------------------------------------------------------------------- field checks
+
+
+class _Fields:
+    """Reads one decoded JSON object field by field; every error names the field."""
+
+    def __init__(self, obj: object, names: frozenset[str]):
+        if not isinstance(obj, dict):
+            raise ProtocolError(DropReason.MALFORMED, "payload", "not a JSON object")
+        version = obj.get("schema")
+        if version != SCHEMA_VERSION:
+            reason = DropReason.MALFORMED if "schema" not in obj else DropReason.WRONG_VERSION
+            raise ProtocolError(reason, "schema", f"expected {SCHEMA_VERSION}, got {version!r:.20}")
+        missing, extra = names - obj.keys(), obj.keys() - names
+        if missing:
+            raise ProtocolError(DropReason.MALFORMED, sorted(missing)[0], "missing")
+        if extra:
+            raise ProtocolError(DropReason.MALFORMED, str(sorted(extra)[0])[:40], "unknown field")
+        self._obj = obj
+
+    def raw(self, name: str) -> Any:
+        return self._obj[name]
+
+    def number(self, name: str, low: float, high: float) -> float:
+        value = self._obj[name]
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ProtocolError(DropReason.MALFORMED, name, f"not a number: {value!r:.40}")
+        value = float(value)
+        if not math.isfinite(value) or not low <= value <= high:
+            raise ProtocolError(DropReason.MALFORMED, name, f"{value!r} outside [{low}, {high}]")
+        return value
+
+    def integer(self, name: str, low: int, high: int) -> int:
+        value = self._obj[name]
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ProtocolError(DropReason.MALFORMED, name, f"not an integer: {value!r:.40}")
+        if not low <= value <= high:
+            raise ProtocolError(DropReason.MALFORMED, name, f"{value} outside [{low}, {high}]")
+        return value
+
+    def vector(self, name: str, length: int, limit: float) -> tuple[float, ...]:
+        value = self._obj[name]
+        if not isinstance(value, list) or len(value) != length:
+            raise ProtocolError(DropReason.MALFORMED, name, f"not a list of {length} numbers")
+        return tuple(_Fields._element(name, item, limit) for item in value)
+
+    @staticmethod
+    def _element(name: str, item: object, limit: float) -> float:
+        if isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item):
+            raise ProtocolError(DropReason.MALFORMED, name, f"element {item!r:.20} is not a finite number")
+        if abs(item) > limit:
+            raise ProtocolError(DropReason.MALFORMED, name, f"element {item} beyond ±{limit}")
+        return float(item)
+
+    def token(self, name: str, optional: bool = False) -> str | None:
+        value = self._obj[name]
+        if value is None and optional:
+            return None
+        if not isinstance(value, str) or not TOKEN_PATTERN.fullmatch(value):
+            raise ProtocolError(DropReason.MALFORMED, name, f"not a token: {value!r:.40}")
+        return value
+
+    def agent_id(self, name: str) -> str:
+        return validate_id(self._obj[name], name)
+
+
+def _load_json(payload: bytes, key_class: KeyClass) -> object:
+    if not isinstance(payload, bytes | bytearray | memoryview):
+        raise ProtocolError(DropReason.MALFORMED, "payload", f"not bytes: {type(payload).__name__}")
+    if len(payload) > MAX_PAYLOAD_BYTES[key_class]:
+        raise ProtocolError(
+            DropReason.OVERSIZED, "payload", f"{len(payload)} bytes > {MAX_PAYLOAD_BYTES[key_class]}"
+        )
+    try:
+        # NaN/Infinity parse into floats so that the field check names the field that holds them
+        return json.loads(bytes(payload).decode("utf-8"), parse_constant=float)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as error:
+        raise ProtocolError(DropReason.MALFORMED, "payload", f"not JSON: {error}") from None
+
+
+def _dump_json(obj: dict[str, Any]) -> bytes:
+    return json.dumps(obj, separators=(",", ":")).encode("utf-8")
+
+
+def _encode_checked(message: AgentState | Intent | FipaMessage) -> bytes:
+    """Encode and run the result through the decoder, so we never publish what teammates would drop."""
+    try:
+        payload = message.encode_unchecked()
+    except (TypeError, ValueError) as error:
+        raise ProtocolError(DropReason.MALFORMED, "content", f"not JSON-encodable: {error}") from None
+    type(message).decode(payload)
+    return payload
+
+
+# ------------------------------------------------------------------------------------------ messages
+
+
+@dataclass(frozen=True)
+class AgentState:
+    """``agent/<id>/state``, ~2 Hz sim: where an agent is and how it is doing.
+
+    Position both geodetic (``lat_deg``, ``lon_deg``, ``alt_m`` above the world origin's
+    altitude) and in the world frame (``x_m`` east, ``y_m`` south, see ``maps.geo``);
+    ``vel_ned_m_s`` in NED; ``mode`` the autopilot's flight mode name; ``context`` the
+    CxBR context active now; fractions in [0, 1] (``health_frac`` 1 = undamaged).
+    """
+
+    sender: str
+    sim_time_ms: int
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    x_m: float
+    y_m: float
+    vel_ned_m_s: tuple[float, float, float]
+    mode: str
+    context: str
+    fuel_frac: float
+    battery_frac: float
+    health_frac: float
+
+    FIELDS = frozenset(
+        {"schema", "sender", "sim_time_ms", "lat_deg", "lon_deg", "alt_m", "x_m", "y_m", "vel_ned_m_s",
+         "mode", "context", "fuel_frac", "battery_frac", "health_frac"}
+    )
+
+    def encode_unchecked(self) -> bytes:
+        return _dump_json(
+            {"schema": SCHEMA_VERSION, "sender": self.sender, "sim_time_ms": self.sim_time_ms,
+             "lat_deg": self.lat_deg, "lon_deg": self.lon_deg, "alt_m": self.alt_m, "x_m": self.x_m,
+             "y_m": self.y_m, "vel_ned_m_s": list(self.vel_ned_m_s), "mode": self.mode,
+             "context": self.context, "fuel_frac": self.fuel_frac, "battery_frac": self.battery_frac,
+             "health_frac": self.health_frac}
+        )
+
+    def encode(self) -> bytes:
+        return _encode_checked(self)
+
+    @classmethod
+    def decode(cls, payload: bytes) -> Self:
+        f = _Fields(_load_json(payload, KeyClass.STATE), cls.FIELDS)
+        return cls(
+            sender=f.agent_id("sender"),
+            sim_time_ms=f.integer("sim_time_ms", 0, MAX_SIM_TIME_MS),
+            lat_deg=f.number("lat_deg", -90.0, 90.0),
+            lon_deg=f.number("lon_deg", -180.0, 180.0),
+            alt_m=f.number("alt_m", -MAX_ALT_M, MAX_ALT_M),
+            x_m=f.number("x_m", -MAX_ABS_XY_M, MAX_ABS_XY_M),
+            y_m=f.number("y_m", -MAX_ABS_XY_M, MAX_ABS_XY_M),
+            vel_ned_m_s=f.vector("vel_ned_m_s", 3, MAX_SPEED_M_S),  # type: ignore[arg-type]
+            mode=f.token("mode"),  # type: ignore[arg-type]
+            context=f.token("context"),  # type: ignore[arg-type]
+            fuel_frac=f.number("fuel_frac", 0.0, 1.0),
+            battery_frac=f.number("battery_frac", 0.0, 1.0),
+            health_frac=f.number("health_frac", 0.0, 1.0),
+        )
+
+
+@dataclass(frozen=True)
+class Intent:
+    """``agent/<id>/intent``: a FIPA ``inform`` of the frontier goal an agent has allocated (thesis 4.2.2.1).
+
+    ``goal_xy_m`` is the allocated frontier point in the world frame and ``radius_m`` the
+    vicinity teammates filter out around it (the sensor-based estimate); the allocation holds
+    until ``lease_expiry_ms`` on the sender's sim clock unless renewed. ``goal_xy_m`` None
+    releases the sender's allocation (goal reached or given up).
+    """
+
+    sender: str
+    sim_time_ms: int
+    goal_xy_m: tuple[float, float] | None
+    radius_m: float
+    lease_expiry_ms: int
+
+    FIELDS = frozenset(
+        {"schema", "performative", "sender", "sim_time_ms", "goal_xy_m", "radius_m", "lease_expiry_ms"}
+    )
+
+    def encode_unchecked(self) -> bytes:
+        return _dump_json(
+            {"schema": SCHEMA_VERSION, "performative": Performative.INFORM.value, "sender": self.sender,
+             "sim_time_ms": self.sim_time_ms,
+             "goal_xy_m": None if self.goal_xy_m is None else list(self.goal_xy_m),
+             "radius_m": self.radius_m, "lease_expiry_ms": self.lease_expiry_ms}
+        )
+
+    def encode(self) -> bytes:
+        return _encode_checked(self)
+
+    @classmethod
+    def decode(cls, payload: bytes) -> Self:
+        f = _Fields(_load_json(payload, KeyClass.INTENT), cls.FIELDS)
+        if f.raw("performative") != Performative.INFORM.value:
+            raise ProtocolError(DropReason.MALFORMED, "performative", "an intent is a FIPA inform")
+        sim_time_ms = f.integer("sim_time_ms", 0, MAX_SIM_TIME_MS)
+        goal = None if f.raw("goal_xy_m") is None else f.vector("goal_xy_m", 2, MAX_ABS_XY_M)
+        return cls(
+            sender=f.agent_id("sender"),
+            sim_time_ms=sim_time_ms,
+            goal_xy_m=goal,  # type: ignore[arg-type]
+            radius_m=f.number("radius_m", 0.0, MAX_RADIUS_M),
+            lease_expiry_ms=f.integer("lease_expiry_ms", sim_time_ms, MAX_SIM_TIME_MS),
+        )
+
+
+def _content_size(content: object) -> int:
+    try:
+        return len(json.dumps(content, separators=(",", ":"), allow_nan=False))
+    except ValueError:
+        raise ProtocolError(DropReason.MALFORMED, "content", "holds a non-finite number") from None
+
+
+@dataclass(frozen=True)
+class FipaMessage:
+    """``msg/<id>`` or ``msg/all``: a FIPA-ACL message (thesis 2.2.3.1, Figure 2.2).
+
+    ``receivers`` empty means the whole team (published on ``msg/all``); otherwise one copy
+    goes to ``msg/<r>`` for each receiver. ``content`` is any JSON value (≤ 8 KiB encoded);
+    ``conversation_id``, ``reply_with`` and ``in_reply_to`` are FIPA's conversation-control
+    parameters (tokens, optional except the conversation id). ``sim_time_ms`` is the sender's
+    sim clock at sending.
+    """
+
+    performative: Performative
+    sender: str
+    receivers: tuple[str, ...]
+    conversation_id: str
+    content: Any
+    sim_time_ms: int
+    reply_with: str | None = None
+    in_reply_to: str | None = None
+
+    FIELDS = frozenset(
+        {"schema", "performative", "sender", "receivers", "conversation_id", "reply_with", "in_reply_to",
+         "content", "sim_time_ms"}
+    )
+
+    def keys(self, team: str) -> list[str]:
+        """The key(s) this message is published on."""
+        return [msg_key(team, None)] if not self.receivers else [msg_key(team, r) for r in self.receivers]
+
+    def encode_unchecked(self) -> bytes:
+        return _dump_json(
+            {"schema": SCHEMA_VERSION, "performative": Performative(self.performative).value,
+             "sender": self.sender, "receivers": list(self.receivers),
+             "conversation_id": self.conversation_id,
+             "reply_with": self.reply_with, "in_reply_to": self.in_reply_to, "content": self.content,
+             "sim_time_ms": self.sim_time_ms}
+        )
+
+    def encode(self) -> bytes:
+        return _encode_checked(self)
+
+    @classmethod
+    def decode(cls, payload: bytes) -> Self:
+        f = _Fields(_load_json(payload, KeyClass.MSG), cls.FIELDS)
+        try:
+            performative = Performative(f.raw("performative"))
+        except ValueError:
+            detail = f"not a FIPA performative: {f.raw('performative')!r:.40}"
+            raise ProtocolError(DropReason.MALFORMED, "performative", detail) from None
+        receivers = f.raw("receivers")
+        if not isinstance(receivers, list) or len(receivers) > MAX_RECEIVERS:
+            raise ProtocolError(DropReason.MALFORMED, "receivers", f"not a list of ≤ {MAX_RECEIVERS} ids")
+        receivers = tuple(validate_id(r, "receivers") for r in receivers)
+        if len(set(receivers)) != len(receivers):
+            raise ProtocolError(DropReason.MALFORMED, "receivers", "duplicate receiver")
+        if _content_size(f.raw("content")) > MAX_CONTENT_BYTES:
+            raise ProtocolError(DropReason.OVERSIZED, "content", f"more than {MAX_CONTENT_BYTES} bytes")
+        return cls(
+            performative=performative,
+            sender=f.agent_id("sender"),
+            receivers=receivers,
+            conversation_id=f.token("conversation_id"),  # type: ignore[arg-type]
+            content=f.raw("content"),
+            sim_time_ms=f.integer("sim_time_ms", 0, MAX_SIM_TIME_MS),
+            reply_with=f.token("reply_with", optional=True),
+            in_reply_to=f.token("in_reply_to", optional=True),
+        )
+
+
+# ------------------------------------------------------------------------------------- key + payload
+
+
+def decode_json_sample(key: ParsedKey, payload: bytes) -> AgentState | Intent | FipaMessage:
+    """Decode the JSON payload of a state, intent or msg sample and check it against its key.
+
+    Raises :class:`ProtocolError`: SPOOFED when a state/intent sender is not the key's id or a
+    ``msg/<id>`` does not list ``<id>`` among its receivers (or a ``msg/all`` lists any).
+    """
+    decoders: dict[KeyClass, Callable[[bytes], AgentState | Intent | FipaMessage]] = {
+        KeyClass.STATE: AgentState.decode,
+        KeyClass.INTENT: Intent.decode,
+        KeyClass.MSG: FipaMessage.decode,
+    }
+    if key.key_class not in decoders:
+        raise ProtocolError(DropReason.BAD_KEY, "key", f"{key.key_class.value} keys carry no JSON")
+    message = decoders[key.key_class](payload)
+    if isinstance(message, FipaMessage):
+        if (key.agent_id is None) != (not message.receivers) or (
+            key.agent_id is not None and key.agent_id not in message.receivers
+        ):
+            detail = f"do not match the key's receiver {key.agent_id!r}"
+            raise ProtocolError(DropReason.SPOOFED, "receivers", detail)
+    elif message.sender != key.agent_id:
+        raise ProtocolError(DropReason.SPOOFED, "sender", f"{message.sender!r} ≠ key's {key.agent_id!r}")
+    return message
