@@ -1,0 +1,109 @@
+"""Starting and stopping the programs of a mission as one group.
+
+``skyscout run`` starts a Zenoh router, the SITL and N companions as separate processes,
+exactly as a user would by hand, so that what is tested is what is deployed. This module
+owns their lifetimes: each child gets its own log file (the launcher's terminal stays
+readable), a child that dies is noticed by ``poll()``, and ``stop()`` always ends every
+child — politely (SIGINT, then SIGTERM) and then for good (SIGKILL) — also when the launcher
+is interrupted. The rejected alternative, multiprocessing inside one Python process, would
+share signal handling and crash together, which is exactly what a launcher must not do.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+class ChildDied(RuntimeError):
+    """A child process of the group exited while the group was running."""
+
+    def __init__(self, name: str, returncode: int, log_path: Path):
+        tail = _tail(log_path)
+        super().__init__(f"{name} exited with code {returncode}; last lines of {log_path}:\n{tail}")
+        self.name = name
+        self.returncode = returncode
+        self.log_path = log_path
+
+
+@dataclass
+class Child:
+    """One started program: its name, its process and where its output goes."""
+
+    name: str
+    argv: list[str]
+    process: subprocess.Popen
+    log_path: Path
+    expected_exit: bool = False  # a child that is meant to finish (e.g. a companion after 'done')
+
+
+@dataclass
+class ProcessGroup:
+    """The processes of one mission; a context manager that stops them all on exit."""
+
+    log_dir: Path
+    env: dict[str, str] | None = None
+    children: list[Child] = field(default_factory=list)
+
+    def __enter__(self) -> ProcessGroup:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def start(self, name: str, argv: Sequence[str], expected_exit: bool = False) -> Child:
+        """Start ``argv`` with output to ``log_dir/name.log``; its own process group for signals."""
+        log_path = self.log_dir / f"{name}.log"
+        env = {**os.environ, **(self.env or {})}
+        with log_path.open("wb") as log:
+            process = subprocess.Popen(
+                list(argv), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
+                start_new_session=True,
+            )
+        child = Child(name, list(argv), process, log_path, expected_exit)
+        self.children.append(child)
+        return child
+
+    def poll(self) -> None:
+        """Raise ``ChildDied`` for the first child that exited unexpectedly (or failed)."""
+        for child in self.children:
+            code = child.process.poll()
+            if code is None:
+                continue
+            if code != 0 or not child.expected_exit:
+                raise ChildDied(child.name, code, child.log_path)
+
+    def running(self, name: str) -> bool:
+        return any(c.name == name and c.process.poll() is None for c in self.children)
+
+    def stop(self, grace_s: float = 5.0) -> dict[str, int]:
+        """End every child: SIGINT, then SIGTERM, then SIGKILL; returns their exit codes."""
+        for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGTERM, grace_s), (signal.SIGKILL, grace_s)):
+            alive = [c for c in self.children if c.process.poll() is None]
+            if not alive:
+                break
+            for child in alive:
+                _signal_group(child.process, sig)
+            deadline = time.monotonic() + wait_s
+            while time.monotonic() < deadline and any(c.process.poll() is None for c in alive):
+                time.sleep(0.05)
+        return {c.name: c.process.poll() for c in self.children}
+
+
+def _signal_group(process: subprocess.Popen, sig: int) -> None:
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, sig)
+
+
+def _tail(path: Path, lines: int = 15) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return "(no log)"
