@@ -2,21 +2,23 @@
 
 Keys live under ``skyscout/<team>/``:
 
-| key                    | message            | encoding |
-|------------------------|--------------------|----------|
-| ``agent/<id>/state``   | :class:`AgentState`  | JSON |
-| ``agent/<id>/intent``  | :class:`Intent` (a FIPA ``inform``) | JSON |
-| ``map/<id>/<tx>_<ty>`` | one tile of ``<id>``'s own evidence | the tile codec of ``maps.tiles`` |
-| ``msg/<id>``, ``msg/all`` | :class:`FipaMessage` | JSON envelope |
-| ``alive/<id>``         | liveliness token   | — |
+| key                       | message                                  | encoding            |
+|---------------------------|------------------------------------------|---------------------|
+| ``agent/<id>/state``      | :class:`AgentState`                      | JSON                |
+| ``agent/<id>/intent``     | :class:`Intent` (a FIPA ``inform``)      | JSON                |
+| ``map/<id>/<tx>_<ty>``    | a ``maps.tiles.Tile`` of ``<id>``'s own  | ``maps.tiles`` codec |
+| ``msg/<id>``, ``msg/all`` | :class:`FipaMessage`                     | JSON envelope       |
+| ``alive/<id>``            | liveliness token                         | —                   |
 
-Each JSON message is a frozen dataclass with ``encode() -> bytes`` and a ``decode(bytes)``
-classmethod that validates everything a teammate (or an attacker on the network) could get
-wrong: the JSON itself, the exact field set, types (a bool is not a number), ranges, NaN and
-infinities, string sizes and id formats, the schema version. Every failure is a
-:class:`ProtocolError` that names the field and says which :class:`DropReason` the link counts
-it under. :func:`decode_sample` joins key and payload and rejects a payload whose sender is not
-the id in its key (spoofing).
+``<id>`` is the agent id, the companion's ``--id`` (an integer 0..65535, the tiles' source id);
+``<team>`` a name of ``[A-Za-z0-9_-]``. Each JSON message is a frozen dataclass with
+``encode() -> bytes`` and a ``decode(bytes)`` classmethod that validates everything a teammate
+(or an attacker on the network) could get wrong: the JSON itself, the exact field set, types
+(a bool is not a number), ranges, NaN and infinities, string sizes and id formats, the schema
+version. Every failure is a :class:`ProtocolError` that names the field and says which
+:class:`DropReason` the link counts it under. :func:`decode_json_sample` joins key and payload
+and rejects a payload whose sender is not the id in its key (spoofing); :func:`decode_tile_sample`
+does the same for tiles.
 
 JSON was chosen over a binary struct for state, intent and messages: they travel at ~2 Hz per
 agent, are a few hundred bytes, and stay readable in ``z_sub`` and recordings; only tiles, the
@@ -35,11 +37,17 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any, Self
 
+from maps.tiles import FORMAT_VERSION as TILE_FORMAT_VERSION
+from maps.tiles import MAGIC as TILE_MAGIC
+from maps.tiles import Tile, TileDecodeError, decode_tile
+
 SCHEMA_VERSION = 1
 KEY_ROOT = "skyscout"
-BROADCAST = "all"  # the receiver part of ``msg/all``; no agent may take this id
+BROADCAST = "all"  # the receiver part of ``msg/all``
 
-ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,31}")
+TEAM_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,31}")
+MAX_AGENT_ID = 65_535  # the tile header's u16 source id
+_AGENT_ID_PART = re.compile(r"0|[1-9][0-9]{0,4}")
 TOKEN_PATTERN = re.compile(r"[A-Za-z0-9_.:-]{1,64}")  # modes, context names, conversation ids
 
 MAX_SIM_TIME_MS = 2**53  # exact in a JSON double
@@ -126,25 +134,36 @@ class Performative(StrEnum):
 # ---------------------------------------------------------------------------------------------- keys
 
 
-def validate_id(value: object, field: str = "id") -> str:
-    """An agent or team id: 1–32 of ``[A-Za-z0-9_-]``, not starting with ``_``/``-``, not ``all``."""
-    if not isinstance(value, str) or not ID_PATTERN.fullmatch(value):
-        raise ProtocolError(DropReason.MALFORMED, field, f"not an id: {value!r:.40}")
-    if value == BROADCAST:
-        raise ProtocolError(DropReason.MALFORMED, field, f"{BROADCAST!r} is reserved for broadcast")
+def validate_agent_id(value: object, field: str = "agent_id") -> int:
+    """An agent id: the companion's ``--id``, an integer 0..65535 (the tiles' source id)."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_AGENT_ID:
+        raise ProtocolError(DropReason.MALFORMED, field, f"not an agent id 0..{MAX_AGENT_ID}: {value!r:.40}")
     return value
 
 
+def validate_team(value: object) -> str:
+    """A team name: 1–32 of ``[A-Za-z0-9_-]``, not starting with ``_`` or ``-`` (no key wildcards)."""
+    if not isinstance(value, str) or not TEAM_PATTERN.fullmatch(value):
+        raise ProtocolError(DropReason.MALFORMED, "team", f"not a team name: {value!r:.40}")
+    return value
+
+
+def _parse_agent_id(part: str) -> int:
+    if not _AGENT_ID_PART.fullmatch(part) or int(part) > MAX_AGENT_ID:
+        raise ProtocolError(DropReason.BAD_KEY, "key", f"not an agent id: {part[:40]!r}")
+    return int(part)
+
+
 def team_prefix(team: str) -> str:
-    return f"{KEY_ROOT}/{validate_id(team, 'team')}"
+    return f"{KEY_ROOT}/{validate_team(team)}"
 
 
 def state_key(team: str, agent_id: str) -> str:
-    return f"{team_prefix(team)}/agent/{validate_id(agent_id)}/state"
+    return f"{team_prefix(team)}/agent/{validate_agent_id(agent_id)}/state"
 
 
 def intent_key(team: str, agent_id: str) -> str:
-    return f"{team_prefix(team)}/agent/{validate_id(agent_id)}/intent"
+    return f"{team_prefix(team)}/agent/{validate_agent_id(agent_id)}/intent"
 
 
 def tile_key(team: str, agent_id: str, tile_x: int, tile_y: int) -> str:
@@ -152,21 +171,22 @@ def tile_key(team: str, agent_id: str, tile_x: int, tile_y: int) -> str:
     for name, index in (("tile_x", tile_x), ("tile_y", tile_y)):
         if not isinstance(index, int) or isinstance(index, bool) or not 0 <= index <= MAX_TILE_INDEX:
             raise ProtocolError(DropReason.MALFORMED, name, f"not a tile index: {index!r}")
-    return f"{team_prefix(team)}/map/{validate_id(agent_id)}/{tile_x}_{tile_y}"
+    return f"{team_prefix(team)}/map/{validate_agent_id(agent_id)}/{tile_x}_{tile_y}"
 
 
 def agent_tiles_selector(team: str, agent_id: str) -> str:
     """Every tile of one agent: what its queryable answers and a late joiner asks for."""
-    return f"{team_prefix(team)}/map/{validate_id(agent_id)}/**"
+    return f"{team_prefix(team)}/map/{validate_agent_id(agent_id)}/**"
 
 
-def msg_key(team: str, receiver: str | None) -> str:
+def msg_key(team: str, receiver: int | None) -> str:
     """``msg/<receiver>``, or ``msg/all`` for the whole team when ``receiver`` is None."""
-    return f"{team_prefix(team)}/msg/{BROADCAST if receiver is None else validate_id(receiver, 'receiver')}"
+    part = BROADCAST if receiver is None else validate_agent_id(receiver, "receiver")
+    return f"{team_prefix(team)}/msg/{part}"
 
 
 def alive_key(team: str, agent_id: str) -> str:
-    return f"{team_prefix(team)}/alive/{validate_id(agent_id)}"
+    return f"{team_prefix(team)}/alive/{validate_agent_id(agent_id)}"
 
 
 @dataclass(frozen=True)
@@ -197,7 +217,7 @@ class ParsedKey:
 
     team: str
     key_class: KeyClass
-    agent_id: str | None
+    agent_id: int | None
     tile_xy: tuple[int, int] | None = None
 
 
@@ -214,20 +234,20 @@ def parse_key(key: str) -> ParsedKey:
     if len(parts) < 4 or parts[0] != KEY_ROOT:
         raise bad("not a skyscout key")
     try:
-        team = validate_id(parts[1], "team")
+        team = validate_team(parts[1])
         kind, rest = parts[2], parts[3:]
         if kind == "agent" and len(rest) == 2 and rest[1] in (KeyClass.STATE, KeyClass.INTENT):
-            return ParsedKey(team, KeyClass(rest[1]), validate_id(rest[0]))
+            return ParsedKey(team, KeyClass(rest[1]), _parse_agent_id(rest[0]))
         if kind == "map" and len(rest) == 2:
             match = _TILE_PART.fullmatch(rest[1])
             if match is None or max(int(match[1]), int(match[2])) > MAX_TILE_INDEX:
                 raise bad("bad tile part")
-            return ParsedKey(team, KeyClass.MAP, validate_id(rest[0]), (int(match[1]), int(match[2])))
+            return ParsedKey(team, KeyClass.MAP, _parse_agent_id(rest[0]), (int(match[1]), int(match[2])))
         if kind == "msg" and len(rest) == 1:
-            receiver = None if rest[0] == BROADCAST else validate_id(rest[0], "receiver")
+            receiver = None if rest[0] == BROADCAST else _parse_agent_id(rest[0])
             return ParsedKey(team, KeyClass.MSG, receiver)
         if kind == "alive" and len(rest) == 1:
-            return ParsedKey(team, KeyClass.ALIVE, validate_id(rest[0]))
+            return ParsedKey(team, KeyClass.ALIVE, _parse_agent_id(rest[0]))
     except ProtocolError as error:
         if error.reason is DropReason.BAD_KEY:
             raise
@@ -297,8 +317,8 @@ class _Fields:
             raise ProtocolError(DropReason.MALFORMED, name, f"not a token: {value!r:.40}")
         return value
 
-    def agent_id(self, name: str) -> str:
-        return validate_id(self._obj[name], name)
+    def agent_id(self, name: str) -> int:
+        return validate_agent_id(self._obj[name], name)
 
 
 def _load_json(payload: bytes, key_class: KeyClass) -> object:
@@ -342,7 +362,7 @@ class AgentState:
     CxBR context active now; fractions in [0, 1] (``health_frac`` 1 = undamaged).
     """
 
-    sender: str
+    sender: int
     sim_time_ms: int
     lat_deg: float
     lon_deg: float
@@ -403,7 +423,7 @@ class Intent:
     releases the sender's allocation (goal reached or given up).
     """
 
-    sender: str
+    sender: int
     sim_time_ms: int
     goal_xy_m: tuple[float, float] | None
     radius_m: float
@@ -459,8 +479,8 @@ class FipaMessage:
     """
 
     performative: Performative
-    sender: str
-    receivers: tuple[str, ...]
+    sender: int
+    receivers: tuple[int, ...]
     conversation_id: str
     content: Any
     sim_time_ms: int
@@ -499,7 +519,7 @@ class FipaMessage:
         receivers = f.raw("receivers")
         if not isinstance(receivers, list) or len(receivers) > MAX_RECEIVERS:
             raise ProtocolError(DropReason.MALFORMED, "receivers", f"not a list of ≤ {MAX_RECEIVERS} ids")
-        receivers = tuple(validate_id(r, "receivers") for r in receivers)
+        receivers = tuple(validate_agent_id(r, "receivers") for r in receivers)
         if len(set(receivers)) != len(receivers):
             raise ProtocolError(DropReason.MALFORMED, "receivers", "duplicate receiver")
         if _content_size(f.raw("content")) > MAX_CONTENT_BYTES:
@@ -542,3 +562,31 @@ def decode_json_sample(key: ParsedKey, payload: bytes) -> AgentState | Intent | 
     elif message.sender != key.agent_id:
         raise ProtocolError(DropReason.SPOOFED, "sender", f"{message.sender!r} ≠ key's {key.agent_id!r}")
     return message
+
+
+def decode_tile_sample(key: ParsedKey, payload: bytes) -> Tile:
+    """Decode a ``map/<id>/<tx>_<ty>`` payload with the tile codec and check it against its key.
+
+    Raises :class:`ProtocolError`: OVERSIZED beyond the map limit, WRONG_VERSION for another
+    tile format version, MALFORMED for anything the codec refuses or a tile position that is
+    not the key's, SPOOFED when the tile's source id is not the key's agent id.
+    """
+    if key.key_class is not KeyClass.MAP or key.tile_xy is None:
+        raise ProtocolError(DropReason.BAD_KEY, "key", f"{key.key_class.value} keys carry no tiles")
+    if len(payload) > MAX_PAYLOAD_BYTES[KeyClass.MAP]:
+        detail = f"{len(payload)} bytes > {MAX_PAYLOAD_BYTES[KeyClass.MAP]}"
+        raise ProtocolError(DropReason.OVERSIZED, "payload", detail)
+    payload = bytes(payload)
+    if payload[:4] == TILE_MAGIC and len(payload) > 4 and payload[4] != TILE_FORMAT_VERSION:
+        detail = f"tile format {payload[4]}, this decoder reads {TILE_FORMAT_VERSION}"
+        raise ProtocolError(DropReason.WRONG_VERSION, "tile.format_version", detail)
+    try:
+        tile = decode_tile(payload)
+    except TileDecodeError as error:
+        raise ProtocolError(DropReason.MALFORMED, "tile", str(error)) from None
+    if tile.source_id != key.agent_id:
+        raise ProtocolError(DropReason.SPOOFED, "tile.source_id", f"{tile.source_id} ≠ key's {key.agent_id}")
+    if (tile.tile_x, tile.tile_y) != key.tile_xy:
+        detail = f"({tile.tile_x}, {tile.tile_y}) ≠ key's {key.tile_xy}"
+        raise ProtocolError(DropReason.MALFORMED, "tile.position", detail)
+    return tile
