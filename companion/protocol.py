@@ -68,6 +68,7 @@ class DropReason(StrEnum):
     MALFORMED = "malformed"
     WRONG_VERSION = "wrong_version"
     SPOOFED = "spoofed"
+    BACKLOG = "backlog"  # the owner did not poll and the inbound queue was full
 
 
 class ProtocolError(ValueError):
