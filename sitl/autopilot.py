@@ -1,0 +1,966 @@
+"""The PX4-style autopilot of one vehicle: arming, flight modes, commands, mission, failsafes.
+
+A pure state machine. The world loop calls ``update(state, battery, now_s)`` every control
+step and gives the returned ``Setpoint`` to the controller; the MAVLink adapter calls
+``handle_command`` / ``set_mission`` / ``offboard_setpoint`` as messages arrive and relays
+``drain_events()`` as STATUSTEXT, MISSION_ITEM_REACHED, MISSION_CURRENT, HEARTBEAT changes.
+Time is always passed in (sim seconds); nothing here reads a clock or does I/O, so every mode
+transition is testable with a point-mass vehicle in milliseconds.
+
+Behaviour follows what PX4 users expect (see docs/autopilot.md): takeoff is a mode that
+climbs once armed; a mission flies straight legs at cruise speed with velocity feed-forward,
+passing through intermediate waypoints and slowing only where it must stop; RTL climbs to
+RTL_RETURN_ALT, flies home and lands; the land detector needs ~1 s of low speed near the
+ground and auto-disarm follows COM_DISARM_LAND later. Failsafes (battery, offboard loss,
+geofence) switch mode and say why in a STATUSTEXT.
+
+Setpoints are "closest point on the leg + along-leg velocity": the position part corrects
+cross-track error only and the feed-forward sets the speed, so the vehicle flies the line at
+the wanted speed whatever the position gain. The rejected alternative, a carrot point running
+ahead of the vehicle, makes the speed depend on the controller's gain and overshoots turns.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from enum import Enum
+from typing import Protocol
+
+from maps.geo import GeoFrame
+from sitl.mav_enums import (
+    ARM_DISARM_FORCE_MAGIC,
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    FlightMode,
+    MavCmd,
+    MavFrame,
+    MavLandedState,
+    MavMissionResult,
+    MavResult,
+    MavSeverity,
+    MavState,
+    MissionState,
+    UnknownFlightMode,
+)
+from sitl.mission import (
+    MAX_ABS_ALT_M,
+    MAX_SPEED_M_S,
+    RELATIVE_FRAMES,
+    SPEED_DEFAULT,
+    SPEED_NO_CHANGE,
+    Mission,
+    MissionCurrentChanged,
+    MissionItem,
+    MissionItemReached,
+    MissionRejected,
+    NavAction,
+    NavContext,
+    Navigator,
+    NavTarget,
+    SpeedRequested,
+)
+from sitl.params import ParamSet
+from sitl.state import IDLE, Setpoint, Vec3, VehicleState
+
+OFFBOARD_STREAM_WINDOW_S = 0.5
+"""OFFBOARD is refused unless a setpoint arrived within this many sim seconds."""
+
+TAKEOFF_DETECT_HEIGHT_M = 0.5
+LAND_DETECT_HEIGHT_M = 0.3
+LAND_DETECT_VERTICAL_M_S = 0.5
+LAND_DETECT_HORIZONTAL_M_S = 1.0
+LAND_DETECT_TIME_S = 1.0
+"""Land detector: near the ground (or touching it), slow, for this long."""
+
+LAND_APPROACH_RADIUS_M = 2.0
+"""A LAND item with a position descends once this close to it horizontally."""
+
+HOLD_MODES = frozenset(
+    {FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.AUTO_READY, FlightMode.AUTO_LOITER}
+)
+
+
+class BatteryLike(Protocol):
+    """What the autopilot reads of ``sitl.energy.BatteryState``."""
+
+    remaining: float
+    voltage_v: float
+    current_a: float
+
+
+@dataclass(frozen=True)
+class FenceBox:
+    """The geofence: a box in world NED [m]; ``alt_max_m`` is height above the world origin (up)."""
+
+    north_min_m: float
+    north_max_m: float
+    east_min_m: float
+    east_max_m: float
+    alt_max_m: float
+
+    def contains(self, position_ned_m: Vec3) -> bool:
+        north, east, down = position_ned_m
+        return self.contains_xy(north, east) and -down <= self.alt_max_m
+
+    def contains_xy(self, north_m: float, east_m: float) -> bool:
+        return (
+            self.north_min_m <= north_m <= self.north_max_m and self.east_min_m <= east_m <= self.east_max_m
+        )
+
+
+@dataclass(frozen=True)
+class HomePosition:
+    """Home in world NED [m] and geodetic (deg, m AMSL), as HOME_POSITION carries it."""
+
+    position_ned_m: Vec3
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+
+
+@dataclass(frozen=True)
+class CommandOutcome:
+    """COMMAND_ACK's result, and why (the reason is also queued as a StatusText event)."""
+
+    result: MavResult
+    text: str = ""
+
+
+@dataclass(frozen=True)
+class StatusText:
+    severity: MavSeverity
+    text: str
+
+
+@dataclass(frozen=True)
+class ModeChanged:
+    mode: FlightMode
+    previous: FlightMode
+
+
+@dataclass(frozen=True)
+class Armed:
+    pass
+
+
+@dataclass(frozen=True)
+class Disarmed:
+    reason: str
+
+
+@dataclass(frozen=True)
+class LandedStateChanged:
+    landed_state: MavLandedState
+
+
+@dataclass(frozen=True)
+class HomeChanged:
+    home: HomePosition
+
+
+AutopilotEvent = (
+    StatusText
+    | ModeChanged
+    | Armed
+    | Disarmed
+    | LandedStateChanged
+    | HomeChanged
+    | MissionItemReached
+    | MissionCurrentChanged
+)
+
+
+@dataclass(frozen=True)
+class Leg:
+    """A straight line to fly: start and end in world NED [m], speed limits [m/s]."""
+
+    start_ned_m: Vec3
+    end_ned_m: Vec3
+    speed_xy_m_s: float
+    speed_up_m_s: float
+    speed_down_m_s: float
+    stop: bool  # arrive at rest (else keep speed through the end)
+
+
+class RtlPhase(Enum):
+    CLIMB = "climb"
+    RETURN = "return"
+    LAND = "land"
+
+
+class _Phase(Enum):
+    """What the current setpoint is doing, for MAV_LANDED_STATE."""
+
+    FLYING = "flying"
+    TAKEOFF = "takeoff"
+    LANDING = "landing"
+
+
+def _distance_xy_m(a: Vec3, b: Vec3) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+def _finite(value: float) -> bool:
+    return math.isfinite(value)
+
+
+def _whole(value: float) -> bool:
+    return math.isfinite(value) and value == int(value)
+
+
+class Autopilot:
+    """One vehicle's autopilot. See the module docstring; positions are world NED [m]."""
+
+    def __init__(self, params: ParamSet, geo: GeoFrame, home_ned_m: Vec3, fence: FenceBox | None = None):
+        self._params = params
+        self._geo = geo
+        self._home = self._home_at(home_ned_m)
+        self._fence = fence
+        self._mode = FlightMode.AUTO_LOITER
+        self._armed = False
+        self._crash_reason: str | None = None
+        self._in_air = False
+        self._landed_state = MavLandedState.ON_GROUND
+        self._land_candidate_since_s: float | None = None
+        self._landed_at_s: float | None = None
+        self._flew_since_arm = False
+        self._state: VehicleState | None = None
+        self._battery: BatteryLike | None = None
+        self._battery_stage = 0  # 0 ok, 1 low, 2 critical, 3 emergency (latched)
+        self._navigator = Navigator()
+        self._cruise_override_m_s: float | None = None
+        self._offboard_setpoint: Setpoint | None = None
+        self._offboard_last_s: float | None = None
+        self._fence_breached = False
+        self._last_inside_ned_m: Vec3 | None = None
+        self._yaw_rad = 0.0
+        self._events: list[AutopilotEvent] = []
+        self._phase = _Phase.FLYING
+        self._reset_plan()
+
+    # ----------------------------------------------------------------- read-only state
+
+    @property
+    def mode(self) -> FlightMode:
+        return self._mode
+
+    @property
+    def armed(self) -> bool:
+        return self._armed
+
+    @property
+    def is_crashed(self) -> bool:
+        return self._crash_reason is not None
+
+    @property
+    def in_air(self) -> bool:
+        return self._in_air
+
+    @property
+    def landed_state(self) -> MavLandedState:
+        return self._landed_state
+
+    @property
+    def system_status(self) -> MavState:
+        if self._crash_reason is not None:
+            return MavState.EMERGENCY
+        if not self._armed:
+            return MavState.STANDBY
+        return MavState.CRITICAL if self._battery_stage >= 2 or self._fence_breached else MavState.ACTIVE
+
+    @property
+    def mission(self) -> Mission:
+        return self._navigator.mission
+
+    @property
+    def mission_current(self) -> int:
+        return self._navigator.current
+
+    @property
+    def mission_state(self) -> MissionState:
+        return self._navigator.state
+
+    @property
+    def home(self) -> HomePosition:
+        return self._home
+
+    @property
+    def fence(self) -> FenceBox | None:
+        return self._fence
+
+    @property
+    def params(self) -> ParamSet:
+        return self._params
+
+    @property
+    def cruise_speed_m_s(self) -> float:
+        speed = self._cruise_override_m_s or self._params.get("MPC_XY_CRUISE")
+        return min(speed, self._params.get("MPC_XY_VEL_MAX"))
+
+    def drain_events(self) -> list[AutopilotEvent]:
+        """Everything that happened since the last call, oldest first."""
+        events, self._events = self._events, []
+        return events
+
+    # ----------------------------------------------------------------- inputs
+
+    def handle_command(
+        self, command: int, params: tuple[float, ...], now_s: float, frame: int = MavFrame.GLOBAL
+    ) -> CommandOutcome:
+        """Answer one COMMAND_LONG/COMMAND_INT (params p1..p7; p5/p6 as degrees, p7 in ``frame``).
+
+        Never raises on bad input: unknown commands are UNSUPPORTED, bad parameters DENIED.
+        """
+        p = tuple(float(v) for v in params[:7]) + (math.nan,) * max(0, 7 - len(params))
+        handler = self._handlers().get(command)
+        if handler is None:
+            return CommandOutcome(MavResult.UNSUPPORTED, f"command {command} not supported")
+        return handler(p, now_s, frame)
+
+    def set_mission(self, items: Sequence[MissionItem]) -> MavMissionResult:
+        """Replace the mission (validated as a whole). A mission being flown restarts on the new one."""
+        try:
+            mission = Mission.of(items)
+        except MissionRejected as error:
+            self._say(MavSeverity.WARNING, f"Mission rejected: {error}")
+            return error.result
+        outside = self._first_item_outside_fence(mission)
+        if outside is not None:
+            self._say(MavSeverity.WARNING, f"Mission rejected: item {outside} outside the geofence")
+            return MavMissionResult.DENIED
+        self._navigator.replace(mission)
+        self._nav_seq = None
+        self._forward_navigator_events()
+        return MavMissionResult.ACCEPTED
+
+    def clear_mission(self) -> None:
+        self._navigator.replace(Mission())
+        self._nav_seq = None
+        self._forward_navigator_events()
+
+    def set_mission_current(self, seq: int) -> bool:
+        """MISSION_SET_CURRENT; False when there is no such item."""
+        changed = self._navigator.set_current(seq)
+        if changed:
+            self._nav_seq = None
+        self._forward_navigator_events()
+        return changed
+
+    def offboard_setpoint(self, setpoint: Setpoint, now_s: float) -> None:
+        """A SET_POSITION_TARGET_* already converted to world NED; flown only in OFFBOARD."""
+        self._offboard_setpoint = setpoint
+        self._offboard_last_s = now_s
+
+    def crashed(self, reason: str, now_s: float) -> None:
+        """The world saw this vehicle collide: its flight is over."""
+        if self._crash_reason is not None:
+            return
+        self._crash_reason = reason
+        self._say(MavSeverity.CRITICAL, f"Crash detected: {reason}")
+        if self._armed:
+            self._disarm(f"crash: {reason}")
+        self._in_air = False
+        self._set_landed_state(MavLandedState.ON_GROUND)
+
+    def update(self, state: VehicleState, battery: BatteryLike, now_s: float) -> Setpoint:
+        """One control step: detect takeoff/landing, run failsafes, fly the mode; the setpoint to track."""
+        if self._state is None:
+            self._yaw_rad = state.attitude_rpy_rad[2]
+        self._state = state
+        self._battery = battery
+        if self._crash_reason is not None:
+            return IDLE
+        self._detect_takeoff_and_landing(state, now_s)
+        self._check_battery(battery, now_s)
+        if self._armed and self._in_air:
+            self._check_fence(state, now_s)
+        if self._armed and self._mode is FlightMode.OFFBOARD:
+            self._check_offboard_loss(now_s)
+        self._phase = _Phase.FLYING
+        setpoint = self._fly(state, now_s) if self._armed else IDLE
+        self._update_landed_state()
+        self._auto_disarm(now_s)
+        self._forward_navigator_events()
+        return setpoint
+
+    # ----------------------------------------------------------------- commands
+
+    def _handlers(self) -> dict[int, Callable[[tuple[float, ...], float, int], CommandOutcome]]:
+        return {
+            MavCmd.COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
+            MavCmd.NAV_TAKEOFF: self._cmd_takeoff,
+            MavCmd.NAV_LAND: self._cmd_land,
+            MavCmd.NAV_RETURN_TO_LAUNCH: self._cmd_rtl,
+            MavCmd.DO_SET_MODE: self._cmd_set_mode,
+            MavCmd.MISSION_START: self._cmd_mission_start,
+            MavCmd.DO_REPOSITION: self._cmd_reposition,
+            MavCmd.DO_CHANGE_SPEED: self._cmd_change_speed,
+            MavCmd.DO_SET_HOME: self._cmd_set_home,
+        }
+
+    def _refuse(self, result: MavResult, text: str) -> CommandOutcome:
+        self._say(MavSeverity.CRITICAL if result is MavResult.DENIED else MavSeverity.WARNING, text)
+        return CommandOutcome(result, text)
+
+    def _cmd_arm_disarm(self, p, now_s, frame) -> CommandOutcome:
+        force = p[1] == ARM_DISARM_FORCE_MAGIC
+        if p[0] == 1.0:
+            return self._arm(force)
+        if p[0] == 0.0:
+            if not self._armed:
+                return CommandOutcome(MavResult.ACCEPTED, "already disarmed")
+            if self._in_air and not force:
+                return self._refuse(MavResult.DENIED, "Disarming denied: not landed")
+            self._disarm("forced in air" if self._in_air else "commanded")
+            return CommandOutcome(MavResult.ACCEPTED)
+        return self._refuse(MavResult.DENIED, f"Arming denied: param1 {p[0]} is neither 0 nor 1")
+
+    def _arm(self, force: bool) -> CommandOutcome:
+        if self._crash_reason is not None:
+            return self._refuse(MavResult.DENIED, f"Arming denied: vehicle crashed ({self._crash_reason})")
+        if self._armed:
+            return CommandOutcome(MavResult.ACCEPTED, "already armed")
+        if self._state is None or self._battery is None:
+            return self._refuse(MavResult.TEMPORARILY_REJECTED, "Arming denied: system not ready")
+        if not force and self._battery.remaining <= self._params.get("BAT_LOW_THR"):
+            return self._refuse(
+                MavResult.DENIED,
+                f"Arming denied: battery low ({self._battery.remaining * 100:.0f}% remaining)",
+            )
+        self._armed = True
+        self._flew_since_arm = self._in_air
+        self._landed_at_s = None
+        self._events.append(Armed())
+        self._say(MavSeverity.INFO, "Armed")
+        return CommandOutcome(MavResult.ACCEPTED)
+
+    def _disarm(self, reason: str) -> None:
+        self._armed = False
+        self._flew_since_arm = False
+        self._events.append(Disarmed(reason))
+        self._say(MavSeverity.INFO, f"Disarmed ({reason})")
+
+    def _not_flyable(self) -> CommandOutcome | None:
+        if self._crash_reason is not None:
+            return self._refuse(MavResult.DENIED, f"Command denied: vehicle crashed ({self._crash_reason})")
+        return None
+
+    def _cmd_takeoff(self, p, now_s, frame) -> CommandOutcome:
+        refusal = self._not_flyable() or self._check_lat_lon(p[4], p[5], "Takeoff")
+        if refusal:
+            return refusal
+        if math.isnan(p[6]):
+            alt_amsl_m = self._home.alt_amsl_m + self._params.get("MIS_TAKEOFF_ALT")
+        else:
+            alt_amsl_m = self._alt_amsl(p[6], frame)
+            if not _finite(alt_amsl_m) or abs(alt_amsl_m) > MAX_ABS_ALT_M:
+                return self._refuse(MavResult.DENIED, f"Takeoff denied: altitude {p[6]} invalid")
+            if alt_amsl_m <= self._home.alt_amsl_m:
+                return self._refuse(
+                    MavResult.DENIED, f"Takeoff denied: altitude {alt_amsl_m:.1f} m AMSL below home"
+                )
+        self._set_mode(FlightMode.AUTO_TAKEOFF)
+        self._takeoff_down_m = self._geo.alt0_m - alt_amsl_m
+        return CommandOutcome(MavResult.ACCEPTED)
+
+    def _cmd_land(self, p, now_s, frame) -> CommandOutcome:
+        refusal = self._not_flyable() or self._check_lat_lon(p[4], p[5], "Land")
+        if refusal:
+            return refusal
+        self._set_mode(FlightMode.AUTO_LAND)
+        if _finite(p[4]) and _finite(p[5]):
+            north_m, east_m, _ = self._geo.ned_from_geodetic(p[4], p[5], self._home.alt_amsl_m)
+            self._land_ne_m = (float(north_m), float(east_m))
+        return CommandOutcome(MavResult.ACCEPTED)
+
+    def _cmd_rtl(self, p, now_s, frame) -> CommandOutcome:
+        refusal = self._not_flyable()
+        if refusal:
+            return refusal
+        self._set_mode(FlightMode.AUTO_RTL)
+        return CommandOutcome(MavResult.ACCEPTED)
+
+    def _cmd_set_mode(self, p, now_s, frame) -> CommandOutcome:
+        if not (_whole(p[0]) and _whole(p[1]) and (_whole(p[2]) or math.isnan(p[2]))):
+            return self._refuse(MavResult.DENIED, f"Mode change denied: bad parameters {p[:3]}")
+        if not int(p[0]) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return self._refuse(MavResult.DENIED, "Mode change denied: only PX4 custom modes are supported")
+        try:
+            mode = FlightMode.from_px4(int(p[1]), 0 if math.isnan(p[2]) else int(p[2]))
+        except UnknownFlightMode as error:
+            return self._refuse(MavResult.DENIED, f"Mode change denied: {error}")
+        return self._request_mode(mode, now_s)
+
+    def _request_mode(self, mode: FlightMode, now_s: float) -> CommandOutcome:
+        refusal = self._not_flyable()
+        if refusal:
+            return refusal
+        if mode is FlightMode.OFFBOARD and not self._offboard_streaming(now_s):
+            return self._refuse(MavResult.TEMPORARILY_REJECTED, "Mode change denied: no offboard setpoints")
+        if mode is FlightMode.AUTO_MISSION and not self._navigator.mission.items:
+            return self._refuse(MavResult.TEMPORARILY_REJECTED, "Mode change denied: no mission uploaded")
+        self._set_mode(mode)
+        return CommandOutcome(MavResult.ACCEPTED)
+
+    def _cmd_mission_start(self, p, now_s, frame) -> CommandOutcome:
+        count = len(self._navigator.mission)
+        if not (math.isnan(p[0]) or (_whole(p[0]) and 0 <= p[0] < max(count, 1))):
+            return self._refuse(MavResult.DENIED, f"Mission start denied: first item {p[0]} invalid")
+        if count and _whole(p[0]) and int(p[0]) != 0:
+            self.set_mission_current(int(p[0]))
+        return self._request_mode(FlightMode.AUTO_MISSION, now_s)
+
+    def _cmd_reposition(self, p, now_s, frame) -> CommandOutcome:
+        refusal = self._not_flyable() or self._check_lat_lon(p[4], p[5], "Reposition")
+        if refusal:
+            return refusal
+        if not (math.isnan(p[0]) or p[0] == -1.0 or 0.0 < p[0] <= MAX_SPEED_M_S):
+            return self._refuse(MavResult.DENIED, f"Reposition denied: speed {p[0]} invalid")
+        if self._state is None or not self._in_air or not self._armed:
+            return self._refuse(MavResult.TEMPORARILY_REJECTED, "Reposition denied: not flying")
+        here = self._state.position_ned_m
+        north_m, east_m = here[0], here[1]
+        if _finite(p[4]) and _finite(p[5]):
+            north, east, _ = self._geo.ned_from_geodetic(p[4], p[5], self._home.alt_amsl_m)
+            north_m, east_m = float(north), float(east)
+        down_m = here[2]
+        if not math.isnan(p[6]):
+            alt_amsl_m = self._alt_amsl(p[6], frame)
+            if not (_finite(alt_amsl_m) and abs(alt_amsl_m) <= MAX_ABS_ALT_M):
+                return self._refuse(MavResult.DENIED, f"Reposition denied: altitude {p[6]} invalid")
+            down_m = self._geo.alt0_m - alt_amsl_m
+        target = (north_m, east_m, down_m)
+        if self._fence is not None and not self._fence.contains(target):
+            return self._refuse(MavResult.DENIED, "Reposition denied: target outside the geofence")
+        speed_m_s = p[0] if _finite(p[0]) and p[0] > 0 else self.cruise_speed_m_s
+        self._set_mode(FlightMode.AUTO_LOITER)
+        self._leg = self._make_leg(here, target, stop=True, speed_xy_m_s=speed_m_s)
+        return CommandOutcome(MavResult.ACCEPTED)
+
+    def _cmd_change_speed(self, p, now_s, frame) -> CommandOutcome:
+        if p[0] not in (0.0, 1.0, 2.0, 3.0):
+            return self._refuse(MavResult.DENIED, f"Speed change denied: speed type {p[0]} invalid")
+        if not (p[1] in (SPEED_NO_CHANGE, SPEED_DEFAULT) or (_finite(p[1]) and 0.0 < p[1] <= MAX_SPEED_M_S)):
+            return self._refuse(MavResult.DENIED, f"Speed change denied: speed {p[1]} invalid")
+        if p[0] in (0.0, 1.0):
+            self._change_speed(p[1])
+        return CommandOutcome(MavResult.ACCEPTED)
+
+    def _cmd_set_home(self, p, now_s, frame) -> CommandOutcome:
+        if p[0] == 1.0:
+            if self._state is None:
+                return self._refuse(MavResult.TEMPORARILY_REJECTED, "Set home denied: position unknown")
+            self._set_home(self._home_at(self._state.position_ned_m))
+            return CommandOutcome(MavResult.ACCEPTED)
+        if p[0] != 0.0:
+            return self._refuse(MavResult.DENIED, f"Set home denied: param1 {p[0]} is neither 0 nor 1")
+        if not (_finite(p[4]) and _finite(p[5]) and _finite(p[6])):
+            return self._refuse(MavResult.DENIED, "Set home denied: lat/lon/alt must be given")
+        refusal = self._check_lat_lon(p[4], p[5], "Set home")
+        alt_amsl_m = self._alt_amsl(p[6], frame)
+        if refusal is None and abs(alt_amsl_m) > MAX_ABS_ALT_M:
+            refusal = self._refuse(MavResult.DENIED, f"Set home denied: altitude {p[6]} invalid")
+        if refusal:
+            return refusal
+        north, east, down = self._geo.ned_from_geodetic(p[4], p[5], alt_amsl_m)
+        self._set_home(self._home_at((float(north), float(east), float(down))))
+        return CommandOutcome(MavResult.ACCEPTED)
+
+    def _check_lat_lon(self, lat_deg: float, lon_deg: float, what: str) -> CommandOutcome | None:
+        """None when lat/lon are both NaN (keep) or both valid; else a DENIED outcome."""
+        if math.isnan(lat_deg) and math.isnan(lon_deg):
+            return None
+        if not (_finite(lat_deg) and _finite(lon_deg) and abs(lat_deg) <= 90.0 and abs(lon_deg) <= 180.0):
+            return self._refuse(MavResult.DENIED, f"{what} denied: lat/lon ({lat_deg}, {lon_deg}) invalid")
+        return None
+
+    def _alt_amsl(self, alt_m: float, frame: int) -> float:
+        return self._home.alt_amsl_m + alt_m if frame in RELATIVE_FRAMES else alt_m
+
+    def _change_speed(self, speed_m_s: float) -> None:
+        if speed_m_s == SPEED_DEFAULT:
+            self._cruise_override_m_s = None
+        elif speed_m_s != SPEED_NO_CHANGE:
+            self._cruise_override_m_s = speed_m_s
+        self._nav_seq = None if self._mode is FlightMode.AUTO_MISSION else self._nav_seq
+
+    def _set_home(self, home: HomePosition) -> None:
+        self._home = home
+        self._events.append(HomeChanged(home))
+
+    def _home_at(self, position_ned_m: Vec3) -> HomePosition:
+        lat, lon, alt = self._geo.geodetic_from_ned(*position_ned_m)
+        return HomePosition(tuple(float(v) for v in position_ned_m), lat, lon, alt)
+
+    # ----------------------------------------------------------------- modes
+
+    def _set_mode(self, mode: FlightMode) -> None:
+        previous = self._mode
+        if previous is FlightMode.AUTO_MISSION and mode is not FlightMode.AUTO_MISSION:
+            self._navigator.pause()
+        self._mode = mode
+        self._reset_plan()
+        if mode is FlightMode.AUTO_MISSION:
+            self._navigator.start()
+        if mode is not previous:
+            self._events.append(ModeChanged(mode, previous))
+        self._forward_navigator_events()
+
+    def _reset_plan(self) -> None:
+        """Forget how the previous mode was flying; the new one plans from where the vehicle is."""
+        self._hold_ned_m: Vec3 | None = None
+        self._leg: Leg | None = None
+        self._takeoff_down_m: float | None = None
+        self._land_ne_m: tuple[float, float] | None = None
+        self._rtl_phase = RtlPhase.CLIMB
+        self._nav_seq: int | None = None
+        self._nav_target: NavTarget | None = None
+        self._mission_takeoff_leg: Leg | None = None
+
+    def _fly(self, state: VehicleState, now_s: float) -> Setpoint:
+        mode = self._mode
+        if mode in HOLD_MODES:
+            return self._fly_hold(state)
+        if mode is FlightMode.AUTO_TAKEOFF:
+            return self._fly_takeoff(state, now_s)
+        if mode is FlightMode.AUTO_LAND:
+            return self._fly_land(state)
+        if mode is FlightMode.AUTO_RTL:
+            return self._fly_rtl(state)
+        if mode is FlightMode.AUTO_MISSION:
+            return self._fly_mission(state, now_s)
+        return self._fly_offboard(state)
+
+    def _fly_hold(self, state: VehicleState) -> Setpoint:
+        if not self._in_air:
+            return IDLE
+        if self._leg is not None:
+            return self._follow(self._leg, state)
+        if self._hold_ned_m is None:
+            self._hold_ned_m = state.position_ned_m
+            self._yaw_rad = state.attitude_rpy_rad[2]
+        return Setpoint(self._hold_ned_m, (0.0, 0.0, 0.0), self._yaw_rad)
+
+    def _fly_takeoff(self, state: VehicleState, now_s: float) -> Setpoint:
+        if self._takeoff_down_m is None:
+            self._takeoff_down_m = self._home.position_ned_m[2] - self._params.get("MIS_TAKEOFF_ALT")
+        if self._leg is None:
+            here = state.position_ned_m
+            self._leg = self._make_leg(
+                here, (here[0], here[1], self._takeoff_down_m), stop=True, takeoff=True
+            )
+        if state.position_ned_m[2] <= self._takeoff_down_m + self._params.get("NAV_MC_ALT_RAD"):
+            end = self._leg.end_ned_m
+            self._set_mode(FlightMode.AUTO_LOITER)
+            self._hold_ned_m = end
+            return Setpoint(end, (0.0, 0.0, 0.0), self._yaw_rad)
+        self._phase = _Phase.TAKEOFF
+        return self._follow(self._leg, state)
+
+    def _fly_land(self, state: VehicleState) -> Setpoint:
+        if not self._in_air:
+            return IDLE
+        here = state.position_ned_m
+        if self._land_ne_m is None:
+            self._land_ne_m = (here[0], here[1])
+        target = (self._land_ne_m[0], self._land_ne_m[1], here[2])
+        if _distance_xy_m(here, target) > LAND_APPROACH_RADIUS_M:
+            if self._leg is None:
+                self._leg = self._make_leg(here, target, stop=True)
+            return self._follow(self._leg, state)
+        return self._descend(state, self._land_ne_m)
+
+    def _descend(self, state: VehicleState, north_east_m: tuple[float, float]) -> Setpoint:
+        """Land straight down at ``north_east_m``, slowing from MPC_Z_VEL_MAX_DN to MPC_LAND_SPEED."""
+        self._phase = _Phase.LANDING
+        high_m, low_m = self._params.get("MPC_LAND_ALT1"), self._params.get("MPC_LAND_ALT2")
+        fast, slow = self._params.get("MPC_Z_VEL_MAX_DN"), self._params.get("MPC_LAND_SPEED")
+        height_m = state.height_above_ground_m
+        if height_m >= high_m:
+            speed = fast
+        elif height_m <= low_m or high_m <= low_m:
+            speed = slow
+        else:
+            speed = slow + (fast - slow) * (height_m - low_m) / (high_m - low_m)
+        return Setpoint((north_east_m[0], north_east_m[1], math.nan), (0.0, 0.0, speed), self._yaw_rad)
+
+    def _fly_rtl(self, state: VehicleState) -> Setpoint:
+        if not self._in_air:
+            return IDLE
+        here = state.position_ned_m
+        home = self._home.position_ned_m
+        if self._rtl_phase is RtlPhase.CLIMB:
+            if self._leg is None:
+                return_down_m = min(here[2], home[2] - self._params.get("RTL_RETURN_ALT"))
+                self._leg = self._make_leg(here, (here[0], here[1], return_down_m), stop=True)
+                self._say(MavSeverity.INFO, "RTL: climbing to return altitude")
+            if here[2] <= self._leg.end_ned_m[2] + self._params.get("NAV_MC_ALT_RAD"):
+                top = self._leg.end_ned_m
+                self._rtl_phase = RtlPhase.RETURN
+                self._leg = self._make_leg(top, (home[0], home[1], top[2]), stop=True)
+            else:
+                return self._follow(self._leg, state)
+        if self._rtl_phase is RtlPhase.RETURN:
+            if _distance_xy_m(here, home) > LAND_APPROACH_RADIUS_M:
+                return self._follow(self._leg, state)
+            self._rtl_phase = RtlPhase.LAND
+            self._say(MavSeverity.INFO, "RTL: landing at home")
+        return self._descend(state, (home[0], home[1]))
+
+    def _fly_offboard(self, state: VehicleState) -> Setpoint:
+        if self._offboard_setpoint is None:
+            return self._fly_hold(state)
+        return self._offboard_setpoint
+
+    def _fly_mission(self, state: VehicleState, now_s: float) -> Setpoint:
+        here = state.position_ned_m
+        target = self._navigator.update(here, now_s, self._nav_context())
+        self._forward_navigator_events()
+        if target is None:
+            return self._fly_hold(state)
+        self._hold_ned_m = None
+        if target.seq != self._nav_seq:
+            self._start_item(target, here)
+        if target.action is NavAction.RTL:
+            return self._fly_rtl(state)
+        if target.action is NavAction.LAND:
+            return self._fly_land(state)
+        if target.action is NavAction.TAKEOFF:
+            self._phase = _Phase.TAKEOFF
+            return self._follow(self._leg, state)
+        if self._mission_takeoff_leg is not None:
+            if here[2] > self._mission_takeoff_leg.end_ned_m[2] + self._params.get("NAV_MC_ALT_RAD"):
+                self._phase = _Phase.TAKEOFF
+                return self._follow(self._mission_takeoff_leg, state)
+            start = self._mission_takeoff_leg.end_ned_m
+            self._mission_takeoff_leg = None
+            self._leg = self._make_leg(start, target.position_ned_m, stop=target.stop)
+        if target.holding:
+            return Setpoint(target.position_ned_m, (0.0, 0.0, 0.0), self._yaw_rad)
+        return self._follow(self._leg, state)
+
+    def _start_item(self, target: NavTarget, here: Vec3) -> None:
+        """A new current item: plan its leg from the previous target (or the vehicle)."""
+        previous = self._nav_target
+        consecutive = previous is not None and previous.seq < target.seq and previous.action is NavAction.GOTO
+        start = previous.position_ned_m if consecutive else here
+        self._nav_seq, self._nav_target = target.seq, target
+        self._leg, self._land_ne_m, self._rtl_phase = None, None, RtlPhase.CLIMB
+        if target.action is NavAction.TAKEOFF:
+            self._leg = self._make_leg(
+                here, (here[0], here[1], target.position_ned_m[2]), stop=True, takeoff=True
+            )
+        elif target.action is NavAction.LAND:
+            self._land_ne_m = (target.position_ned_m[0], target.position_ned_m[1])
+        elif target.action is NavAction.GOTO:
+            self._leg = self._make_leg(start, target.position_ned_m, stop=target.stop)
+            if not self._in_air and self._mission_takeoff_leg is None:
+                climb_down_m = self._home.position_ned_m[2] - self._params.get("MIS_TAKEOFF_ALT")
+                top = (here[0], here[1], min(climb_down_m, target.position_ned_m[2]))
+                self._mission_takeoff_leg = self._make_leg(here, top, stop=True, takeoff=True)
+
+    def _nav_context(self) -> NavContext:
+        return NavContext(
+            geo=self._geo,
+            home_alt_amsl_m=self._home.alt_amsl_m,
+            takeoff_alt_m=self._params.get("MIS_TAKEOFF_ALT"),
+            acceptance_radius_m=self._params.get("NAV_ACC_RAD"),
+            alt_acceptance_m=self._params.get("NAV_MC_ALT_RAD"),
+        )
+
+    def _forward_navigator_events(self) -> None:
+        for event in self._navigator.drain_events():
+            if isinstance(event, SpeedRequested):
+                self._change_speed(event.speed_m_s)
+            else:
+                self._events.append(event)
+            if isinstance(event, MissionCurrentChanged) and event.state is MissionState.COMPLETE:
+                self._say(MavSeverity.INFO, "Mission finished" + (", loitering" if self._in_air else ""))
+
+    # ----------------------------------------------------------------- legs
+
+    def _make_leg(
+        self, start: Vec3, end: Vec3, stop: bool, speed_xy_m_s: float | None = None, takeoff: bool = False
+    ) -> Leg:
+        up_m_s = self._params.get("MPC_TKO_SPEED" if takeoff else "MPC_Z_VEL_MAX_UP")
+        speed = min(speed_xy_m_s or self.cruise_speed_m_s, self._params.get("MPC_XY_VEL_MAX"))
+        return Leg(start, end, speed, up_m_s, self._params.get("MPC_Z_VEL_MAX_DN"), stop)
+
+    def _follow(self, leg: Leg, state: VehicleState) -> Setpoint:
+        """The closest point of the leg to the vehicle, with the along-leg velocity as feed-forward."""
+        start, end, here = leg.start_ned_m, leg.end_ned_m, state.position_ned_m
+        delta = tuple(e - s for s, e in zip(start, end, strict=True))
+        length_m = math.sqrt(sum(d * d for d in delta))
+        if length_m < 1e-6:
+            return Setpoint(end, (0.0, 0.0, 0.0), self._yaw_rad)
+        unit = tuple(d / length_m for d in delta)
+        along_m = sum((h - s) * u for h, s, u in zip(here, start, unit, strict=True))
+        if along_m >= length_m:
+            return Setpoint(end, (0.0, 0.0, 0.0), self._yaw_rad)
+        along_m = max(along_m, 0.0)
+        closest = tuple(s + u * along_m for s, u in zip(start, unit, strict=True))
+        horizontal = math.hypot(unit[0], unit[1])
+        speed = leg.speed_xy_m_s / horizontal if horizontal > 1e-9 else math.inf
+        if unit[2] < -1e-9:
+            speed = min(speed, leg.speed_up_m_s / -unit[2])
+        elif unit[2] > 1e-9:
+            speed = min(speed, leg.speed_down_m_s / unit[2])
+        if leg.stop:
+            speed = min(speed, math.sqrt(2.0 * self._params.get("MPC_ACC_HOR") * (length_m - along_m)))
+        if horizontal * length_m > 1.0:
+            self._yaw_rad = math.atan2(unit[1], unit[0])
+        return Setpoint(closest, tuple(u * speed for u in unit), self._yaw_rad)
+
+    # ----------------------------------------------------------------- detection and failsafes
+
+    def _detect_takeoff_and_landing(self, state: VehicleState, now_s: float) -> None:
+        if not self._in_air:
+            if not state.on_ground and state.height_above_ground_m > TAKEOFF_DETECT_HEIGHT_M:
+                self._in_air = True
+                self._land_candidate_since_s = None
+                self._landed_at_s = None
+                if self._armed:
+                    self._flew_since_arm = True
+                    self._say(MavSeverity.INFO, "Takeoff detected")
+            return
+        vn, ve, vd = state.velocity_ned_m_s
+        near_ground = state.on_ground or state.height_above_ground_m < LAND_DETECT_HEIGHT_M
+        slow = abs(vd) < LAND_DETECT_VERTICAL_M_S and math.hypot(vn, ve) < LAND_DETECT_HORIZONTAL_M_S
+        if not (near_ground and slow):
+            self._land_candidate_since_s = None
+            return
+        if self._land_candidate_since_s is None:
+            self._land_candidate_since_s = now_s
+        if now_s - self._land_candidate_since_s >= LAND_DETECT_TIME_S:
+            self._in_air = False
+            self._landed_at_s = now_s
+            self._say(MavSeverity.INFO, "Landing detected")
+            if (
+                self._mode is FlightMode.AUTO_MISSION
+                and self._nav_target is not None
+                and (self._nav_target.action in (NavAction.LAND, NavAction.RTL))
+            ):
+                self._navigator.complete_current()
+
+    def _update_landed_state(self) -> None:
+        if not self._in_air:
+            self._set_landed_state(MavLandedState.ON_GROUND)
+        elif self._phase is _Phase.TAKEOFF:
+            self._set_landed_state(MavLandedState.TAKEOFF)
+        elif self._phase is _Phase.LANDING:
+            self._set_landed_state(MavLandedState.LANDING)
+        else:
+            self._set_landed_state(MavLandedState.IN_AIR)
+
+    def _set_landed_state(self, landed_state: MavLandedState) -> None:
+        if landed_state is not self._landed_state:
+            self._landed_state = landed_state
+            self._events.append(LandedStateChanged(landed_state))
+
+    def _auto_disarm(self, now_s: float) -> None:
+        if not (self._armed and self._flew_since_arm and not self._in_air and self._landed_at_s is not None):
+            return
+        if now_s - self._landed_at_s >= self._params.get("COM_DISARM_LAND"):
+            self._disarm("auto disarm after landing")
+
+    def _check_battery(self, battery: BatteryLike, now_s: float) -> None:
+        remaining = battery.remaining
+        thresholds = ("BAT_LOW_THR", "BAT_CRIT_THR", "BAT_EMERGEN_THR")
+        stage = sum(1 for name in thresholds if remaining <= self._params.get(name))
+        while self._battery_stage < stage:
+            self._battery_stage += 1
+            self._battery_failsafe(self._battery_stage, remaining)
+
+    def _battery_failsafe(self, stage: int, remaining: float) -> None:
+        level = {1: "Low", 2: "Critical", 3: "Emergency"}[stage]
+        action = self._params.get_int("COM_LOW_BAT_ACT")
+        wanted = {
+            (1, 1): FlightMode.AUTO_RTL,
+            (1, 2): FlightMode.AUTO_LAND,
+            (2, 1): FlightMode.AUTO_LAND,
+            (2, 2): FlightMode.AUTO_LAND,
+            (2, 3): FlightMode.AUTO_RTL,
+            (3, 1): FlightMode.AUTO_LAND,
+            (3, 2): FlightMode.AUTO_LAND,
+            (3, 3): FlightMode.AUTO_LAND,
+        }.get((stage, action))
+        flying = self._armed and self._in_air
+        act = (
+            flying
+            and wanted is not None
+            and self._mode is not FlightMode.AUTO_LAND
+            and self._mode is not wanted
+        )
+        doing = (
+            {FlightMode.AUTO_RTL: ", returning", FlightMode.AUTO_LAND: ", landing"}.get(wanted) if act else ""
+        )
+        severity = (
+            MavSeverity.WARNING
+            if stage == 1
+            else MavSeverity.CRITICAL
+            if stage == 2
+            else MavSeverity.EMERGENCY
+        )
+        self._say(severity, f"{level} battery level ({remaining * 100:.0f}% remaining){doing}")
+        if act:
+            self._set_mode(wanted)
+
+    def _check_fence(self, state: VehicleState, now_s: float) -> None:
+        if self._fence is None:
+            return
+        here = state.position_ned_m
+        if self._fence.contains(here):
+            self._fence_breached = False
+            self._last_inside_ned_m = here
+            return
+        if self._fence_breached:
+            return
+        self._fence_breached = True
+        action = self._params.get_int("GF_ACTION")
+        if action == 0:
+            return
+        response = {
+            2: (FlightMode.AUTO_LOITER, ", holding"),
+            3: (FlightMode.AUTO_RTL, ", returning"),
+            5: (FlightMode.AUTO_LAND, ", landing"),
+        }.get(action)
+        self._say(MavSeverity.CRITICAL, "Geofence violated" + (response[1] if response else ""))
+        if response is None:
+            return
+        self._set_mode(response[0])
+        if response[0] is FlightMode.AUTO_LOITER:
+            self._hold_ned_m = self._last_inside_ned_m or here
+
+    def _offboard_streaming(self, now_s: float) -> bool:
+        return (
+            self._offboard_last_s is not None
+            and 0.0 <= now_s - self._offboard_last_s <= OFFBOARD_STREAM_WINDOW_S
+        )
+
+    def _check_offboard_loss(self, now_s: float) -> None:
+        if self._offboard_last_s is not None and now_s - self._offboard_last_s <= self._params.get(
+            "COM_OF_LOSS_T"
+        ):
+            return
+        action = self._params.get_int("COM_OBL_RC_ACT")
+        mode, doing = {3: (FlightMode.AUTO_RTL, "returning"), 4: (FlightMode.AUTO_LAND, "landing")}.get(
+            action, (FlightMode.AUTO_LOITER, "holding")
+        )
+        self._say(MavSeverity.CRITICAL, f"Offboard setpoints lost, {doing}")
+        self._set_mode(mode)
+
+    def _first_item_outside_fence(self, mission: Mission) -> int | None:
+        if self._fence is None:
+            return None
+        for item in mission.items:
+            if item.has_position:
+                north, east, _ = self._geo.ned_from_geodetic(
+                    item.lat_deg, item.lon_deg, self._home.alt_amsl_m
+                )
+                if not self._fence.contains_xy(north, east):
+                    return item.seq
+        return None
+
+    def _say(self, severity: MavSeverity, text: str) -> None:
+        self._events.append(StatusText(severity, text))
