@@ -34,7 +34,9 @@ def at(north_m: float, east_m: float) -> tuple[int, int]:
 
 def waypoint(seq, north_m, east_m, alt_m=20.0, hold_s=0.0, radius_m=0.0, **fields) -> MissionItem:
     x, y = at(north_m, east_m)
-    return MissionItem(seq, REL, MavCmd.NAV_WAYPOINT, param1=hold_s, param2=radius_m, x=x, y=y, z=alt_m, **fields)
+    return MissionItem(
+        seq, REL, MavCmd.NAV_WAYPOINT, param1=hold_s, param2=radius_m, x=x, y=y, z=alt_m, **fields
+    )
 
 
 def speed(seq, speed_m_s) -> MissionItem:
@@ -72,7 +74,10 @@ def test_supported_items_are_accepted():
         (MissionItem(0, REL, MavCmd.NAV_WAYPOINT, param2=-5.0), MavMissionResult.INVALID_PARAM2),
         (MissionItem(0, REL, MavCmd.NAV_LOITER_TIME, param1=math.nan), MavMissionResult.INVALID_PARAM1),
         (MissionItem(0, 2, MavCmd.DO_CHANGE_SPEED, param1=7.0, param2=5.0), MavMissionResult.INVALID_PARAM1),
-        (MissionItem(0, 2, MavCmd.DO_CHANGE_SPEED, param1=1.0, param2=math.nan), MavMissionResult.INVALID_PARAM2),
+        (
+            MissionItem(0, 2, MavCmd.DO_CHANGE_SPEED, param1=1.0, param2=math.nan),
+            MavMissionResult.INVALID_PARAM2,
+        ),
         (MissionItem(0, 2, MavCmd.DO_CHANGE_SPEED, param1=1.0, param2=0.0), MavMissionResult.INVALID_PARAM2),
     ],
 )
@@ -133,7 +138,9 @@ def test_hold_time_delays_reaching_and_the_altitude_must_match():
 
 
 def test_takeoff_without_altitude_uses_the_default_and_land_waits_for_the_autopilot():
-    mission = Mission.of([MissionItem(0, REL, MavCmd.NAV_TAKEOFF, z=math.nan), MissionItem(1, REL, MavCmd.NAV_LAND)])
+    mission = Mission.of(
+        [MissionItem(0, REL, MavCmd.NAV_TAKEOFF, z=math.nan), MissionItem(1, REL, MavCmd.NAV_LAND)]
+    )
     nav = Navigator(mission)
     nav.start()
     target = nav.update((3.0, 4.0, 0.0), 0.0, CTX)
