@@ -180,6 +180,11 @@ def agent_tiles_selector(team: str, agent_id: str) -> str:
     return f"{team_prefix(team)}/map/{validate_agent_id(agent_id)}/**"
 
 
+def agent_selector(team: str, agent_id: int) -> str:
+    """The state and intent of one agent: its second queryable."""
+    return f"{team_prefix(team)}/agent/{validate_agent_id(agent_id)}/*"
+
+
 def msg_key(team: str, receiver: int | None) -> str:
     """``msg/<receiver>``, or ``msg/all`` for the whole team when ``receiver`` is None."""
     part = BROADCAST if receiver is None else validate_agent_id(receiver, "receiver")

@@ -18,10 +18,12 @@ merges on Zenoh's threads and make every reader lock. The only state shared with
 threads is the traffic counters and the snapshot of the latest published tiles that the
 queryable serves; each has its own small lock.
 
-Late joiners. Each agent declares a queryable on ``map/<id>/**`` answering with the latest
-publication of each of its tiles; a link that opens, or sees a teammate's token appear, asks
-``map/<id>/**`` (all queryables, no consolidation) and merges the replies like any tile — the
-evidence store is idempotent, so overlaps with live samples cost nothing. zenoh-ext's
+Late joiners. Each agent declares queryables on ``map/<id>/**`` and ``agent/<id>/*`` answering
+with the latest publication of each of its tiles, its state and its intent; a link that opens
+asks ``map/*/*``, ``agent/*/state`` and ``agent/*/intent``, and one that sees a teammate's token
+appear asks that teammate's keys (all queryables, no consolidation). Replies are applied like
+samples — the evidence store is idempotent and states/intents are ordered by sim time, so
+overlaps with live samples cost nothing. zenoh-ext's
 ``AdvancedPublisher`` with a cache does the same job per key, but one publisher (and one
 liveliness token) per tile key is hundreds per agent, and the API is marked unstable in
 zenoh-python 1.10; the queryable is one declaration per agent on the stable API.
@@ -177,7 +179,7 @@ class TeamLink:
         self._inbox: queue.Queue = queue.Queue(maxsize=config.inbox_limit)
         self._traffic = _Traffic()
         self._served_lock = threading.Lock()
-        self._served: dict[tuple[int, int], bytes] = {}
+        self._served: dict[str, tuple[KeyClass, bytes]] = {}  # key -> latest own payload, for late joiners
         self._drop_lock = threading.Lock()
         self._drops: dict[str, int] = {reason.value: 0 for reason in DropReason}
         self._drop_logged_at: dict[DropReason, float] = {}
@@ -216,10 +218,10 @@ class TeamLink:
             )
             declare(self._state_pub)
             declare(self._intent_pub)
-            declare(session.declare_queryable(protocol.agent_tiles_selector(team, own), self._handle_query,
-                                              complete=True))
+            for selector in (protocol.agent_tiles_selector(team, own), protocol.agent_selector(team, own)):
+                declare(session.declare_queryable(selector, self._handle_query, complete=True))
             declare(liveliness.declare_token(protocol.alive_key(team, own)))
-        self._ask_tiles(f"{protocol.team_prefix(cfg.team)}/map/**")
+        self._catch_up(self._selectors.map, self._selectors.state, self._selectors.intent)
         return self
 
     def close(self) -> None:
@@ -247,12 +249,14 @@ class TeamLink:
 
     def publish_state(self, state: AgentState) -> None:
         payload = self._own(state).encode()
+        self._serve(str(self._state_pub.key_expr), KeyClass.STATE, payload)
         self._state_pub.put(payload)
         self._traffic.add(KeyClass.STATE, "tx", len(payload))
 
     def publish_intent(self, intent: Intent) -> None:
         """Inform the team of our allocation (or, with ``goal_xy_m`` None, of its release)."""
         payload = self._own(intent).encode()
+        self._serve(str(self._intent_pub.key_expr), KeyClass.INTENT, payload)
         self._intent_pub.put(payload)
         self._traffic.add(KeyClass.INTENT, "tx", len(payload))
 
@@ -287,10 +291,13 @@ class TeamLink:
             if tile.source_id != own:
                 raise TeamLinkError(f"tile of source {tile.source_id} is not ours ({own})")
             key = protocol.tile_key(team, own, tile.tile_x, tile.tile_y)
-            with self._served_lock:
-                self._served[(tile.tile_x, tile.tile_y)] = publication.payload
+            self._serve(key, KeyClass.MAP, publication.payload)
             self._session.put(key, publication.payload, congestion_control=zenoh.CongestionControl.BLOCK)
             self._traffic.add(KeyClass.MAP, "tx", len(publication.payload))
+
+    def _serve(self, key: str, key_class: KeyClass, payload: bytes) -> None:
+        with self._served_lock:
+            self._served[key] = (key_class, payload)
 
     def _own(self, message):
         self._require_open()
@@ -326,18 +333,23 @@ class TeamLink:
         self._enqueue((kind, str(sample.key_expr), b""))
 
     def _handle_query(self, query: zenoh.Query) -> None:
-        team, own = self.config.team, self.config.agent_id
+        """Answer a late joiner with the latest own payload of every key its selector matches."""
         with self._served_lock:
             served = list(self._served.items())
-        for (tile_x, tile_y), payload in served:
-            query.reply(protocol.tile_key(team, own, tile_x, tile_y), payload)
-            self._traffic.add(KeyClass.MAP, "tx", len(payload))
+        wanted = query.key_expr
+        for key, (key_class, payload) in served:
+            if wanted.intersects(key):
+                query.reply(key, payload)
+                self._traffic.add(key_class, "tx", len(payload))
 
-    def _ask_tiles(self, selector: str) -> None:
-        self._session.get(
-            selector, self._handle_reply, target=zenoh.QueryTarget.ALL,
-            consolidation=zenoh.ConsolidationMode.NONE, timeout=self.config.catch_up_timeout_s,
-        )
+    def _catch_up(self, *selectors: str) -> None:
+        """Ask every matching queryable for its current payloads; replies arrive like samples."""
+        for selector in selectors:
+            self._session.get(
+                selector, self._handle_reply, target=zenoh.QueryTarget.ALL,
+                consolidation=zenoh.ConsolidationMode.NONE, timeout=self.config.catch_up_timeout_s,
+                allowed_destination=zenoh.Locality.REMOTE,
+            )
 
     # ---------------------------------------------------------------------------- the owner's thread
 
@@ -375,6 +387,8 @@ class TeamLink:
             return self._apply_membership(kind, key)
         if key.key_class is KeyClass.ALIVE:
             raise ProtocolError(DropReason.BAD_KEY, "key", "alive keys carry no samples")
+        if key.key_class is not KeyClass.MSG and key.agent_id == self.config.agent_id:
+            return None  # our own key: only an impostor publishes there, and we know our own picture
         self._traffic.add(key.key_class, "rx", len(payload))
         if key.key_class is KeyClass.MAP:
             tile = protocol.decode_tile_sample(key, payload)
@@ -406,7 +420,9 @@ class TeamLink:
                 return None
             self.members.add(agent_id)
             if self._session is not None:
-                self._ask_tiles(protocol.agent_tiles_selector(self.config.team, agent_id))
+                team = self.config.team
+                self._catch_up(protocol.agent_tiles_selector(team, agent_id),
+                               protocol.agent_selector(team, agent_id))
             return agent_id
         self._departed.add(agent_id)
         self.allocations.pop(agent_id, None)

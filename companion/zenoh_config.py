@@ -65,7 +65,13 @@ class ZenohSettings:
     lease_ms: int = DEFAULT_LEASE_MS
 
     def __post_init__(self) -> None:
-        ZenohMode(self.mode)
+        try:
+            object.__setattr__(self, "mode", ZenohMode(self.mode))
+        except ValueError:
+            modes = [m.value for m in ZenohMode]
+            raise ZenohConfigError(f"mode: {self.mode!r} is not one of {modes}") from None
+        object.__setattr__(self, "connect", tuple(self.connect))
+        object.__setattr__(self, "listen", tuple(self.listen))
         for endpoint in self.connect:
             validate_endpoint(endpoint, "connect")
         for endpoint in self.listen:
@@ -76,6 +82,11 @@ class ZenohSettings:
             raise ZenohConfigError("listen: a router needs an endpoint to listen on")
         if not isinstance(self.lease_ms, int) or not 100 <= self.lease_ms <= 600_000:
             raise ZenohConfigError(f"lease_ms: {self.lease_ms!r} outside [100, 600000]")
+
+    def as_dict(self) -> dict:
+        """JSON-able fields, to hand the settings to a child process; ``ZenohSettings(**d)`` inverts it."""
+        return {"mode": self.mode.value, "connect": list(self.connect), "listen": list(self.listen),
+                "multicast_scouting": self.multicast_scouting, "lease_ms": self.lease_ms}
 
     def to_config(self) -> zenoh.Config:
         """The ``zenoh.Config`` these settings describe."""
