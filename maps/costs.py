@@ -1,0 +1,159 @@
+"""Cost maps for safe paths: the thesis' smoothed-probability costs and our obstacle-inflation costs.
+
+A cost map is a float64 ``(rows, cols)`` array of per-cell cost factors (dimensionless, ≥ 1 where
+finite); ``np.inf`` marks a forbidden cell. Moving between neighbouring cells costs the step length
+in metres times the mean factor of the two cells (``maps.search``), so a map of ones gives plain
+path length in metres.
+
+Two models:
+
+- **Thesis** (sections 2.4.6, 4.1.2, 4.1.3): the occupancy probability is smoothed with the 1-2-1
+  kernel of eq. 2.4 (eq. 2.5/2.6 at the borders) over rows and columns, ``convolve`` times, and the
+  cell cost is ``1 + sensitivity × p``. As written nothing is forbidden: with sensitivity 1 a path
+  cuts through the edge of an obstacle (Figure 4.2), with 100 it goes around (4.3), and smoothing
+  pushes it away from walls (4.4). Kept to compare against, by default with known occupied cells
+  forbidden (``forbid_occupied``).
+- **Inflation** (our default): the distance from each cell to the nearest occupied cell
+  (``cv2.distanceTransform``) forbids every cell closer than the safety radius (vehicle + margin)
+  and adds a cost that decays exponentially beyond it, so paths keep clear of walls by a distance
+  in metres rather than by an iteration count whose reach depends on cell size. Unknown cells are
+  traversable at a settable factor or forbidden.
+
+The rejected alternative, treating every non-free cell as a wall and planning on a binary grid,
+gives paths that graze obstacles and cannot trade a short risky route for a longer safe one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from maps.grid import CellState, GridSpec
+
+
+@dataclass(frozen=True)
+class InflationParams:
+    """Our default cost model.
+
+    ``safety_radius_m``: cells whose centre is closer than this to an occupied cell's centre are
+    forbidden (vehicle radius + margin). ``falloff_gain`` and ``falloff_m``: beyond the radius a cell
+    costs ``1 + falloff_gain · exp(-(d - safety_radius_m) / falloff_m)``. ``unknown_cost``: the
+    factor of an unknown cell, or ``None`` to forbid unknown cells.
+    """
+
+    safety_radius_m: float = 2.0
+    falloff_gain: float = 4.0
+    falloff_m: float = 3.0
+    unknown_cost: float | None = 1.5
+
+    def __post_init__(self) -> None:
+        if self.safety_radius_m < 0 or self.falloff_gain < 0 or self.falloff_m <= 0:
+            raise ValueError(f"bad inflation parameters: {self}")
+        if self.unknown_cost is not None and self.unknown_cost < 1.0:
+            raise ValueError(f"unknown_cost must be >= 1 (a cost factor), got {self.unknown_cost}")
+
+
+@dataclass(frozen=True)
+class ThesisCostParams:
+    """The thesis' model: ``sensitivity`` scales p (4.1.2), ``convolve`` counts smoothing passes (4.1.3).
+
+    ``forbid_occupied``: our safety net on top of the thesis — known occupied cells are forbidden,
+    since soft costs alone let a path cross a wall whenever the detour costs more (with sensitivity
+    100 and a 2-cell wall, a detour of about 120 m). Off, the model is the thesis' as written.
+    """
+
+    sensitivity: float = 100.0
+    convolve: int = 3
+    forbid_occupied: bool = True
+
+    def __post_init__(self) -> None:
+        if self.sensitivity < 0 or self.convolve < 0:
+            raise ValueError(f"bad thesis cost parameters: {self}")
+
+
+def smooth_probability(probability: np.ndarray, passes: int) -> np.ndarray:
+    """Apply eq. 2.4–2.6 along rows, then columns, ``passes`` times; float64 ``(rows, cols)`` out.
+
+    Interior cells get ¼·left + ½·self + ¼·right; the first and last cell of each line get
+    ⅔·self + ⅓·neighbour, as the thesis writes it. Lines shorter than two cells are left as they are.
+    """
+    smoothed = np.array(probability, dtype=np.float64, copy=True)
+    for _ in range(passes):
+        for axis in (1, 0):
+            smoothed = _smooth_along(smoothed, axis)
+    return smoothed
+
+
+def _smooth_along(values: np.ndarray, axis: int) -> np.ndarray:
+    line = np.moveaxis(values, axis, -1)
+    if line.shape[-1] < 2:
+        return values
+    out = np.empty_like(line)
+    out[..., 1:-1] = 0.25 * line[..., :-2] + 0.5 * line[..., 1:-1] + 0.25 * line[..., 2:]
+    out[..., 0] = (2.0 / 3.0) * line[..., 0] + (1.0 / 3.0) * line[..., 1]
+    out[..., -1] = (1.0 / 3.0) * line[..., -2] + (2.0 / 3.0) * line[..., -1]
+    return np.moveaxis(out, -1, axis)
+
+
+def thesis_cost(
+    probability: np.ndarray, params: ThesisCostParams, states: np.ndarray | None = None
+) -> np.ndarray:
+    """Cost factors ``1 + sensitivity · smoothed p`` (float64), thesis 4.1.
+
+    With ``params.forbid_occupied`` and ``states`` given, OCCUPIED cells are forbidden (``inf``).
+    """
+    smoothed = smooth_probability(probability, params.convolve)
+    cost = 1.0 + params.sensitivity * np.clip(smoothed, 0.0, 1.0)
+    if params.forbid_occupied and states is not None:
+        cost[states == CellState.OCCUPIED] = np.inf
+    return cost
+
+
+def obstacle_distance_m(states: np.ndarray, spec: GridSpec) -> np.ndarray:
+    """Euclidean distance [m] from each cell centre to the nearest occupied cell centre (float32).
+
+    With no occupied cell at all, every distance is ``inf``.
+    """
+    occupied = states == CellState.OCCUPIED
+    if not occupied.any():
+        return np.full(states.shape, np.inf, dtype=np.float32)
+    not_occupied = np.where(occupied, 0, 255).astype(np.uint8)
+    distance_cells = cv2.distanceTransform(not_occupied, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return distance_cells * np.float32(spec.resolution_m)
+
+
+def inflation_cost(states: np.ndarray, spec: GridSpec, params: InflationParams) -> np.ndarray:
+    """Cost factors from obstacle distance (float64; ``inf`` = forbidden), our default model."""
+    distance_m = obstacle_distance_m(states, spec).astype(np.float64)
+    beyond_m = distance_m - params.safety_radius_m
+    with np.errstate(over="ignore"):
+        cost = 1.0 + params.falloff_gain * np.exp(-np.maximum(beyond_m, 0.0) / params.falloff_m)
+    cost[distance_m < params.safety_radius_m] = np.inf
+    cost[states == CellState.OCCUPIED] = np.inf
+    unknown = states == CellState.UNKNOWN
+    if params.unknown_cost is None:
+        cost[unknown] = np.inf
+    else:
+        cost[unknown] = np.maximum(cost[unknown], params.unknown_cost)
+    return cost
+
+
+def release_start(
+    cost: np.ndarray, states: np.ndarray, start_rc: tuple[int, int], escape_cost: float
+) -> np.ndarray:
+    """A copy of ``cost`` in which a vehicle standing in a forbidden margin can leave it.
+
+    A new wall seen close by can put the vehicle inside the safety radius. The connected patch of
+    forbidden but not occupied cells around it then gets the finite ``escape_cost`` factor, so the
+    search finds the shortest way out; every other forbidden cell stays forbidden.
+    """
+    row, col = start_rc
+    if np.isfinite(cost[row, col]) or states[row, col] == CellState.OCCUPIED:
+        return cost
+    margin = (~np.isfinite(cost)) & (states != CellState.OCCUPIED)
+    _, labels = cv2.connectedComponents(margin.astype(np.uint8), connectivity=8)
+    released = cost.copy()
+    released[labels == labels[row, col]] = escape_cost
+    return released

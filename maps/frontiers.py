@@ -1,0 +1,215 @@
+"""Frontiers: free cells next to unknown ones, grouped into pieces a UAV can go and look at.
+
+Frontier cells (thesis 2.4.9.1, Yamauchi 1998) are FREE cells with an UNKNOWN 8-neighbour. They are
+grouped into regions by 8-connected components (``cv2.connectedComponentsWithStats``), and a long
+region is cut into pieces about ``piece_width_m`` wide (square bins over the grid), so that several
+UAVs can share one long frontier instead of starving behind the first one that claims it. Each
+piece gets a goal — its reachable cell nearest its centroid, reachable meaning a finite cost in the
+vehicle's Dijkstra field — the path cost to that goal, and an expected information gain (thesis
+2.4.8): the weighted count of unknown cells a sweep from the goal would see, by casting rays to the
+sensor range that stop at occupied cells (or, cheaper, every cell of the disk).
+
+The thesis treats every frontier cell as a candidate waypoint and runs A* to each; grouping and one
+Dijkstra (``maps.search.cost_to_all``) replace that. The rejected alternative, one goal per whole
+region at its centroid, sends every UAV to the same place and often to a cell that is not free.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numba
+import numpy as np
+
+from maps.grid import CellState, GridSpec
+from maps.search import CostField
+
+_EIGHT_NEIGHBOURS = np.ones((3, 3), dtype=np.uint8)
+
+
+@dataclass(frozen=True)
+class Frontier:
+    """One frontier piece: ``size_cells`` frontier cells of region ``region`` around ``centroid_rc``.
+
+    ``goal_rc`` is where to fly (a reachable frontier cell), ``goal_xy_m`` its world centre,
+    ``path_cost_m`` the Dijkstra cost to it, ``distance_m`` the straight distance from the vehicle,
+    ``gain_cells`` the expected number of unknown cells seen there and ``unclaimed_gain_cells`` the
+    same count weighted by what teammates' claims leave of each cell (see ``expected_gain``).
+    """
+
+    region: int
+    size_cells: int
+    centroid_rc: tuple[float, float]
+    goal_rc: tuple[int, int]
+    goal_xy_m: tuple[float, float]
+    path_cost_m: float
+    distance_m: float
+    gain_cells: float
+    unclaimed_gain_cells: float
+
+
+def frontier_mask(states: np.ndarray) -> np.ndarray:
+    """Bool ``(rows, cols)``: FREE cells with at least one UNKNOWN 8-neighbour."""
+    unknown = (states == CellState.UNKNOWN).astype(np.uint8)
+    near_unknown = cv2.dilate(unknown, _EIGHT_NEIGHBOURS) > 0
+    return near_unknown & (states == CellState.FREE)
+
+
+@numba.njit(cache=True)
+def _ray_gain(occupied, unknown, weight, goals, radius_cells, rays):
+    rows, cols = occupied.shape
+    stamp = np.full((rows, cols), -1, dtype=np.int64)
+    gains = np.zeros(goals.shape[0])
+    weighted = np.zeros(goals.shape[0])
+    for g in range(goals.shape[0]):
+        r0 = goals[g, 0] + 0.5
+        c0 = goals[g, 1] + 0.5
+        for k in range(rays):
+            angle = 2.0 * math.pi * k / rays
+            dr = math.sin(angle) * 0.5
+            dc = math.cos(angle) * 0.5
+            for s in range(1, int(2.0 * radius_cells) + 1):
+                r = math.floor(r0 + s * dr)
+                c = math.floor(c0 + s * dc)
+                if r < 0 or r >= rows or c < 0 or c >= cols or occupied[r, c]:
+                    break
+                if stamp[r, c] != g and unknown[r, c]:
+                    stamp[r, c] = g
+                    gains[g] += 1.0
+                    weighted[g] += weight[r, c]
+    return gains, weighted
+
+
+@numba.njit(cache=True)
+def _disk_gain(unknown, weight, goals, radius_cells):
+    rows, cols = weight.shape
+    reach = int(radius_cells)
+    gains = np.zeros(goals.shape[0])
+    weighted = np.zeros(goals.shape[0])
+    for g in range(goals.shape[0]):
+        for r in range(max(0, goals[g, 0] - reach), min(rows, goals[g, 0] + reach + 1)):
+            for c in range(max(0, goals[g, 1] - reach), min(cols, goals[g, 1] + reach + 1)):
+                inside = (r - goals[g, 0]) ** 2 + (c - goals[g, 1]) ** 2 <= radius_cells * radius_cells
+                if inside and unknown[r, c]:
+                    gains[g] += 1.0
+                    weighted[g] += weight[r, c]
+    return gains, weighted
+
+
+def expected_gain(
+    states: np.ndarray,
+    goals_rc: np.ndarray,
+    spec: GridSpec,
+    sensor_range_m: float,
+    weight: np.ndarray | None = None,
+    line_of_sight: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Expected information gain of a sweep at each goal: ``(unknown cells seen, weighted sum)``.
+
+    Both float64 ``(n,)``. ``weight`` (float ``(rows, cols)``, default all ones) says what each
+    unknown cell is worth to this agent. With ``line_of_sight`` a cell counts only if a ray from the
+    goal reaches it before an occupied cell; without, the whole disk of ``sensor_range_m`` counts.
+    """
+    goals = np.ascontiguousarray(np.asarray(goals_rc, dtype=np.int64).reshape(-1, 2))
+    unknown = np.ascontiguousarray(states == CellState.UNKNOWN)
+    if weight is None:
+        weight = np.ones(states.shape)
+    weight = np.ascontiguousarray(weight, dtype=np.float64)
+    radius_cells = sensor_range_m / spec.resolution_m
+    if not line_of_sight:
+        return _disk_gain(unknown, weight, goals, radius_cells)
+    rays = max(16, math.ceil(2.0 * math.pi * radius_cells))
+    occupied = np.ascontiguousarray(states == CellState.OCCUPIED)
+    return _ray_gain(occupied, unknown, weight, goals, radius_cells, rays)
+
+
+def frontier_pieces(
+    states: np.ndarray,
+    spec: GridSpec,
+    field: CostField,
+    piece_width_m: float | None,
+) -> list[tuple[int, int, tuple[float, float], tuple[int, int]]]:
+    """Group frontier cells into pieces and pick each piece's goal.
+
+    Returns ``(region, size_cells, centroid_rc, goal_rc)`` per piece that has a reachable cell,
+    in piece order. ``piece_width_m=None`` keeps regions whole.
+    """
+    mask = frontier_mask(states)
+    count, labels, _, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    if count <= 1:
+        return []
+    rows_idx, cols_idx = np.nonzero(mask)
+    region = labels[rows_idx, cols_idx].astype(np.int64)
+    if piece_width_m is None:
+        key = region
+    else:
+        bin_cells = max(1, round(piece_width_m / spec.resolution_m))
+        bins_per_row = spec.cols // bin_cells + 1
+        bin_index = (rows_idx // bin_cells) * bins_per_row + cols_idx // bin_cells
+        key = region * (bins_per_row * (spec.rows // bin_cells + 1)) + bin_index
+    _, piece, sizes = np.unique(key, return_inverse=True, return_counts=True)
+    centroid_r = np.bincount(piece, weights=rows_idx) / sizes
+    centroid_c = np.bincount(piece, weights=cols_idx) / sizes
+    to_centroid = np.hypot(rows_idx - centroid_r[piece], cols_idx - centroid_c[piece])
+    to_centroid[~np.isfinite(field.cost_m[rows_idx, cols_idx])] = np.inf
+    order = np.lexsort((to_centroid, piece))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = piece[order][1:] != piece[order][:-1]
+    pieces = []
+    for cell in order[first]:
+        if not np.isfinite(to_centroid[cell]):
+            continue
+        p = piece[cell]
+        pieces.append(
+            (
+                int(region[cell]),
+                int(sizes[p]),
+                (float(centroid_r[p]), float(centroid_c[p])),
+                (int(rows_idx[cell]), int(cols_idx[cell])),
+            )
+        )
+    return pieces
+
+
+def detect_frontiers(
+    states: np.ndarray,
+    spec: GridSpec,
+    field: CostField,
+    sensor_range_m: float,
+    piece_width_m: float | None = None,
+    weight: np.ndarray | None = None,
+    line_of_sight: bool = True,
+) -> list[Frontier]:
+    """Every reachable frontier piece with its goal, cost, distance and expected gain.
+
+    ``field`` is the Dijkstra field from the vehicle (``maps.search.cost_to_all``); its start is the
+    vehicle's cell. ``weight`` (from ``maps.allocation.gain_weight``) discounts cells teammates will
+    see; it sets ``unclaimed_gain_cells`` while ``gain_cells`` counts every unknown cell seen.
+    """
+    pieces = frontier_pieces(states, spec, field, piece_width_m)
+    if not pieces:
+        return []
+    goals = np.array([goal for _, _, _, goal in pieces], dtype=np.int64)
+    gains, unclaimed = expected_gain(states, goals, spec, sensor_range_m, weight, line_of_sight)
+    start_r, start_c = field.start_rc
+    frontiers = []
+    for (region, size, centroid, goal), gain, free_gain in zip(pieces, gains, unclaimed, strict=True):
+        frontiers.append(
+            Frontier(
+                region=region,
+                size_cells=size,
+                centroid_rc=centroid,
+                goal_rc=goal,
+                goal_xy_m=(
+                    spec.origin_xy_m[0] + (goal[1] + 0.5) * spec.resolution_m,
+                    spec.origin_xy_m[1] + (goal[0] + 0.5) * spec.resolution_m,
+                ),
+                path_cost_m=float(field.cost_m[goal]),
+                distance_m=math.hypot(goal[0] - start_r, goal[1] - start_c) * spec.resolution_m,
+                gain_cells=float(gain),
+                unclaimed_gain_cells=float(free_gain),
+            )
+        )
+    return frontiers

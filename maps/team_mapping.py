@@ -1,0 +1,210 @@
+"""The team mapping algorithm of thesis 4.3 as one pure decision: map + claims in, where to go out.
+
+Each call runs the loop body of 4.3 once — list the frontiers, filter them by teammates' claims,
+select one, plan the path — and returns a ``Decision`` the caller (the companion's mapping
+context) acts on: fly the waypoints and announce the claim, or handle starvation (4.3.1) or the
+end of the map. It keeps no state between calls: the caller passes its own standing claim back in
+with the teammates' ones, and re-decides when it reaches the goal or the map changes enough.
+
+Our defaults differ from the thesis' in each step, every thesis choice stays one parameter away
+(``MappingParams.thesis()``):
+
+| step | thesis | ours (default) |
+|---|---|---|
+| costs | smoothed probability × sensitivity | obstacle distance: forbidden margin + decaying cost |
+| frontiers | every frontier point | regions cut into sensor-wide pieces, goal reachable |
+| selection | greedy (nearest) or lowest cost (A* per frontier) | utility = gain − λ·cost from one Dijkstra |
+| allocation | drop frontiers near claims | discount gain near claims; conflicts by cost, id |
+| path | A* cells | Dijkstra tree, simplified to collision-free waypoints |
+
+DONE means no reachable frontier with a useful gain is left for anyone (claims do not matter);
+STARVED means there are some, but teammates hold them all.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from maps import allocation as alloc
+from maps.allocation import Allocation, AllocationMode
+from maps.costs import InflationParams, ThesisCostParams, inflation_cost, release_start, thesis_cost
+from maps.frontiers import Frontier, detect_frontiers
+from maps.grid import GridSpec
+from maps.paths import cell_centres_xy_m, cell_of_xy, simplify_path
+from maps.search import cost_to_all
+
+
+class Selection(Enum):
+    """How to pick among the candidate frontiers (thesis 4.2.1 and Burgard et al. 2005)."""
+
+    GREEDY = "greedy"
+    LOWEST_COST = "lowest_cost"
+    UTILITY = "utility"
+
+
+class CostModel(Enum):
+    """Which cost map to plan on (``maps.costs``)."""
+
+    THESIS = "thesis"
+    INFLATION = "inflation"
+
+
+class Status(Enum):
+    """What the decision says to do."""
+
+    GO = "go"
+    STARVED = "starved"
+    DONE = "done"
+
+
+@dataclass(frozen=True)
+class MappingParams:
+    """Everything the decision can be tuned with; units in the names.
+
+    ``utility_lambda_m2_per_m``: map area [m²] one metre of path cost is worth (utility selection).
+    ``min_gain_cells``: a frontier whose sweep would see fewer unknown cells is not worth a flight.
+    ``gain_discount``: share of a cell's worth removed when a teammate's claim covers it (ours).
+    ``estimation_factor``: the thesis' over/under-estimation of the claim radius (thesis filter).
+    ``piece_width_m``: frontier piece width, ``None`` = the sensor range; ``whole_regions`` keeps
+    regions unsplit as the thesis does. ``escape_cost``: cost factor to leave a safety margin the
+    vehicle is already in.
+    """
+
+    selection: Selection = Selection.UTILITY
+    allocation: AllocationMode = AllocationMode.OURS
+    cost_model: CostModel = CostModel.INFLATION
+    inflation: InflationParams = field(default_factory=InflationParams)
+    thesis_costs: ThesisCostParams = field(default_factory=ThesisCostParams)
+    sensor_range_m: float = 30.0
+    piece_width_m: float | None = None
+    whole_regions: bool = False
+    line_of_sight_gain: bool = True
+    min_gain_cells: float = 3.0
+    utility_lambda_m2_per_m: float = 2.0
+    gain_discount: float = 1.0
+    estimation_factor: float = 1.0
+    lease_ms: int = 60_000
+    escape_cost: float = 50.0
+    path_tolerance: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.sensor_range_m <= 0 or self.lease_ms <= 0 or not 0.0 <= self.gain_discount <= 1.0:
+            raise ValueError(f"bad mapping parameters: {self}")
+
+    @classmethod
+    def thesis(cls, **overrides) -> MappingParams:
+        """The thesis' configuration (chapter 5 experiments): greedy, sensor-based allocation, 4.1 costs."""
+        settings = {
+            "selection": Selection.GREEDY,
+            "allocation": AllocationMode.THESIS,
+            "cost_model": CostModel.THESIS,
+            "whole_regions": True,
+            "line_of_sight_gain": False,
+        }
+        settings.update(overrides)
+        return cls(**settings)
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The outcome of one ``decide`` call.
+
+    With ``status`` GO: ``goal_xy_m``, ``waypoints_xy_m`` (world x, y [m], after the start, ending
+    at the goal), ``allocation`` to announce and the chosen ``frontier``. With STARVED or DONE those
+    are empty and ``reason`` says why.
+    """
+
+    status: Status
+    reason: str
+    goal_xy_m: tuple[float, float] | None = None
+    waypoints_xy_m: tuple[tuple[float, float], ...] = ()
+    allocation: Allocation | None = None
+    frontier: Frontier | None = None
+
+
+def cost_map(
+    states: np.ndarray, probability: np.ndarray | None, spec: GridSpec, params: MappingParams
+) -> np.ndarray:
+    """The cost map ``params`` asks for (float64 ``(rows, cols)``, ``inf`` forbidden)."""
+    if params.cost_model is CostModel.INFLATION:
+        return inflation_cost(states, spec, params.inflation)
+    if probability is None:
+        raise ValueError("the thesis cost model needs the occupancy probability array")
+    return thesis_cost(probability, params.thesis_costs, states)
+
+
+def _select(candidates: list[Frontier], params: MappingParams, resolution_m: float) -> Frontier:
+    cell_area_m2 = resolution_m * resolution_m
+    if params.selection is Selection.GREEDY:
+        return min(candidates, key=lambda f: (f.distance_m, f.goal_rc))
+    if params.selection is Selection.LOWEST_COST:
+        return min(candidates, key=lambda f: (f.path_cost_m, f.goal_rc))
+    return max(
+        candidates,
+        key=lambda f: (
+            f.unclaimed_gain_cells * cell_area_m2 - params.utility_lambda_m2_per_m * f.path_cost_m,
+            tuple(-v for v in f.goal_rc),
+        ),
+    )
+
+
+def decide(
+    states: np.ndarray,
+    probability: np.ndarray | None,
+    spec: GridSpec,
+    own_xy_m: tuple[float, float],
+    own_id: int,
+    allocations: list[Allocation],
+    params: MappingParams,
+    now_ms: int,
+) -> Decision:
+    """One pass of the team algorithm for the UAV ``own_id`` at world ``own_xy_m`` [m], sim time ``now_ms``.
+
+    ``states``: uint8 ``CellState`` ``(rows, cols)``; ``probability``: float occupancy probability,
+    needed only by the thesis cost model. ``allocations``: the claims heard (own included; expired
+    ones are ignored). Raises ``paths.OutsideGridError`` if the UAV is off the grid.
+    """
+    start_rc = cell_of_xy(own_xy_m, spec)
+    cost = release_start(cost_map(states, probability, spec, params), states, start_rc, params.escape_cost)
+    field_ = cost_to_all(cost, spec, start_rc)
+    own, teammates = alloc.split_allocations(allocations, own_id, now_ms)
+    claims = alloc.winning_claims(own, teammates)
+    weight = None
+    if params.allocation is AllocationMode.OURS and claims:
+        weight = alloc.gain_weight(claims, spec, params.gain_discount)
+    piece_width_m = None if params.whole_regions else (params.piece_width_m or params.sensor_range_m)
+    frontiers = detect_frontiers(
+        states, spec, field_, params.sensor_range_m, piece_width_m, weight, params.line_of_sight_gain
+    )
+    useful = [f for f in frontiers if f.gain_cells >= params.min_gain_cells]
+    if not useful:
+        return Decision(Status.DONE, f"no reachable frontier left ({len(frontiers)} without useful gain)")
+    if params.allocation is AllocationMode.THESIS:
+        candidates = alloc.thesis_filter(useful, teammates, params.estimation_factor)
+    else:
+        candidates = [f for f in useful if f.unclaimed_gain_cells >= params.min_gain_cells]
+    if not candidates:
+        holders = sorted({claim.agent_id for claim in teammates})
+        reason = f"all {len(useful)} reachable frontiers are claimed by agents {holders}"
+        return Decision(Status.STARVED, reason)
+    chosen = _select(candidates, params, spec.resolution_m)
+    path_rc = simplify_path(field_.path_to(chosen.goal_rc), cost, states, spec, params.path_tolerance)
+    waypoints = cell_centres_xy_m(path_rc[1:] if len(path_rc) > 1 else path_rc, spec)
+    claim = Allocation(
+        agent_id=own_id,
+        goal_xy_m=chosen.goal_xy_m,
+        radius_m=params.sensor_range_m,
+        lease_expiry_ms=now_ms + params.lease_ms,
+        path_cost_m=chosen.path_cost_m,
+    )
+    return Decision(
+        Status.GO,
+        f"{params.selection.value} pick of {len(candidates)} frontiers",
+        goal_xy_m=chosen.goal_xy_m,
+        waypoints_xy_m=tuple((float(x), float(y)) for x, y in waypoints),
+        allocation=claim,
+        frontier=chosen,
+    )

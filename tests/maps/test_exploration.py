@@ -1,0 +1,157 @@
+"""Headless exploration: a ray-cast sweep on a known grid, driven by ``decide``, maps the reachable area.
+
+The world is a building of 4 × 4 rooms joined by doors, with one closed room no UAV can enter. The
+belief is one shared state grid (a perfect merge); UAVs fly their waypoints at a fixed speed and
+sweep every tick.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from maps.grid import CellState, GridSpec
+from maps.paths import polyline_clear
+from maps.team_mapping import MappingParams, Status, decide
+
+SIZE = 160
+RANGE_M = 20.0
+SPEED_CELLS_PER_TICK = 4.0
+TICK_MS = 1000
+REPLAN_EVERY_TICKS = 6
+BASE_XY_M = (12.5, 12.5)
+PROBABILITY_OF_STATE = np.array([0.5, 0.1, 0.9], dtype=np.float32)  # indexed by CellState
+
+
+def building() -> np.ndarray:
+    """Bool ``(SIZE, SIZE)`` ground truth: True = occupied."""
+    world = np.zeros((SIZE, SIZE), dtype=bool)
+    world[[0, -1], :] = True
+    world[:, [0, -1]] = True
+    step = SIZE // 4
+    for k in range(1, 4):
+        world[k * step - 1 : k * step + 1, :] = True
+        world[:, k * step - 1 : k * step + 1] = True
+    for i in range(4):
+        for k in range(1, 4):
+            door = i * step + step // 2
+            world[k * step - 1 : k * step + 1, door - 4 : door + 4] = False
+            world[door - 4 : door + 4, k * step - 1 : k * step + 1] = False
+    world[70:90, 110:130] = True  # a pillar block
+    world[112:128, 22:30] = True
+    pocket = np.zeros_like(world)
+    pocket[100:116, 100:116] = True
+    world |= pocket & ~np.pad(np.ones((12, 12), bool), ((102, SIZE - 114), (102, SIZE - 114)))
+    return world
+
+
+def reachable_cells(world: np.ndarray) -> np.ndarray:
+    """Free cells connected to the base, plus the occupied cells touching them."""
+    free = (~world).astype(np.uint8)
+    _, labels = cv2.connectedComponents(free, connectivity=8)
+    base = labels[int(BASE_XY_M[1]), int(BASE_XY_M[0])]
+    reach = labels == base
+    touching = cv2.dilate(reach.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    return reach | (touching & world)
+
+
+def sweep(belief: np.ndarray, world: np.ndarray, xy_m: tuple[float, float]) -> None:
+    """Mark what a 360° range sweep from ``xy_m`` sees: free along each ray, occupied at its hit."""
+    angles = np.linspace(0.0, 2 * math.pi, 240, endpoint=False)
+    steps = np.arange(0.0, RANGE_M, 0.25)
+    cols = np.floor(xy_m[0] + np.outer(np.cos(angles), steps)).astype(int)
+    rows = np.floor(xy_m[1] + np.outer(np.sin(angles), steps)).astype(int)
+    np.clip(rows, 0, SIZE - 1, out=rows)
+    np.clip(cols, 0, SIZE - 1, out=cols)
+    hit = world[rows, cols]
+    first_hit = np.where(hit.any(axis=1), hit.argmax(axis=1), steps.size)
+    seen = np.arange(steps.size)[None, :] < first_hit[:, None]
+    belief[rows[seen], cols[seen]] = CellState.FREE
+    has_hit = first_hit < steps.size
+    ray = np.nonzero(has_hit)[0]
+    belief[rows[ray, first_hit[ray]], cols[ray, first_hit[ray]]] = CellState.OCCUPIED
+
+
+def advance(xy_m, waypoints, distance):
+    """Move along ``waypoints`` by ``distance`` cells; returns the new position and remaining waypoints."""
+    x, y = xy_m
+    remaining = list(waypoints)
+    while remaining and distance > 0:
+        wx, wy = remaining[0]
+        gap = math.hypot(wx - x, wy - y)
+        if gap <= distance:
+            x, y = wx, wy
+            distance -= gap
+            remaining.pop(0)
+        else:
+            x += (wx - x) * distance / gap
+            y += (wy - y) * distance / gap
+            distance = 0
+    return (x, y), remaining
+
+
+def explore(agents: int, params: MappingParams, max_ticks: int = 1500) -> tuple[int, float, np.ndarray]:
+    """Run the team until every UAV says DONE; returns ``(ticks, coverage, belief)``."""
+    world = building()
+    spec = GridSpec(SIZE, SIZE, 1.0)
+    belief = np.zeros((SIZE, SIZE), dtype=np.uint8)
+    positions = [(BASE_XY_M[0] + 3 * i, BASE_XY_M[1]) for i in range(agents)]
+    plans: list[list[tuple[float, float]]] = [[] for _ in range(agents)]
+    claims = {}
+    done = [False] * agents
+    for xy in positions:
+        sweep(belief, world, xy)
+    for tick in range(max_ticks):
+        now_ms = tick * TICK_MS
+        for i in range(agents):
+            positions[i], plans[i] = advance(positions[i], plans[i], SPEED_CELLS_PER_TICK)
+            sweep(belief, world, positions[i])
+            assert not world[int(positions[i][1]), int(positions[i][0])], f"agent {i} flew into a wall"
+        blocked = belief == CellState.OCCUPIED
+        for i in range(agents):
+            route_clear = polyline_clear(blocked, spec, [positions[i], *plans[i]])
+            if plans[i] and route_clear and tick % REPLAN_EVERY_TICKS:
+                continue
+            probability = PROBABILITY_OF_STATE[belief]
+            heard = list(claims.values())
+            decision = decide(belief, probability, spec, positions[i], i, heard, params, now_ms)
+            done[i] = decision.status is Status.DONE
+            if decision.status is Status.GO:
+                plans[i] = list(decision.waypoints_xy_m)
+                claims[i] = decision.allocation
+            else:
+                claims.pop(i, None)
+        if all(done):
+            reach = reachable_cells(world)
+            coverage = float(np.mean(belief[reach] != CellState.UNKNOWN))
+            return tick, coverage, belief
+    raise AssertionError(f"{agents} agents did not finish in {max_ticks} ticks")
+
+
+PARAMS = MappingParams(sensor_range_m=RANGE_M)
+
+
+@pytest.fixture(scope="module")
+def solo():
+    return explore(1, PARAMS)
+
+
+def test_one_agent_maps_the_reachable_area(solo):
+    ticks, coverage, belief = solo
+    assert coverage >= 0.99, f"coverage {coverage:.4f} after {ticks} ticks"
+    assert np.all(belief[104:112, 104:112] == CellState.UNKNOWN), "the closed room cannot have been seen"
+
+
+def test_three_agents_are_at_least_twice_as_fast(solo):
+    solo_ticks, _, _ = solo
+    team_ticks, coverage, _ = explore(3, PARAMS)
+    assert coverage >= 0.99
+    assert solo_ticks >= 2.0 * team_ticks, f"1 agent {solo_ticks} ticks, 3 agents {team_ticks}"
+
+
+def test_thesis_configuration_also_maps_the_area():
+    ticks, coverage, _ = explore(3, MappingParams.thesis(sensor_range_m=RANGE_M))
+    assert coverage >= 0.99, f"thesis coverage {coverage:.4f} after {ticks} ticks"

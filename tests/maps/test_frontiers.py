@@ -1,0 +1,85 @@
+"""Frontier cells, pieces, reachable goals and expected gain on hand-built grids."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from maps.frontiers import detect_frontiers, expected_gain, frontier_mask
+from maps.grid import CellState, GridSpec
+from maps.search import cost_to_all
+
+U, F, W = CellState.UNKNOWN, CellState.FREE, CellState.OCCUPIED  # W: wall
+
+
+def open_field(states: np.ndarray, spec: GridSpec, start_rc: tuple[int, int]):
+    cost = np.where(states == W, np.inf, np.where(states == U, 2.0, 1.0))
+    return cost_to_all(cost, spec, start_rc)
+
+
+def test_frontier_cells_are_free_cells_touching_unknown():
+    states = np.array([[F, F, F, U], [F, W, F, U], [F, F, F, F]], dtype=np.uint8)
+    expected = np.array([[0, 0, 1, 0], [0, 0, 1, 0], [0, 0, 1, 1]], dtype=bool)
+    assert np.array_equal(frontier_mask(states), expected)
+
+
+def test_two_separate_frontiers_are_two_regions_with_reachable_goals():
+    states = np.full((20, 40), F, dtype=np.uint8)
+    states[:, :3] = U
+    states[:, 37:] = U
+    spec = GridSpec(20, 40, 1.0)
+    frontiers = detect_frontiers(states, spec, open_field(states, spec, (10, 20)), sensor_range_m=5.0)
+    assert len(frontiers) == 2 and {f.region for f in frontiers} == {1, 2}
+    for frontier in frontiers:
+        assert frontier_mask(states)[frontier.goal_rc]
+        assert frontier.size_cells == 20
+        dr, dc = abs(frontier.goal_rc[0] - 10), abs(frontier.goal_rc[1] - 20)
+        assert frontier.path_cost_m == pytest.approx(max(dr, dc) + (np.sqrt(2) - 1) * min(dr, dc))
+        assert frontier.gain_cells > 0
+
+
+def test_long_frontiers_are_cut_into_sensor_wide_pieces():
+    states = np.full((60, 20), F, dtype=np.uint8)
+    states[:, :2] = U
+    spec = GridSpec(60, 20, 1.0)
+    field = open_field(states, spec, (30, 10))
+    whole = detect_frontiers(states, spec, field, sensor_range_m=10.0, piece_width_m=None)
+    pieces = detect_frontiers(states, spec, field, sensor_range_m=10.0, piece_width_m=10.0)
+    assert len(whole) == 1 and len(pieces) == 6
+    assert sum(p.size_cells for p in pieces) == whole[0].size_cells == 60
+    assert len({p.goal_rc for p in pieces}) == 6
+
+
+def test_a_frontier_inside_a_closed_pocket_is_not_a_candidate():
+    states = np.full((30, 30), F, dtype=np.uint8)
+    states[10:20, 10:20] = W
+    states[12:18, 12:18] = F
+    states[14:16, 14:16] = U  # seen free cells around an unknown core, behind walls
+    states[:, 28:] = U
+    spec = GridSpec(30, 30, 1.0)
+    frontiers = detect_frontiers(states, spec, open_field(states, spec, (2, 2)), sensor_range_m=5.0)
+    assert len(frontiers) == 1
+    assert frontiers[0].goal_rc[1] == 27
+
+
+def test_gain_with_line_of_sight_stops_at_walls():
+    states = np.full((41, 41), U, dtype=np.uint8)
+    states[20, 20] = F
+    spec = GridSpec(41, 41, 1.0)
+    open_gain, _ = expected_gain(states, [(20, 20)], spec, sensor_range_m=10.0)
+    disk_gain, _ = expected_gain(states, [(20, 20)], spec, 10.0, line_of_sight=False)
+    assert disk_gain[0] == pytest.approx(np.pi * 100, rel=0.05)
+    assert open_gain[0] == pytest.approx(disk_gain[0], rel=0.1)
+    states[:, 22] = W
+    walled, _ = expected_gain(states, [(20, 20)], spec, sensor_range_m=10.0)
+    assert walled[0] < 0.65 * open_gain[0]
+
+
+def test_weights_discount_gain():
+    states = np.full((21, 21), U, dtype=np.uint8)
+    spec = GridSpec(21, 21, 1.0)
+    weight = np.ones((21, 21))
+    weight[:, 10:] = 0.0
+    gain, weighted = expected_gain(states, [(10, 10)], spec, 8.0, weight, line_of_sight=False)
+    assert weighted[0] == pytest.approx(np.sum(np.hypot(*np.mgrid[-8:9, -8:0]) <= 8.0))
+    assert gain[0] > weighted[0]
