@@ -1,0 +1,478 @@
+"""MAVLink 2 over UDP for one vehicle: PX4 SITL's socket layout, datagram-safe decoding.
+
+Each vehicle has two links, as PX4 SITL has two MAVLink instances: the *companion* link
+sends to 127.0.0.1:companion_base+i, the *gcs* link to 127.0.0.1:gcs_port, each from a socket
+of its own bound to an ephemeral port (``local_port`` 0) or a given one. A client answers to
+the source address of what it received, so the ground stations of all vehicles can share one
+port and still reach each vehicle's own socket; every address that sends us valid MAVLink
+becomes a peer of that link and receives its telemetry too ("answers whoever talks to it").
+
+Decoding is per datagram, not per stream: a UDP datagram holds whole packets, so a
+truncated or corrupt one is dropped alone. pymavlink's streaming ``parse_buffer`` was
+rejected because a truncated packet leaves bytes in its buffer that swallow the next good
+packet (measured). Every rejected input is counted in ``InputCounters``; nothing raises.
+
+pymavlink comes in through ``mavlink_convert``, which sets ``MAVLINK20=1`` before importing
+it, in the ``common`` dialect (it has OBSTACLE_DISTANCE).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import socket
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from sitl import mavlink_convert as convert
+from sitl.autopilot import Armed, Disarmed, HomeChanged, ModeChanged, StatusText
+from sitl.energy import BatteryState
+from sitl.mav_enums import FlightMode
+from sitl.mavlink_convert import GeoScale, WireValueError, mavlink
+from sitl.mission import MissionCurrentChanged, MissionItemReached
+from sitl.mission_protocol import MissionProtocol
+from sitl.param_protocol import ParamProtocol
+from sitl.params import ParamSet
+from sitl.state import Vec3, VehicleState
+from sitl.telemetry import HEARTBEAT_WALL_PERIOD_S, Stream, TelemetrySchedule, WallTimer
+
+Address = tuple[str, int]
+
+MAX_PEERS_PER_LINK = 8  # a link keeps answering this many distinct clients
+DATAGRAM_MAX_BYTES = 65535
+_V1_MARKER, _V2_MARKER = 0xFE, 0xFD
+_V1_OVERHEAD, _V2_OVERHEAD = 8, 12  # header + checksum
+_SIGNATURE_BYTES = 13
+
+
+@dataclass
+class InputCounters:
+    """What a vehicle received and dropped: garbage is counted, never raised."""
+
+    packets: int = 0
+    bad_bytes: int = 0  # bytes that were not the start of a packet
+    bad_packets: int = 0  # truncated, bad CRC, bad length
+    unknown_ids: int = 0  # valid framing, message id not in the dialect
+    wrong_target: int = 0  # addressed to another system or component
+    unhandled: int = 0  # valid messages this autopilot does not act on
+    rejected: int = 0  # handled but refused (bad field values)
+
+
+def new_mavlink(system_id: int, component_id: int) -> mavlink.MAVLink:
+    """A pymavlink encoder/decoder for one vehicle (MAVLink 2, common dialect)."""
+    mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+    mav.robust_parsing = True
+    return mav
+
+
+def decode_datagram(
+    mav: mavlink.MAVLink, data: bytes, counters: InputCounters
+) -> list[mavlink.MAVLink_message]:
+    """Every well-formed packet of one UDP datagram; the rest is counted and dropped."""
+    messages: list[mavlink.MAVLink_message] = []
+    i, size = 0, len(data)
+    while i < size:
+        marker = data[i]
+        if marker == _V2_MARKER and i + 3 <= size:
+            total = data[i + 1] + _V2_OVERHEAD + (_SIGNATURE_BYTES if data[i + 2] & 1 else 0)
+        elif marker == _V1_MARKER and i + 2 <= size:
+            total = data[i + 1] + _V1_OVERHEAD
+        else:
+            counters.bad_bytes += 1
+            i += 1
+            continue
+        if i + total > size:
+            counters.bad_packets += 1
+            return messages
+        try:
+            message = mav.decode(bytearray(data[i : i + total]))
+        except (mavlink.MAVError, ValueError, TypeError, IndexError, UnicodeDecodeError):
+            counters.bad_packets += 1
+            i += 1  # resynchronise on the next marker
+            continue
+        i += total
+        if isinstance(message, mavlink.MAVLink_unknown):
+            counters.unknown_ids += 1
+            continue
+        counters.packets += 1
+        messages.append(message)
+    return messages
+
+
+class UdpLink:
+    """One MAVLink link: our own UDP socket, a default peer, and the peers that talked to us."""
+
+    def __init__(self, name: str, host: str, default_peer: Address, local_port: int = 0) -> None:
+        self.name = name
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.sock.bind((host, local_port))
+        self.sock.setblocking(False)
+        self.local_address: Address = self.sock.getsockname()
+        self.peers: list[Address] = [default_peer]
+        self.send_errors = 0
+
+    def learn_peer(self, address: Address) -> None:
+        """Answer ``address`` from now on (it sent us valid MAVLink)."""
+        if address not in self.peers and len(self.peers) < MAX_PEERS_PER_LINK:
+            self.peers.append(address)
+
+    def send(self, data: bytes) -> None:
+        """To every peer; a peer with no listener is not an error worth more than a count."""
+        for peer in self.peers:
+            try:
+                self.sock.sendto(data, peer)
+            except OSError:
+                self.send_errors += 1
+
+    def send_to(self, data: bytes, address: Address) -> None:
+        try:
+            self.sock.sendto(data, address)
+        except OSError:
+            self.send_errors += 1
+
+    def receive(self) -> list[tuple[bytes, Address]]:
+        """Every datagram waiting on the socket (non-blocking)."""
+        datagrams: list[tuple[bytes, Address]] = []
+        while True:
+            try:
+                datagrams.append(self.sock.recvfrom(DATAGRAM_MAX_BYTES))
+            except (BlockingIOError, InterruptedError):
+                return datagrams
+            except OSError:
+                self.send_errors += 1  # ICMP "port unreachable" surfacing on recv
+                return datagrams
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class TelemetrySource(Protocol):
+    """What the endpoint reads about its vehicle when it publishes (the world's vehicle slot)."""
+
+    state: VehicleState
+    battery: BatteryState
+    throttle: float  # mean ESC command, 0..1
+    sweep_m: np.ndarray | None  # latest range sweep (72,), metres, inf = no hit
+    range_min_m: float
+    range_max_m: float
+
+
+@dataclass
+class _Link:
+    link: UdpLink
+    schedule: TelemetrySchedule
+
+
+# Commands the endpoint answers itself (telemetry and mission bookkeeping); the rest go to the autopilot.
+_CMD_SET_MESSAGE_INTERVAL = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+_CMD_GET_MESSAGE_INTERVAL = mavlink.MAV_CMD_GET_MESSAGE_INTERVAL
+_CMD_REQUEST_MESSAGE = mavlink.MAV_CMD_REQUEST_MESSAGE
+_CMD_REQUEST_CAPABILITIES = mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
+_CMD_GET_HOME_POSITION = mavlink.MAV_CMD_GET_HOME_POSITION
+_CMD_DO_SET_MISSION_CURRENT = mavlink.MAV_CMD_DO_SET_MISSION_CURRENT
+_GLOBAL_FRAMES = {
+    mavlink.MAV_FRAME_GLOBAL,
+    mavlink.MAV_FRAME_GLOBAL_INT,
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+}
+# A broken handler (a bug, not bad input) must not take the world down: these are caught, counted, logged.
+_HANDLER_ERRORS = (ValueError, ArithmeticError, TypeError, KeyError, IndexError, AttributeError)
+
+log = logging.getLogger(__name__)
+
+
+class VehicleEndpoint:
+    """One vehicle's MAVLink face: decodes and dispatches what arrives, publishes what is due.
+
+    ``links[0]`` is the companion link, ``links[1]`` the ground-station link; each has its own
+    telemetry schedule. Handlers are named ``handle_<message>``; the mission and parameter
+    protocols live in their own modules and are dispatched from the same table.
+    """
+
+    def __init__(
+        self,
+        system_id: int,
+        links: list[tuple[UdpLink, TelemetrySchedule]],
+        autopilot,
+        params: ParamSet,
+        geo: GeoScale,
+        origin_ned_m: Vec3,
+        epoch_unix_s: float,
+        on_param_change: Callable[[str, float], None],
+    ) -> None:
+        self.system_id = system_id
+        self.mav = new_mavlink(system_id, mavlink.MAV_COMP_ID_AUTOPILOT1)
+        self.counters = InputCounters()
+        self.links = [_Link(link, schedule) for link, schedule in links]
+        self._autopilot = autopilot
+        self._geo = geo
+        self._origin_ned_m = origin_ned_m
+        self._epoch_unix_s = epoch_unix_s
+        self._heartbeat = WallTimer(HEARTBEAT_WALL_PERIOD_S)
+        self._now_s = 0.0
+        self._source: TelemetrySource | None = None
+        self.missions = MissionProtocol(self.mav, autopilot, self.statustext)
+        self.params = ParamProtocol(self.mav, params, self.broadcast, self.statustext, on_param_change)
+        self._handlers: dict[str, Callable] = {
+            "HEARTBEAT": self.handle_heartbeat,
+            "COMMAND_LONG": self.handle_command_long,
+            "COMMAND_INT": self.handle_command_int,
+            "SET_POSITION_TARGET_LOCAL_NED": self.handle_set_position_target_local_ned,
+            "SET_POSITION_TARGET_GLOBAL_INT": self.handle_set_position_target_global_int,
+            "TIMESYNC": self.handle_timesync,
+            "FILE_TRANSFER_PROTOCOL": self.handle_file_transfer_protocol,
+        }
+        for name, handler in self.missions.handlers.items():
+            self._handlers[name] = self._mission_handler(handler)
+        for name, handler in self.params.handlers.items():
+            self._handlers[name] = self._param_handler(handler)
+        self._encoders: dict[Stream, Callable[[TelemetrySource, float], mavlink.MAVLink_message | None]] = {
+            Stream.HEARTBEAT: lambda src, now_s: self._heartbeat_message(),
+            Stream.SYS_STATUS: lambda src, now_s: convert.sys_status(self.mav, src.battery),
+            Stream.SYSTEM_TIME: lambda src, now_s: convert.system_time(self.mav, self._epoch_unix_s, now_s),
+            Stream.GPS_RAW_INT: lambda src, now_s: convert.gps_raw_int(self.mav, self._geo, now_s, src.state),
+            Stream.ATTITUDE: lambda src, now_s: convert.attitude(self.mav, now_s, src.state),
+            Stream.ATTITUDE_QUATERNION: lambda src, now_s: convert.attitude_quaternion(
+                self.mav, now_s, src.state
+            ),
+            Stream.LOCAL_POSITION_NED: lambda src, now_s: convert.local_position_ned(
+                self.mav, now_s, src.state, self._origin_ned_m
+            ),
+            Stream.GLOBAL_POSITION_INT: lambda src, now_s: convert.global_position_int(
+                self.mav, self._geo, now_s, src.state, self._home_ned_m()[2]
+            ),
+            Stream.MISSION_CURRENT: lambda src, now_s: self._mission_current_message(),
+            Stream.VFR_HUD: lambda src, now_s: convert.vfr_hud(self.mav, self._geo, src.state, src.throttle),
+            Stream.BATTERY_STATUS: lambda src, now_s: convert.battery_status(self.mav, src.battery),
+            Stream.AUTOPILOT_VERSION: lambda src, now_s: convert.autopilot_version(self.mav, self.system_id),
+            Stream.HOME_POSITION: lambda src, now_s: convert.home_position(
+                self.mav, self._geo, now_s, self._home_ned_m(), self._origin_ned_m
+            ),
+            Stream.EXTENDED_SYS_STATE: lambda src, now_s: convert.extended_sys_state(
+                self.mav, self._autopilot.landed_state
+            ),
+            Stream.OBSTACLE_DISTANCE: self._obstacle_distance_message,
+        }
+
+    # ---- output -------------------------------------------------------------------------
+
+    def broadcast(self, message: mavlink.MAVLink_message) -> None:
+        """To every peer of every link."""
+        data = message.pack(self.mav)
+        for entry in self.links:
+            entry.link.send(data)
+
+    def statustext(self, severity: int, text: str) -> None:
+        self.broadcast(convert.statustext(self.mav, severity, text))
+
+    def publish(self, source: TelemetrySource, now_s: float, wall_s: float) -> None:
+        """Heartbeat (wall time), autopilot events, then every stream due on each link (sim time)."""
+        self._now_s = now_s
+        self._source = source
+        if self._heartbeat.due(wall_s):
+            self.broadcast(self._heartbeat_message())
+        for event in self._autopilot.drain_events():
+            self._publish_event(event)
+        packed: dict[Stream, bytes] = {}
+        for entry in self.links:
+            for stream in entry.schedule.due(now_s):
+                data = packed.get(stream)
+                if data is None:
+                    message = self._encoders[stream](source, now_s)
+                    if message is None:
+                        continue
+                    data = packed[stream] = message.pack(self.mav)
+                entry.link.send(data)
+        self.missions.tick(wall_s)
+
+    def _publish_event(self, event) -> None:
+        if isinstance(event, StatusText):
+            self.statustext(int(event.severity), event.text)
+        elif isinstance(event, MissionItemReached):
+            self.broadcast(convert.mission_item_reached(self.mav, event.seq))
+        elif isinstance(event, MissionCurrentChanged):
+            self.broadcast(self._mission_current_message())
+        elif isinstance(event, HomeChanged):
+            self.broadcast(self._encoders[Stream.HOME_POSITION](self._source, self._now_s))
+        elif isinstance(event, ModeChanged | Armed | Disarmed):
+            self.broadcast(self._heartbeat_message())  # clients see the change without a heartbeat's wait
+
+    def _heartbeat_message(self) -> mavlink.MAVLink_message:
+        ap = self._autopilot
+        return convert.heartbeat(self.mav, ap.mode, ap.armed, ap.system_status)
+
+    def _mission_current_message(self) -> mavlink.MAVLink_message:
+        ap = self._autopilot
+        return convert.mission_current(
+            self.mav,
+            ap.mission_current,
+            len(ap.mission),
+            ap.mission_state,
+            ap.mode == FlightMode.AUTO_MISSION,
+        )
+
+    def _obstacle_distance_message(self, source: TelemetrySource, now_s: float):
+        if source.sweep_m is None:
+            return None
+        return convert.obstacle_distance(
+            self.mav, now_s, source.sweep_m, source.range_min_m, source.range_max_m
+        )
+
+    def _home_ned_m(self) -> Vec3:
+        return self._autopilot.home.position_ned_m
+
+    # ---- input --------------------------------------------------------------------------
+
+    def receive(self, entry_index: int, now_s: float, wall_s: float) -> None:
+        """Decode and dispatch every datagram waiting on one link."""
+        self._now_s = now_s
+        entry = self.links[entry_index]
+        for data, address in entry.link.receive():
+            for message in decode_datagram(self.mav, data, self.counters):
+                self._dispatch(message, entry, address, wall_s)
+
+    def _dispatch(self, msg: mavlink.MAVLink_message, entry: _Link, address: Address, wall_s: float) -> None:
+        if msg.get_srcSystem() == self.system_id:
+            self.counters.unhandled += 1  # our own packets looped back
+            return
+        entry.link.learn_peer(address)
+        target_system = getattr(msg, "target_system", 0)
+        target_component = getattr(msg, "target_component", 0)
+        if target_system not in (0, self.system_id) or target_component not in (
+            0,
+            mavlink.MAV_COMP_ID_AUTOPILOT1,
+        ):
+            self.counters.wrong_target += 1
+            return
+        handler = self._handlers.get(msg.get_type())
+        if handler is None:
+            self.counters.unhandled += 1
+            return
+        peer = (address, msg.get_srcSystem(), msg.get_srcComponent())
+        link, mav = entry.link, self.mav
+
+        def send(message: mavlink.MAVLink_message) -> None:
+            link.send_to(message.pack(mav), address)
+
+        try:
+            handled = handler(msg, peer, send, entry, wall_s)
+        except WireValueError as error:
+            log.debug("vehicle %d: %s", self.system_id, error)
+            handled = False
+        except _HANDLER_ERRORS:
+            log.exception("vehicle %d: handling %s failed", self.system_id, msg.get_type())
+            handled = False
+        if handled is False:
+            self.counters.rejected += 1
+
+    def _mission_handler(self, handler):
+        def handle(msg, peer, send, entry, wall_s):
+            handler(msg, peer, send, wall_s)
+
+        return handle
+
+    def _param_handler(self, handler):
+        def handle(msg, peer, send, entry, wall_s):
+            return handler(msg, send)
+
+        return handle
+
+    def handle_heartbeat(self, msg, peer, send, entry, wall_s) -> bool:
+        return True  # a peer's heartbeat only makes it a peer (done in _dispatch)
+
+    def handle_timesync(self, msg, peer, send, entry, wall_s) -> bool:
+        reply = convert.timesync_reply(self.mav, msg, self._now_s)
+        if reply is not None:
+            send(reply)
+        return True
+
+    def handle_file_transfer_protocol(self, msg, peer, send, entry, wall_s) -> bool:
+        """No MAVFTP here: NAK at once, so MAVProxy falls back to the parameter protocol."""
+        send(convert.ftp_nak(self.mav, msg, peer[1], peer[2]))
+        return True
+
+    def handle_set_position_target_local_ned(self, msg, peer, send, entry, wall_s) -> bool:
+        state = self._source.state if self._source is not None else None
+        if state is None:
+            return False
+        setpoint = convert.setpoint_from_local_ned(msg, self._origin_ned_m, state)
+        self._autopilot.offboard_setpoint(setpoint, self._now_s)
+        return True
+
+    def handle_set_position_target_global_int(self, msg, peer, send, entry, wall_s) -> bool:
+        setpoint = convert.setpoint_from_global_int(msg, self._geo, self._home_ned_m()[2])
+        self._autopilot.offboard_setpoint(setpoint, self._now_s)
+        return True
+
+    def handle_command_long(self, msg, peer, send, entry, wall_s) -> bool:
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        return self._command(int(msg.command), params, mavlink.MAV_FRAME_GLOBAL, peer, send, entry)
+
+    def handle_command_int(self, msg, peer, send, entry, wall_s) -> bool:
+        """COMMAND_INT -> COMMAND_LONG semantics: x/y [1e-7 deg] to degrees for global frames."""
+        x, y = float(msg.x), float(msg.y)
+        if msg.frame in _GLOBAL_FRAMES:
+            x, y = x * 1e-7, y * 1e-7
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
+        return self._command(int(msg.command), params, int(msg.frame), peer, send, entry)
+
+    def _command(self, command: int, params: tuple[float, ...], frame: int, peer, send, entry: _Link) -> bool:
+        replies: list[mavlink.MAVLink_message] = []
+        result = self._telemetry_command(command, params, replies, entry)
+        if result is None:
+            outcome = self._autopilot.handle_command(command, params, self._now_s, frame)
+            result = int(outcome.result)
+        send(convert.command_ack(self.mav, command, result, peer[1], peer[2]))
+        for reply in replies:
+            send(reply)
+        return result == mavlink.MAV_RESULT_ACCEPTED
+
+    def _telemetry_command(
+        self, command: int, params: tuple[float, ...], replies: list[mavlink.MAVLink_message], entry: _Link
+    ) -> int | None:
+        """The commands about telemetry and mission bookkeeping (their answers, sent after the
+        ACK, go to ``replies``); None: the autopilot's to answer."""
+        if command == _CMD_SET_MESSAGE_INTERVAL:
+            if not (math.isfinite(params[0]) and math.isfinite(params[1])):
+                return mavlink.MAV_RESULT_DENIED
+            ok = entry.schedule.set_interval_us(int(params[0]), params[1], self._now_s)
+            return mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_UNSUPPORTED
+        if command == _CMD_GET_MESSAGE_INTERVAL:
+            if not math.isfinite(params[0]) or int(params[0]) not in Stream._value2member_map_:
+                return mavlink.MAV_RESULT_UNSUPPORTED
+            stream = Stream(int(params[0]))
+            period_s = entry.schedule.period_s(stream) if stream in self._encoders else math.inf
+            interval_us = -1 if math.isinf(period_s) else int(period_s * 1e6)
+            replies.append(self.mav.message_interval_encode(int(stream), interval_us))
+            return mavlink.MAV_RESULT_ACCEPTED
+        if command in (_CMD_REQUEST_MESSAGE, _CMD_REQUEST_CAPABILITIES, _CMD_GET_HOME_POSITION):
+            if command == _CMD_REQUEST_CAPABILITIES:
+                msg_id = int(Stream.AUTOPILOT_VERSION)
+            elif command == _CMD_GET_HOME_POSITION:
+                msg_id = int(Stream.HOME_POSITION)
+            elif math.isfinite(params[0]):
+                msg_id = int(params[0])
+            else:
+                return mavlink.MAV_RESULT_DENIED
+            if msg_id not in Stream._value2member_map_ or self._source is None:
+                return mavlink.MAV_RESULT_UNSUPPORTED
+            message = self._encoders[Stream(msg_id)](self._source, self._now_s)
+            if message is None:
+                return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+            replies.append(message)
+            return mavlink.MAV_RESULT_ACCEPTED
+        if command == _CMD_DO_SET_MISSION_CURRENT:
+            if not math.isfinite(params[0]):
+                return mavlink.MAV_RESULT_DENIED
+            ok = self._autopilot.set_mission_current(int(params[0]))
+            return mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
+        return None
+
+    def close(self) -> None:
+        for entry in self.links:
+            entry.link.close()

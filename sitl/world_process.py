@@ -1,0 +1,354 @@
+"""The world process: N vehicles on one sim clock, their autopilots, sensors and MAVLink links.
+
+The multi-rate loop is written out once, in ``WorldProcess.step``; every rate is a whole
+number of physics steps of the one ``SimClock``:
+
+| what | rate | clock |
+|---|---|---|
+| receive + dispatch MAVLink (non-blocking, all sockets) | every physics step | — |
+| physics (JSBSim F450) | ``physics_hz`` (120) | sim |
+| autopilot ``update`` → setpoint (the controller runs then too) | ``control_hz`` (60) | sim |
+| collisions | every physics step | sim |
+| range sweep | ``SIM_RANGE_HZ`` (10) | sim |
+| telemetry streams | per message and link (``sitl/telemetry.py``) | sim |
+| heartbeats | 2 Hz | wall |
+| mission-upload retries | 0.5 s | wall |
+| pacing (sleep to hold S×) and real-factor report | every step / 2 s | wall |
+
+Vehicles are stepped in index order and seeded per index, so a run without pacing
+(``speedup = inf``) that receives the same commands at the same sim times gives the same
+trajectories. Ground truth (``truth()``) is for scoring and tests only; it never goes out on
+MAVLink. The rejected alternative, one thread or process per vehicle, would need a barrier
+per physics step for the shared clock and collisions, and the GIL would serialise it anyway.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import selectors
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from maps.world import World, load_world
+from sitl.autopilot import Autopilot, FenceBox
+from sitl.clock import SimClock
+from sitl.collisions import HeightField, check_collisions
+from sitl.energy import BatteryState
+from sitl.mav_enums import MavSeverity
+from sitl.mavlink_convert import GeoScale
+from sitl.mavlink_endpoint import UdpLink, VehicleEndpoint
+from sitl.params import ParamSet
+from sitl.rangefinder import Rangefinder, RangefinderConfig
+from sitl.state import Setpoint, Vec3, VehicleState
+from sitl.telemetry import COMPANION_RATES_HZ, GCS_RATES_HZ, Stream, TelemetrySchedule
+from sitl.vehicle import DEFAULT_CONTROL_HZ, DEFAULT_PHYSICS_HZ, SimVehicle
+
+log = logging.getLogger(__name__)
+
+SPAWN_SPACING_M = 5.0  # vehicles start on a grid this far apart around the base
+FENCE_CEILING_ABOVE_FLIGHT_M = 100.0  # geofence ceiling = flight altitude + this
+SLOW_REPORT_WALL_S = 30.0  # STATUSTEXT about running slow at most this often
+
+
+@dataclass(frozen=True)
+class SitlConfig:
+    """Everything ``skyscout sitl`` takes, in SI units (the CLI converts)."""
+
+    world: Path
+    vehicles: int = 1
+    speedup: float = 1.0  # math.inf: flat out, no pacing (lock-step)
+    seed: int = 0
+    companion_port_base: int = 14540
+    gcs_port: int = 14550
+    host: str = "127.0.0.1"
+    companion_local_port_base: int = 0  # 0: each link sends from an ephemeral port; PX4 uses 14580
+    gcs_local_port_base: int = 0  # PX4 uses 18570
+    physics_hz: float = DEFAULT_PHYSICS_HZ
+    control_hz: float = DEFAULT_CONTROL_HZ
+    gcs_obstacle_distance: bool = False  # also stream OBSTACLE_DISTANCE to ground stations
+    params: tuple[tuple[str, float], ...] = ()  # parameter overrides for every vehicle
+    epoch_unix_s: float | None = None  # SYSTEM_TIME at boot; None: the wall clock's
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.vehicles <= 250:
+            raise ValueError(f"SitlConfig.vehicles must be in 1..250, got {self.vehicles}")
+        if not self.speedup > 0:
+            raise ValueError(f"SitlConfig.speedup must be > 0, got {self.speedup}")
+
+
+@dataclass
+class VehicleSlot:
+    """One vehicle in the world: physics, autopilot, sensor, MAVLink endpoint and latest data."""
+
+    index: int
+    vehicle: SimVehicle
+    autopilot: Autopilot
+    params: ParamSet
+    rangefinder: Rangefinder
+    endpoint: VehicleEndpoint
+    origin_ned_m: Vec3
+    state: VehicleState
+    battery: BatteryState
+    setpoint: Setpoint
+    sweep_every_steps: int
+    sweep_m: np.ndarray | None = None
+    crashed: bool = False
+    throttle: float = 0.0
+    previous: VehicleState = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.previous = self.state
+
+    @property
+    def system_id(self) -> int:
+        return self.index + 1
+
+    @property
+    def range_min_m(self) -> float:
+        return self.rangefinder.config.min_distance_m
+
+    @property
+    def range_max_m(self) -> float:
+        return self.rangefinder.config.range_m
+
+
+class WorldProcess:
+    """Builds the world's vehicles and runs the loop. ``__init__`` opens the sockets."""
+
+    def __init__(
+        self,
+        config: SitlConfig,
+        world: World | None = None,
+        wall_s: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
+        self.config = config
+        self.world = world if world is not None else load_world(config.world)
+        self.heights = HeightField(
+            self.world.ground_height_m, self.world.top_height_m, self.world.cell_size_m
+        )
+        self.geo = GeoScale.of(self.world.origin)
+        self.clock = SimClock(1.0 / config.physics_hz, config.speedup, wall_s, sleep)
+        self._control_every = max(round(config.physics_hz / config.control_hz), 1)
+        self._epoch_unix_s = config.epoch_unix_s if config.epoch_unix_s is not None else time.time()
+        self._selector = selectors.DefaultSelector()
+        self._stop = threading.Event()
+        self._last_slow_report_wall_s = -math.inf
+        self.real_factor = math.nan
+        self.slots: list[VehicleSlot] = []
+        try:
+            for index, (north_m, east_m, ground_m) in enumerate(self._spawn_points(config.vehicles)):
+                self.slots.append(self._make_slot(index, (north_m, east_m, -ground_m)))
+        except BaseException:
+            self.close()
+            raise
+
+    # ---- construction -------------------------------------------------------------------
+
+    def _spawn_points(self, count: int) -> list[tuple[float, float, float]]:
+        """Free cells around the base, nearest first, ``SPAWN_SPACING_M`` apart: (north, east, ground)."""
+        base_x, base_y = self.world.base_xy_m
+        reach = math.ceil(math.sqrt(count)) + 2
+        offsets = sorted(
+            ((dx, dy) for dx in range(-reach, reach + 1) for dy in range(-reach, reach + 1)),
+            key=lambda d: (d[0] ** 2 + d[1] ** 2, d[1], d[0]),
+        )
+        points = []
+        for dx, dy in offsets:
+            x, y = base_x + dx * SPAWN_SPACING_M, base_y + dy * SPAWN_SPACING_M
+            if not (0 <= x < self.world.width_m and 0 <= y < self.world.height_m):
+                continue
+            ground_m = self.heights.ground_m(x, y)
+            if self.heights.top_m(x, y) > ground_m + 0.01:
+                continue  # a building stands there
+            points.append((-y, x, ground_m))
+            if len(points) == count:
+                return points
+        raise ValueError(f"world {self.world.name}: no room for {count} vehicles around the base")
+
+    def _fence(self) -> FenceBox:
+        world = self.world
+        return FenceBox(
+            north_min_m=-world.height_m,
+            north_max_m=0.0,
+            east_min_m=0.0,
+            east_max_m=world.width_m,
+            alt_max_m=world.flight_altitude_m + FENCE_CEILING_ABOVE_FLIGHT_M,
+        )
+
+    def _make_slot(self, index: int, start_ned_m: Vec3) -> VehicleSlot:
+        config = self.config
+        params = ParamSet(dict(config.params))
+        vehicle = SimVehicle(
+            self.world.origin, start_ned_m, 0.0, -start_ned_m[2], config.physics_hz, config.control_hz
+        )
+        origin_ned_m = vehicle.state.position_ned_m
+        autopilot = Autopilot(params, self.world.origin, origin_ned_m, self._fence())
+        companion = UdpLink(
+            "companion",
+            config.host,
+            ("127.0.0.1", config.companion_port_base + index),
+            config.companion_local_port_base + index if config.companion_local_port_base else 0,
+        )
+        gcs = UdpLink(
+            "gcs",
+            config.host,
+            ("127.0.0.1", config.gcs_port),
+            config.gcs_local_port_base + index if config.gcs_local_port_base else 0,
+        )
+        gcs_rates = dict(GCS_RATES_HZ)
+        if config.gcs_obstacle_distance:
+            gcs_rates[Stream.OBSTACLE_DISTANCE] = params.get("SIM_RANGE_HZ")
+        companion_rates = {**COMPANION_RATES_HZ, Stream.OBSTACLE_DISTANCE: params.get("SIM_RANGE_HZ")}
+        slot_holder: list[VehicleSlot] = []
+        endpoint = VehicleEndpoint(
+            index + 1,
+            [(companion, TelemetrySchedule(companion_rates)), (gcs, TelemetrySchedule(gcs_rates))],
+            autopilot,
+            params,
+            self.geo,
+            origin_ned_m,
+            self._epoch_unix_s,
+            lambda name, value: self._on_param_change(slot_holder[0], name, value),
+        )
+        for link_index, entry in enumerate(endpoint.links):
+            self._selector.register(entry.link.sock, selectors.EVENT_READ, (endpoint, link_index))
+        slot = VehicleSlot(
+            index=index,
+            vehicle=vehicle,
+            autopilot=autopilot,
+            params=params,
+            rangefinder=self._rangefinder(params, index),
+            endpoint=endpoint,
+            origin_ned_m=origin_ned_m,
+            state=vehicle.state,
+            battery=vehicle.battery,
+            setpoint=Setpoint(idle=True),
+            sweep_every_steps=self._steps_per(params.get("SIM_RANGE_HZ")),
+        )
+        slot_holder.append(slot)
+        log.info(
+            "vehicle %d (sysid %d): companion link %s:%d -> 127.0.0.1:%d, gcs link %s:%d -> 127.0.0.1:%d",
+            index,
+            index + 1,
+            *companion.local_address,
+            config.companion_port_base + index,
+            *gcs.local_address,
+            config.gcs_port,
+        )
+        return slot
+
+    def _rangefinder(self, params: ParamSet, index: int) -> Rangefinder:
+        config = RangefinderConfig(
+            range_m=params.get("SIM_RANGE_M"), noise_std_m=params.get("SIM_RANGE_NOISE")
+        )
+        return Rangefinder(self.world, config, seed=self.config.seed * 1000 + index)
+
+    def _steps_per(self, rate_hz: float) -> int:
+        return max(round(self.config.physics_hz / rate_hz), 1)
+
+    def _on_param_change(self, slot: VehicleSlot, name: str, value: float) -> None:
+        """Sensor parameters take effect at once; the autopilot reads its own on every use."""
+        if name in ("SIM_RANGE_M", "SIM_RANGE_NOISE"):
+            slot.rangefinder = self._rangefinder(slot.params, slot.index)
+        elif name == "SIM_RANGE_HZ":
+            slot.sweep_every_steps = self._steps_per(value)
+            now_s = self.clock.now_s
+            slot.endpoint.links[0].schedule.set_rate_hz(Stream.OBSTACLE_DISTANCE, value, now_s)
+            if self.config.gcs_obstacle_distance:
+                slot.endpoint.links[1].schedule.set_rate_hz(Stream.OBSTACLE_DISTANCE, value, now_s)
+
+    # ---- the loop -----------------------------------------------------------------------
+
+    def step(self) -> None:
+        """One physics step of every vehicle, with everything that is due at it."""
+        clock = self.clock
+        now_s, steps = clock.now_s, clock.steps
+        wall_s = clock.wall_s()
+        for key, _ in self._selector.select(0):
+            endpoint, link_index = key.data
+            endpoint.receive(link_index, now_s, wall_s)
+        control_due = steps % self._control_every == 0
+        heights = self.heights
+        for slot in self.slots:
+            if slot.crashed:
+                continue
+            if control_due:
+                slot.setpoint = slot.autopilot.update(slot.state, slot.battery, now_s)
+            slot.previous = slot.state
+            north_m, east_m, _ = slot.state.position_ned_m
+            slot.state = slot.vehicle.step(slot.setpoint, heights.ground_m(east_m, -north_m))
+            slot.battery = slot.vehicle.battery
+        self._apply_collisions(now_s)
+        for slot in self.slots:
+            if steps % slot.sweep_every_steps == 0 and not slot.crashed:
+                north_m, east_m, down_m = slot.state.position_ned_m
+                slot.sweep_m = slot.rangefinder.sweep(east_m, -north_m, -down_m)
+        clock.advance()
+        now_s = clock.now_s
+        for slot in self.slots:
+            if control_due:
+                slot.throttle = sum(slot.vehicle.motor_commands) / 4.0
+            slot.endpoint.publish(slot, now_s, wall_s)
+        clock.pace()
+        self._report_pace()
+
+    def _apply_collisions(self, now_s: float) -> None:
+        slots = self.slots
+        crashes = check_collisions(
+            [s.state for s in slots],
+            [s.previous for s in slots],
+            [not s.crashed for s in slots],
+            self.heights.top_m,
+        )
+        for crash in crashes:
+            slot = slots[crash.vehicle]
+            slot.crashed = True
+            slot.vehicle.freeze()
+            slot.autopilot.crashed(crash.text, now_s)
+            slot.setpoint = Setpoint(idle=True)
+            log.warning("vehicle %d crashed at %.1f s: %s", slot.system_id, now_s, crash.text)
+
+    def _report_pace(self) -> None:
+        report = self.clock.report()
+        if report is None:
+            return
+        self.real_factor = report.real_factor
+        if not report.behind:
+            return
+        wall_s = self.clock.wall_s()
+        text = f"SITL slow: {report.real_factor:.1f}x of {self.config.speedup:g}x"
+        log.warning("%s real time over the last %.1f s wall", text, report.wall_s)
+        if wall_s - self._last_slow_report_wall_s >= SLOW_REPORT_WALL_S:
+            self._last_slow_report_wall_s = wall_s
+            for slot in self.slots:
+                slot.endpoint.statustext(MavSeverity.NOTICE, text)
+
+    def run(self, until_s: float | None = None) -> None:
+        """Step until ``stop()`` (from a signal handler or another thread) or sim time ``until_s``."""
+        while not self._stop.is_set():
+            if until_s is not None and self.clock.now_s >= until_s:
+                return
+            self.step()
+
+    def run_for(self, duration_s: float) -> None:
+        """Step for ``duration_s`` of sim time (tests and benchmarks)."""
+        self.run(self.clock.now_s + duration_s)
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def truth(self) -> list[VehicleState]:
+        """Every vehicle's true state (ground truth for scoring; never sent on MAVLink)."""
+        return [slot.state for slot in self.slots]
+
+    def close(self) -> None:
+        self._selector.close()
+        for slot in self.slots:
+            slot.endpoint.close()
