@@ -1,0 +1,122 @@
+"""The JSBSim F450 under the cascade: hover, take-off and landing, a leg, limits, ground, determinism."""
+
+import math
+
+import pytest
+
+from sitl import flight_bench
+from sitl.control import ControlParams
+from sitl.flight_bench import BENCH_FRAME, fly, hold, new_vehicle
+from sitl.state import IDLE, Setpoint
+from sitl.vehicle import SimVehicle
+
+LAND_SPEED_M_S = 0.7  # PX4 MPC_LAND_SPEED
+
+
+def test_loading_prints_nothing(capfd):
+    SimVehicle(BENCH_FRAME, (0.0, 0.0, 0.0), 0.0, 0.0)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+
+
+def test_starts_at_rest_on_the_ground_at_its_world_position():
+    vehicle = SimVehicle(BENCH_FRAME, (120.0, -40.0, 0.0), math.radians(90.0), 0.0)
+    state = vehicle.state
+    assert state.on_ground
+    assert abs(state.position_ned_m[0] - 120.0) < 1e-6 and abs(state.position_ned_m[1] + 40.0) < 1e-6
+    assert abs(state.height_above_ground_m) < 0.01
+    assert abs(state.attitude_rpy_rad[2] - math.radians(90.0)) < 1e-6
+    assert vehicle.battery.remaining == 1.0
+
+
+def test_hover_holds_altitude_within_half_a_metre():
+    assert flight_bench.hover_alt_err_m(new_vehicle()) < 0.5
+
+
+def test_leg_at_ten_metres_a_second_tracks_within_two_metres():
+    assert flight_bench.leg_crosstrack_m(new_vehicle()) < 2.0
+
+
+def test_takes_off_to_ten_metres_and_lands_gently():
+    vehicle = new_vehicle()
+    states = fly(vehicle, hold((0.0, 0.0, -10.0)), 10.0)
+    assert not states[-1].on_ground
+    assert abs(states[-1].position_ned_m[2] + 10.0) < 0.3
+    assert abs(states[-1].height_above_ground_m - (10.0 - 0.1524)) < 0.3
+
+    descend = Setpoint(position_ned_m=(0.0, 0.0, math.nan), velocity_ned_m_s=(0.0, 0.0, LAND_SPEED_M_S))
+    states = fly(vehicle, lambda _t: descend, 20.0)
+    touchdown = next(i for i, state in enumerate(states) if state.on_ground)
+    assert states[touchdown - 1].velocity_ned_m_s[2] < 1.0
+    assert states[touchdown].velocity_ned_m_s[2] < 1.0
+    assert math.hypot(*states[touchdown].position_ned_m[:2]) < 0.5
+
+    states = fly(vehicle, lambda _t: IDLE, 2.0)
+    assert all(state.on_ground for state in states[-60:])
+    assert abs(states[-1].velocity_ned_m_s[2]) < 0.05 and abs(states[-1].height_above_ground_m) < 0.02
+    assert vehicle.motor_commands == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_tilt_and_speed_limits_hold_in_flight():
+    params = ControlParams(max_tilt_rad=math.radians(15.0), max_speed_xy_m_s=6.0, max_accel_xy_m_s2=9.0)
+    vehicle = SimVehicle(BENCH_FRAME, (0.0, 0.0, 0.0), 0.0, 0.0, control_params=params)
+    fly(vehicle, hold((0.0, 0.0, -15.0)), 8.0)
+    far = Setpoint(position_ned_m=(800.0, -600.0, -15.0), yaw_rad=0.0)
+    states = fly(vehicle, lambda _t: far, 25.0)
+    tilts = [math.acos(math.cos(s.attitude_rpy_rad[0]) * math.cos(s.attitude_rpy_rad[1])) for s in states]
+    speeds = [math.hypot(*s.velocity_ned_m_s[:2]) for s in states]
+    assert max(tilts) < math.radians(15.0 + 1.0)
+    assert max(tilts) > math.radians(12.0)  # the limit is what held it, not a tame setpoint
+    assert max(speeds) < 6.0 * 1.05 and speeds[-1] > 5.5
+
+
+def test_climb_and_descent_rates_are_limited():
+    vehicle = new_vehicle()
+    climb = fly(vehicle, hold((0.0, 0.0, -200.0)), 20.0)
+    assert min(s.velocity_ned_m_s[2] for s in climb) > -3.0 * 1.1
+    descend = fly(vehicle, hold((0.0, 0.0, 0.0)), 10.0)
+    assert max(s.velocity_ned_m_s[2] for s in descend) < 1.5 * 1.1
+
+
+@pytest.mark.parametrize("ground_m", [50.0])
+def test_rests_on_raised_ground_and_feels_it_rise(ground_m):
+    vehicle = SimVehicle(BENCH_FRAME, (30.0, 30.0, 0.0), 0.0, ground_m)
+    states = fly(vehicle, lambda _t: IDLE, 3.0, ground_height_m=ground_m)
+    assert all(state.on_ground for state in states)
+    assert abs(states[-1].position_ned_m[2] + ground_m + 0.1524) < 0.02
+
+    fly(vehicle, hold((30.0, 30.0, -ground_m - 10.0)), 8.0, ground_height_m=ground_m)
+    risen = fly(vehicle, hold((30.0, 30.0, -ground_m - 10.0)), 1.0, ground_height_m=ground_m + 6.0)
+    assert abs(risen[-1].height_above_ground_m - (4.0 - 0.1524)) < 0.3
+
+
+def test_battery_drains_faster_when_climbing_than_hovering():
+    vehicle = new_vehicle()
+    target = flight_bench.climb_to_hover(vehicle, alt_m=10.0, settle_s=10.0)
+    before = vehicle.battery.consumed_mah
+    fly(vehicle, hold(target), 5.0)
+    hover_mah = vehicle.battery.consumed_mah - before
+    before = vehicle.battery.consumed_mah
+    fly(vehicle, hold((target[0], target[1], target[2] - 100.0)), 5.0)
+    climb_mah = vehicle.battery.consumed_mah - before
+    assert climb_mah > hover_mah * 1.05 > 0.0
+    assert vehicle.battery.remaining < 1.0
+
+
+def test_two_runs_of_the_same_setpoints_give_identical_states():
+    def run():
+        vehicle = new_vehicle((10.0, 20.0, 0.0))
+        fly(vehicle, hold((10.0, 20.0, -8.0), yaw_rad=0.5), 6.0)
+        return fly(vehicle, flight_bench.leg((10.0, 20.0, -8.0), 1.0, 40.0, 8.0), 6.0), vehicle.battery
+
+    assert run() == run()
+
+
+def test_freeze_stops_the_vehicle_where_it_is():
+    vehicle = new_vehicle()
+    fly(vehicle, hold((0.0, 0.0, -5.0)), 5.0)
+    vehicle.freeze()
+    frozen = vehicle.state
+    states = fly(vehicle, hold((0.0, 0.0, -50.0)), 1.0)
+    assert vehicle.frozen and all(state is frozen for state in states)
+    assert vehicle.motor_commands == (0.0, 0.0, 0.0, 0.0)
