@@ -10,9 +10,13 @@ Decisions:
 - Heights are metres above the origin altitude: ``(grey - 100) * height_per_level_m`` for
   grey >= 100; buildings and SAM sites stand on basic land (grey 156); grey 41-99 is unused
   and reads as water level (0 m).
-- Connectivity is 8-connected everywhere (free space, mappable cells, geodesic distances with
-  sqrt(2) diagonals), because vehicles fly diagonals. The rejected alternative, 4-connectivity,
-  would call two free cells touching at a corner disconnected although a vehicle can pass.
+- Free space is connected as ``maps.search`` plans: 8 moves with sqrt(2) diagonals, a diagonal
+  only between two free orthogonal neighbours (no squeezing between obstacles that touch at a
+  corner). The set of free cells reachable that way is exactly the 4-connected component of the
+  base, so ``reachable_free`` is computed with 4-connectivity, and path lengths with the
+  planner's Dijkstra. Rejected: plain 8-connectivity, which would call a cell mappable that no
+  planned path can reach. Mappable obstacles are those 8-touching reachable free cells (a sensor
+  sees a diagonal neighbour).
 - The world is a frozen dataclass whose arrays are made read-only; derived masks are cached
   properties. Rejected: a mutable class with setters (nothing may change a world after load).
 """
@@ -32,6 +36,7 @@ import yaml
 
 from maps.geo import GeoFrame
 from maps.grid import GridSpec
+from maps.search import cost_to_all
 
 WORLDS_DIR = Path(__file__).resolve().parent / "worlds"
 WORLD_FILE = "world.yaml"
@@ -275,9 +280,9 @@ class World:
 
     @cached_property
     def reachable_free(self) -> np.ndarray:
-        """Free cells 8-connected to the base through free cells; bool (rows, cols)."""
+        """Free cells a planned path can reach from the base (4-connected, see above); bool (rows, cols)."""
         free = (~self.ground_truth_occupied).astype(np.uint8)
-        _, labels = cv2.connectedComponents(free, connectivity=8)
+        _, labels = cv2.connectedComponents(free, connectivity=4)
         col, row = self.base_px
         return _read_only(labels == labels[row, col])
 
@@ -295,15 +300,13 @@ class World:
     def free_path_distance_m(self) -> np.ndarray:
         """Shortest free-space path length from the base centre to each mappable cell centre [m].
 
-        8-connected with sqrt(2) diagonals through free cells; an occupied mappable cell is
-        one step beyond its nearest free neighbour; other cells are ``inf``. float64 (rows, cols).
+        ``maps.search``'s Dijkstra through free cells (sqrt(2) diagonals, no corner cutting); an
+        occupied mappable cell is one step beyond its nearest free neighbour; other cells are
+        ``inf``. float64 (rows, cols).
         """
-        from skimage.graph import MCP_Geometric  # heavy import (~0.5 s), needed only here
-
-        costs = np.where(self.reachable_free, 1.0, -1.0)  # negative costs are impassable
         col, row = self.base_px
-        cells, _ = MCP_Geometric(costs, fully_connected=True).find_costs([(row, col)])
-        cells = np.where(self.reachable_free, cells, np.inf)
+        free_cost = np.where(self.reachable_free, 1.0, np.inf)
+        cells = cost_to_all(free_cost, GridSpec(self.rows, self.cols, 1.0), (row, col)).cost_m
         beyond = np.full_like(cells, np.inf)
         padded = np.pad(cells, 1, constant_values=np.inf)
         for d_row in (-1, 0, 1):

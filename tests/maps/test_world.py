@@ -107,12 +107,22 @@ def test_mappable_is_reachable_free_plus_touching_obstacles():
     assert np.array_equal(world.reachable_free, expected & ~world.ground_truth_occupied)
 
 
-def test_mappable_is_eight_connected_through_a_corner():
+def test_no_squeezing_between_obstacles_that_touch_at_a_corner():
     grey = np.full((3, 3), MOUNTAIN, np.uint8)
     grey[0, 0] = grey[1, 1] = grey[2, 2] = LAND
     world = world_of(grey, base=(0, 0))
-    assert world.reachable_free[2, 2]
-    assert world.mappable.all()
+    assert np.argwhere(world.reachable_free).tolist() == [[0, 0]]
+    assert np.argwhere(world.mappable).tolist() == [[0, 0], [0, 1], [1, 0]]  # (1, 1) is free, unreachable
+    assert np.isinf(world.free_path_distance_m[1, 1])
+
+
+def test_free_path_distances_agree_with_reachability_on_random_worlds():
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        grey = np.where(rng.uniform(size=(30, 30)) < 0.3, MOUNTAIN, LAND).astype(np.uint8)
+        grey[0, 0] = LAND
+        world = world_of(grey, base=(0, 0))
+        assert np.array_equal(np.isfinite(world.free_path_distance_m), world.mappable)
 
 
 def test_free_path_distance_goes_around_a_wall():
@@ -122,8 +132,9 @@ def test_free_path_distance_goes_around_a_wall():
     distance_cells = world.free_path_distance_m / world.cell_size_m
     assert distance_cells[0, 2] == pytest.approx(2.0)
     assert distance_cells[3, 3] == pytest.approx(3 * math.sqrt(2))  # occupied: one diagonal beyond (2, 2)
-    # (0,0) -> (4,3): 1 straight + 3 diagonals; then up-right to (0,6): 3 diagonals and 1 straight.
-    assert distance_cells[0, 6] == pytest.approx(6 * math.sqrt(2) + 2.0)
+    # No corner cutting past the wall's end (3, 3): (0,0) -> (3,2) is 2 diagonals + 1 straight,
+    # then (4,2), (4,3), (4,4) straight, then to (0,6) 2 diagonals + 2 straight.
+    assert distance_cells[0, 6] == pytest.approx(4 * math.sqrt(2) + 6.0)
     assert world.longest_free_path_m == pytest.approx(float(np.max(distance_cells)) * 5.0)
 
 

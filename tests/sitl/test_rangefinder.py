@@ -132,7 +132,7 @@ def marched_distance(world: World, x_m: float, y_m: float, alt_m: float, bearing
     return float(t[np.argmax(tall)]) if tall.any() else math.inf
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(
     seed=st.integers(0, 2**16),
     x_m=st.floats(1.0, 99.0),
@@ -149,7 +149,16 @@ def test_exact_traversal_agrees_with_fine_marching(seed, x_m, y_m):
     step_m = 0.01
     for k, bearing in enumerate(sensor.bearings_deg):
         marched = marched_distance(world, x_m, y_m, 120.0, bearing, step_m)
-        if math.isinf(marched):
-            assert distance[k] > 60.0 - step_m
-        else:
-            assert distance[k] <= marched + 1e-9 and marched - distance[k] <= step_m + 1e-9
+        if math.isinf(distance[k]):
+            assert math.isinf(marched)
+            continue
+        # Just past the reported distance the beam is inside a tall cell ...
+        past = distance[k] + 1e-6
+        col, row = world.pixel_of_xy(
+            x_m + past * math.sin(math.radians(bearing)), y_m - past * math.cos(math.radians(bearing))
+        )
+        assert world.top_height_m[row, col] >= 120.0
+        # ... and marching finds it no earlier, and within one step unless the hit cell is a
+        # sliver shorter than the step (at the image edge) that marching jumps over.
+        assert marched >= distance[k] - 1e-9
+        assert math.isinf(marched) or marched - distance[k] <= step_m + 1e-9
