@@ -718,6 +718,9 @@ class Autopilot:
         target = self._navigator.update(here, now_s, self._nav_context())
         self._forward_navigator_events()
         if target is None:
+            last = self._nav_target
+            if self._hold_ned_m is None and last is not None and last.action is NavAction.GOTO:
+                self._hold_ned_m = last.position_ned_m  # PX4 loiters at the last waypoint
             return self._fly_hold(state)
         self._hold_ned_m = None
         if target.seq != self._nav_seq:
