@@ -29,6 +29,7 @@ import numpy as np
 from maps.geo import GeoFrame
 from maps.world import WORLD_FILE, TerrainType, World
 
+Wall = tuple[str, int, int]  # ('h' or 'v', index of the wall line, index of the room span)
 HEIGHTMAP_FILE = "heightmap.png"
 PREVIEW_FILE = "preview.png"
 VALLEY_SEED = 2004
@@ -330,7 +331,10 @@ def _add_rooms(grey: np.ndarray, rng: np.random.Generator, rooms_per_side: int) 
     _ensure_rooms_connected(grey, edges, walls, door_px, rng)
 
 
-def _open_door(grey, wall, edges, door_px, rng) -> None:
+def _open_door(
+    grey: np.ndarray, wall: Wall, edges: np.ndarray, door_px: int, rng: np.random.Generator
+) -> None:
+    """A door of ``door_px`` cells at a random place along one wall segment between two rooms."""
     axis, line_index, span_index = wall
     line = edges[line_index]
     low, high = edges[span_index] + 2, edges[span_index + 1] - 2 - door_px
@@ -341,7 +345,9 @@ def _open_door(grey, wall, edges, door_px, rng) -> None:
         grey[start : start + door_px, line - 1 : line + 1] = GREY_LAND
 
 
-def _ensure_rooms_connected(grey, edges, walls, door_px, rng) -> None:
+def _ensure_rooms_connected(
+    grey: np.ndarray, edges: np.ndarray, walls: list[Wall], door_px: int, rng: np.random.Generator
+) -> None:
     """Open doors in closed walls until all rooms are one 8-connected free space."""
     for wall in walls:
         free = (grey != GREY_BUILDING).astype(np.uint8)
