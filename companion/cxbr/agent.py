@@ -149,6 +149,7 @@ class Agent:
     def _control(self, request: str, allowed: set[AgentState], target: AgentState) -> None:
         if self._state not in allowed:
             raise ControlError(request, self._state.value)
+        self._now_s = self._clock()
         self._state = target
         self._record(EventKind.CONTROL, request=request, state=target.value)
 

@@ -1,0 +1,1 @@
+"""Missions built from CxBR contexts: each one a declarative file plus the behaviours it names."""
