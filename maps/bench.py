@@ -1,0 +1,224 @@
+"""``skyscout bench maps``: the mapping core's hot paths on a 400 × 400 grid, printed as one JSON object.
+
+Keys (medians in ms unless said): ``sweep_update_ms`` (one 72-sector sweep into a log-odds grid),
+``tile_codec_ms`` (encode + decode of one 32 × 32 tile), ``astar_ms`` (corner to corner on the
+fully known world), ``dijkstra_ms`` (cost to every cell), ``frontiers_ms`` (frontier cells and
+regions), ``decision_ms`` (a whole ``team_mapping.decide`` during exploration) and
+``tile_traffic_ratio`` (bytes of changed tiles published over bytes of re-sending the whole grid
+after every sweep, over a short headless exploration by ``--agents`` UAVs).
+
+The world is a seeded rooms world from ``maps.worldgen`` (5 m cells). The exploration flies each
+UAV along its waypoints at ``--speed`` m per sweep, simulating the range sweep by ray marching the
+ground truth; each UAV keeps its own evidence grid and tile store, and decides on the sum of all
+UAVs' log-odds (a perfect merge). ``--figures DIR`` also renders the cost-map pictures of
+docs/planning.md. The numbers depend on the machine: run it alone for figures worth quoting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from maps import frontiers as frontier_mod
+from maps.costs import InflationParams, ThesisCostParams, inflation_cost, thesis_cost
+from maps.grid import CellState, GridSpec, OccupancyGrid, classify
+from maps.search import astar, cost_to_all
+from maps.sensor_model import SensorModel, integrate_sweep
+from maps.team_mapping import MappingParams, Status, decide
+from maps.tiles import Tile, TileStore, TileTraffic, decode_tile, encode_tile, quantize
+from maps.worldgen import generate_random_world
+
+SECTORS = 72
+GRID_CELLS = 400
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="skyscout bench maps", description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=7, help="world generator seed")
+    parser.add_argument("--repeats", type=int, default=15, help="timed repetitions per figure")
+    parser.add_argument("--agents", type=int, default=3, help="UAVs in the exploration run")
+    parser.add_argument("--sweeps", type=int, default=120, help="sweeps per UAV in the exploration run")
+    parser.add_argument("--speed", type=float, default=15.0, help="distance flown per sweep [m]")
+    parser.add_argument("--figures", type=Path, default=None, help="also write the docs' PNGs here")
+    return parser
+
+
+def median_ms(action: Callable[[], object], repeats: int) -> float:
+    """Median wall time of ``action`` [ms] after one untimed warm-up call."""
+    action()
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        action()
+        samples.append((time.perf_counter() - start) * 1000.0)
+    return statistics.median(samples)
+
+
+def sweep_ranges_m(occupied: np.ndarray, spec: GridSpec, xy_m: tuple[float, float], max_range_m: float):
+    """A simulated sweep: the range [m] to the first occupied cell in each of ``SECTORS`` bearings.
+
+    Sector k looks along bearing ``k · 360/SECTORS`` degrees clockwise from north (−y), as
+    ``maps.sensor_model`` reads it; ``inf`` where nothing is hit within ``max_range_m``.
+    """
+    bearings = np.radians(np.arange(SECTORS) * 360.0 / SECTORS)
+    steps_m = np.arange(0.0, max_range_m, 0.25 * spec.resolution_m)
+    x = xy_m[0] + np.outer(np.sin(bearings), steps_m)
+    y = xy_m[1] - np.outer(np.cos(bearings), steps_m)
+    cols = np.floor((x - spec.origin_xy_m[0]) / spec.resolution_m).astype(int)
+    rows = np.floor((y - spec.origin_xy_m[1]) / spec.resolution_m).astype(int)
+    outside = (rows < 0) | (rows >= spec.rows) | (cols < 0) | (cols >= spec.cols)
+    hit = outside | occupied[np.clip(rows, 0, spec.rows - 1), np.clip(cols, 0, spec.cols - 1)]
+    first = np.where(hit.any(axis=1), hit.argmax(axis=1), -1)
+    return np.where(first >= 0, steps_m[np.maximum(first, 0)], np.inf)
+
+
+def _advance(xy_m, waypoints, distance_m):
+    x, y = xy_m
+    remaining = list(waypoints)
+    while remaining and distance_m > 0:
+        gap = math.dist((x, y), remaining[0])
+        if gap <= distance_m:
+            (x, y), distance_m = remaining.pop(0), distance_m - gap
+        else:
+            x += (remaining[0][0] - x) * distance_m / gap
+            y += (remaining[0][1] - y) * distance_m / gap
+            distance_m = 0.0
+    return (x, y), remaining
+
+
+def explore(occupied, spec, base_xy_m, args, params) -> dict:
+    """A short headless team exploration; returns decision times, tile traffic and the final belief."""
+    model = SensorModel()
+    grids = [OccupancyGrid(spec) for _ in range(args.agents)]
+    stores = [TileStore(grid, source_id=i) for i, grid in enumerate(grids)]
+    traffic = TileTraffic()
+    positions = [(base_xy_m[0] + 10.0 * i, base_xy_m[1]) for i in range(args.agents)]
+    plans: list[list[tuple[float, float]]] = [[] for _ in range(args.agents)]
+    claims = {}
+    decision_ms = []
+    for sweep in range(args.sweeps):
+        now_ms = sweep * 1000
+        for i, grid in enumerate(grids):
+            positions[i], plans[i] = _advance(positions[i], plans[i], args.speed)
+            ranges = sweep_ranges_m(occupied, spec, positions[i], model.max_range_m)
+            stores[i].mark_changed(integrate_sweep(grid, model, positions[i], ranges))
+            traffic.record_sweep(stores[i].publish(now_ms), stores[i].whole_grid_bytes())
+        merged = np.sum([grid.log_odds for grid in grids], axis=0)
+        states = classify(merged)
+        for i in range(args.agents):
+            if plans[i] and sweep % 5:
+                continue
+            start = time.perf_counter()
+            decision = decide(states, None, spec, positions[i], i, list(claims.values()), params, now_ms)
+            decision_ms.append((time.perf_counter() - start) * 1000.0)
+            if decision.status is Status.GO:
+                plans[i] = list(decision.waypoints_xy_m)
+                claims[i] = decision.allocation
+    return {"decision_ms": decision_ms, "traffic": traffic, "log_odds": merged, "states": states}
+
+
+def run(args: argparse.Namespace) -> dict:
+    """All figures as a dict (what ``main`` prints)."""
+    world = generate_random_world(args.seed, "rooms", GRID_CELLS).to_world()
+    occupied = np.asarray(world.ground_truth_occupied)
+    spec = GridSpec(*occupied.shape, world.cell_size_m)
+    base_xy_m = ((world.base_px[0] + 0.5) * spec.resolution_m, (world.base_px[1] + 0.5) * spec.resolution_m)
+    known = np.where(occupied, CellState.OCCUPIED, CellState.FREE).astype(np.uint8)
+    params = MappingParams(sensor_range_m=SensorModel().max_range_m)
+    cost = inflation_cost(known, spec, params.inflation)
+    free_rc = np.argwhere(np.isfinite(cost))
+    first_rc, last_rc = tuple(free_rc[0]), tuple(free_rc[-1])
+
+    model = SensorModel()
+    grid = OccupancyGrid(spec)
+    ranges = sweep_ranges_m(occupied, spec, base_xy_m, model.max_range_m)
+    tile = Tile(0, 1, 2, 1, 1000, quantize(np.random.default_rng(args.seed).normal(0, 1, (32, 32))))
+
+    decide(known, None, spec, base_xy_m, 0, [], params, 0)  # load the compiled kernels before timing
+    run_ = explore(occupied, spec, base_xy_m, args, params)
+    states = run_["states"]
+    base_rc = (world.base_px[1], world.base_px[0])
+    field = cost_to_all(inflation_cost(states, spec, params.inflation), spec, base_rc)
+    range_m = params.sensor_range_m
+
+    def frontiers_and_regions():
+        mask = frontier_mod.frontier_mask(states)
+        return cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+
+    figures = {
+        "sweep_update_ms": median_ms(lambda: integrate_sweep(grid, model, base_xy_m, ranges), args.repeats),
+        "tile_codec_ms": median_ms(lambda: decode_tile(encode_tile(tile)), args.repeats),
+        "astar_ms": median_ms(lambda: astar(cost, spec, first_rc, last_rc), args.repeats),
+        "dijkstra_ms": median_ms(lambda: cost_to_all(cost, spec, first_rc), args.repeats),
+        "frontiers_ms": median_ms(frontiers_and_regions, args.repeats),
+        "frontier_pieces_with_gain_ms": median_ms(
+            lambda: frontier_mod.detect_frontiers(states, spec, field, range_m, range_m),
+            args.repeats,
+        ),
+        "decision_ms": statistics.median(run_["decision_ms"]),
+        "decision_max_ms": max(run_["decision_ms"]),
+        "decisions": len(run_["decision_ms"]),
+        "tile_traffic_ratio": run_["traffic"].ratio,
+        "tile_messages": run_["traffic"].messages,
+        "explored_share": float(np.mean(states != CellState.UNKNOWN)),
+        "grid": [spec.rows, spec.cols],
+        "agents": args.agents,
+        "sweeps": args.sweeps,
+    }
+    if args.figures is not None:
+        write_figures(args.figures)
+    return figures
+
+
+def _render(states: np.ndarray, cost: np.ndarray, path_rc: np.ndarray, scale: int = 8) -> np.ndarray:
+    """A BGR picture: cost shaded (darker = dearer), forbidden red, walls black, the path blue."""
+    finite = np.isfinite(cost)
+    shade = np.zeros(cost.shape)
+    if finite.any():
+        logs = np.log(cost[finite])
+        shade[finite] = logs / max(logs.max(), 1e-9)
+    image = np.repeat((255 * (1.0 - 0.8 * shade)).astype(np.uint8)[:, :, None], 3, axis=2)
+    image[~finite] = (90, 90, 230)
+    image[states == CellState.OCCUPIED] = (0, 0, 0)
+    image[path_rc[:, 0], path_rc[:, 1]] = (220, 80, 0)
+    return cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+
+
+def write_figures(folder: Path) -> list[Path]:
+    """The thesis' Figures 4.2–4.4 behaviours and our inflation cost on one obstacle, as PNGs."""
+    folder.mkdir(parents=True, exist_ok=True)
+    states = np.full((40, 40), CellState.FREE, dtype=np.uint8)
+    states[6:34, 18:21] = CellState.OCCUPIED
+    probability = np.where(states == CellState.OCCUPIED, 0.95, 0.05)
+    spec = GridSpec(40, 40, 1.0)
+    start, goal = (21, 2), (18, 37)
+    def as_written(sensitivity: float, convolve: int) -> np.ndarray:
+        return thesis_cost(probability, ThesisCostParams(sensitivity, convolve, forbid_occupied=False))
+
+    cases = {
+        "planning_thesis_s1_c0.png": as_written(1.0, 0),
+        "planning_thesis_s100_c0.png": as_written(100.0, 0),
+        "planning_thesis_s100_c3.png": as_written(100.0, 3),
+        "planning_inflation.png": inflation_cost(states, spec, InflationParams(safety_radius_m=3.0)),
+    }
+    written = []
+    for name, cost in cases.items():
+        path = folder / name
+        cv2.imwrite(str(path), _render(states, cost, astar(cost, spec, start, goal)))
+        written.append(path)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    print(json.dumps(run(args)))
+    return 0
+

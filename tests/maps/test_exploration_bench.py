@@ -1,0 +1,26 @@
+"""``skyscout bench maps`` prints the figures the issue asks for, from a real (short) exploration."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+
+from maps.bench import main, write_figures
+
+KEYS = {"sweep_update_ms", "tile_codec_ms", "astar_ms", "dijkstra_ms", "frontiers_ms", "decision_ms",
+        "tile_traffic_ratio"}
+
+
+def test_bench_prints_one_json_object_with_the_figures(capsys):
+    assert main(["--repeats", "1", "--sweeps", "4", "--agents", "2"]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    assert figures.keys() >= KEYS
+    assert all(figures[key] > 0 for key in KEYS)
+    assert figures["tile_traffic_ratio"] < 1.0 and figures["decisions"] >= 2
+
+
+def test_figures_are_written_as_pngs(tmp_path):
+    paths = write_figures(tmp_path)
+    assert len(paths) == 4
+    assert all(cv2.imread(str(path)).shape == (320, 320, 3) for path in paths)
