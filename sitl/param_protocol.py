@@ -71,8 +71,8 @@ class ParamProtocol:
         try:
             stored = self._params.set(index, value)
         except ParamError:
-            self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Param {name}: rejected {value:g}")
             send(self._value(index))
+            self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Param {name}: rejected {value:g}")
             return False
         self._broadcast(self._value(index))
         self._on_change(name, stored)
