@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from maps.world import World
@@ -139,6 +139,8 @@ def marched_distance(world: World, x_m: float, y_m: float, alt_m: float, bearing
     y_m=st.floats(1.0, 99.0),
 )
 def test_exact_traversal_agrees_with_fine_marching(seed, x_m, y_m):
+    # A beam running exactly along a cell boundary may belong to either side: not tested.
+    assume(all(1e-6 < v % CELL_M < CELL_M - 1e-6 for v in (x_m, y_m)))
     rng = np.random.default_rng(seed)
     grey = np.where(rng.uniform(size=(20, 20)) < 0.15, MOUNTAIN, LAND).astype(np.uint8)
     col, row = int(x_m // CELL_M), int(y_m // CELL_M)
@@ -158,7 +160,11 @@ def test_exact_traversal_agrees_with_fine_marching(seed, x_m, y_m):
             x_m + past * math.sin(math.radians(bearing)), y_m - past * math.cos(math.radians(bearing))
         )
         assert world.top_height_m[row, col] >= 120.0
-        # ... and marching finds it no earlier, and within one step unless the hit cell is a
-        # sliver shorter than the step (at the image edge) that marching jumps over.
+        # ... marching finds nothing earlier, and finds this hit within one step unless the beam
+        # only clips a corner of the tall cell (a sliver shorter than the step, jumped over).
         assert marched >= distance[k] - 1e-9
-        assert math.isinf(marched) or marched - distance[k] <= step_m + 1e-9
+        if marched - distance[k] > step_m + 1e-9:
+            beyond = distance[k] + step_m
+            assert world.pixel_of_xy(
+                x_m + beyond * math.sin(math.radians(bearing)), y_m - beyond * math.cos(math.radians(bearing))
+            ) != (col, row)
