@@ -3,7 +3,8 @@
 A sweep casts ``sectors`` horizontal beams at the vehicle's altitude; sector ``k`` points at
 bearing ``k · 360 / sectors`` degrees from north, clockwise (north-aligned, as MAVLink's
 OBSTACLE_DISTANCE with ``MAV_FRAME_GLOBAL`` and zero angle offset). A beam stops at the first
-cell whose top height reaches the beam's altitude.
+cell whose top height reaches the beam's altitude. A beam running exactly along a cell boundary
+reads the cells on its south/east side (pixel membership is ``floor``, as ``World.pixel_of_xy``).
 
 Decision: exact grid traversal, vectorized over all beams at once. Each beam's crossings of
 the vertical and horizontal cell lines within range are computed in closed form, sorted, and
