@@ -9,7 +9,8 @@ them to SI at the edge.
 The F450 model (``aircraft/F450`` in the jsbsim wheel) numbers its engines in the order of
 ``Propulsion.xml``: 0 front right, 1 aft left, 2 front left, 3 aft right. Its FCS sums each
 ``fcs/cmd*_ext_nd`` input into that engine's ESC (clipped to [0, 1]); the model's own stability
-loops are disengaged (``fcs/ScasEngage`` = 0), so the external inputs are the whole command.
+loops are disengaged (``fcs/ScasEngage`` = 0), so the external inputs are the whole command
+and the FCS is a pass-through (see ``ESC_COMMANDS``).
 """
 
 from __future__ import annotations
@@ -59,13 +60,19 @@ Q_RAD_S = "velocities/q-rad_sec"
 R_RAD_S = "velocities/r-rad_sec"
 WEIGHT_ON_WHEELS = "gear/wow"
 
-# ESC inputs, in engine order (front right, aft left, front left, aft right).
+# The F450's ESC inputs, in engine order (front right, aft left, front left, aft right). Its
+# FCS passes each one, clipped to [0, 1], to that engine's throttle position: with the FCS
+# switched off (FCS_ENABLED = 0) the vehicle writes THROTTLE_POS_NORM directly, which is the
+# same command without the FCS's cost (about half of a JSBSim step: its channels and the
+# model's unused IMU, barometer and GPS systems).
 ESC_COMMANDS = (
     "fcs/cmdFR_ext_nd",
     "fcs/cmdAL_ext_nd",
     "fcs/cmdFL_ext_nd",
     "fcs/cmdAR_ext_nd",
 )
+THROTTLE_POS_NORM = tuple(f"fcs/throttle-pos-norm[{index}]" for index in range(4))
+FCS_ENABLED = "simulation/models/FGFCS/enabled"
 
 # Rotor thrusts, in the same engine order (read for the energy model).
 ENGINE_THRUST_LBS = tuple(f"propulsion/engine[{index}]/thrust-lbs" for index in range(4))

@@ -2,7 +2,7 @@
 
 ``SimVehicle`` owns one ``FGFDMExec``. Every physics step it feeds JSBSim the ground height
 under the vehicle (so gear contact happens on the world's terrain, not on a sea-level plane),
-runs the controller at the control rate, writes the four ESC inputs, runs the FDM one step
+runs the controller at the control rate, writes the four ESC commands, runs the FDM one step
 and reads back the state in the world NED frame.
 
 Decisions:
@@ -17,6 +17,11 @@ Decisions:
   thread: it is installed in the thread that builds the vehicle, which must be the thread
   that steps it. The rejected alternative, pointing file descriptor 1 at /dev/null while
   loading, misses JSBSim's Python-level default logger and silences the whole process.
+- The ESC commands go straight to the engines' throttle positions with JSBSim's FCS model
+  switched off. The F450's FCS only passes its ``fcs/cmd*_ext_nd`` inputs through, clipped
+  to [0, 1] (its own loops are disengaged), but it costs about half of a JSBSim step, mostly
+  for the model's IMU, barometer and GPS systems that nothing reads. The mixer clips to
+  [0, 1] itself; a test checks both paths fly the same.
 - Every state is integrated with rectangular Euler. JSBSim's default Adams-Bashforth
   schemes for translation make the F450's stiff landing-gear springs chatter at 120 Hz (the
   resting vehicle hops by millimetres at up to 0.36 m/s and loses weight-on-wheels every few
@@ -100,6 +105,7 @@ class SimVehicle:
             props.INTEGRATOR_TRANSLATIONAL_POSITION,
         ):
             self._fdm[integrator] = float(props.Integrator.RECT_EULER)
+        self._fdm[props.FCS_ENABLED] = 0.0
         start_height_m = max(ground_height_m, -start_ned_m[2])
         lat_deg, lon_deg, _ = frame.geodetic_from_ned(start_ned_m[0], start_ned_m[1], 0.0)
         self._fdm[props.IC_LAT_GEOD_DEG] = lat_deg
@@ -114,7 +120,7 @@ class SimVehicle:
 
         node = self._fdm.get_property_manager().get_node
         self._terrain_node = node(props.TERRAIN_ELEVATION_ASL_FT)
-        self._esc_setters = [node(name).set_double_value for name in props.ESC_COMMANDS]
+        self._esc_setters = [node(name).set_double_value for name in props.THROTTLE_POS_NORM]
         self._thrust_getters = [node(name).get_double_value for name in props.ENGINE_THRUST_LBS]
         self._state_getters = [
             node(name).get_double_value

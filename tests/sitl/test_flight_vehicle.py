@@ -5,10 +5,11 @@ import math
 import pytest
 
 from sitl import flight_bench
+from sitl import jsbsim_props as props
 from sitl.control import ControlParams
 from sitl.flight_bench import BENCH_FRAME, fly, hold, new_vehicle
 from sitl.state import IDLE, Setpoint
-from sitl.vehicle import SimVehicle
+from sitl.vehicle import SimVehicle, _load_quiet
 
 LAND_SPEED_M_S = 0.7  # PX4 MPC_LAND_SPEED
 
@@ -120,3 +121,33 @@ def test_freeze_stops_the_vehicle_where_it_is():
     states = fly(vehicle, hold((0.0, 0.0, -50.0)), 1.0)
     assert vehicle.frozen and all(state is frozen for state in states)
     assert vehicle.motor_commands == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_throttle_positions_with_the_fcs_off_fly_like_the_f450_esc_inputs():
+    """The vehicle's shortcut (FCS off, throttle positions written) is the model's ESC path.
+
+    The FCS hands a command on one step later, so the direct path leads by one step.
+    """
+    commands = (0.45, 0.40, 0.43, 0.41)
+
+    def attitude_trajectory(use_esc_inputs):
+        fdm = _load_quiet(props.AIRCRAFT_F450)
+        fdm[props.IC_H_AGL_FT] = 300.0
+        fdm.run_ic()
+        if use_esc_inputs:
+            names = props.ESC_COMMANDS
+        else:
+            fdm[props.FCS_ENABLED] = 0.0
+            names = props.THROTTLE_POS_NORM
+        for name, esc in zip(names, commands, strict=True):
+            fdm[name] = esc
+        states = []
+        for _ in range(61):
+            fdm.run()
+            states.append((fdm[props.ROLL_RAD], fdm[props.PITCH_RAD], fdm[props.R_RAD_S]))
+        return states
+
+    via_fcs, direct = attitude_trajectory(True), attitude_trajectory(False)
+    assert abs(via_fcs[-1][0]) > 0.1 and abs(via_fcs[-1][2]) > 0.01  # the uneven commands roll and yaw it
+    for a, b in zip(via_fcs[1:], direct[:-1], strict=True):
+        assert all(math.isclose(x, y, rel_tol=1e-2, abs_tol=1e-9) for x, y in zip(a, b, strict=True))
