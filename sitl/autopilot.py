@@ -73,6 +73,9 @@ LAND_DETECT_HORIZONTAL_M_S = 1.0
 LAND_DETECT_TIME_S = 1.0
 """Land detector: near the ground (or touching it), slow, for this long."""
 
+FENCE_CEILING_MARGIN_M = 2.0
+"""RTL's return altitude stays this far below the geofence ceiling."""
+
 LAND_APPROACH_RADIUS_M = 2.0
 """A LAND item with a position descends once this close to it horizontally."""
 
@@ -330,22 +333,26 @@ class Autopilot:
             self._say(MavSeverity.WARNING, f"Mission rejected: item {outside} outside the geofence")
             return MavMissionResult.DENIED
         self._navigator.replace(mission)
-        self._nav_seq = None
-        self._forward_navigator_events()
+        self._replan_mission()
         return MavMissionResult.ACCEPTED
 
     def clear_mission(self) -> None:
         self._navigator.replace(Mission())
-        self._nav_seq = None
-        self._forward_navigator_events()
+        self._replan_mission()
 
     def set_mission_current(self, seq: int) -> bool:
         """MISSION_SET_CURRENT; False when there is no such item."""
         changed = self._navigator.set_current(seq)
         if changed:
-            self._nav_seq = None
-        self._forward_navigator_events()
+            self._replan_mission()
         return changed
+
+    def _replan_mission(self) -> None:
+        """The mission or its current item changed: the next leg starts where the vehicle is."""
+        self._nav_seq = None
+        self._nav_target = None
+        self._mission_takeoff_leg = None
+        self._forward_navigator_events()
 
     def offboard_setpoint(self, setpoint: Setpoint, now_s: float) -> None:
         """A SET_POSITION_TARGET_* already converted to world NED; flown only in OFFBOARD."""
@@ -693,6 +700,8 @@ class Autopilot:
         if self._rtl_phase is RtlPhase.CLIMB:
             if self._leg is None:
                 return_down_m = min(here[2], home[2] - self._params.get("RTL_RETURN_ALT"))
+                if self._fence is not None:  # never climb through the fence ceiling
+                    return_down_m = max(return_down_m, -(self._fence.alt_max_m - FENCE_CEILING_MARGIN_M))
                 self._leg = self._make_leg(here, (here[0], here[1], return_down_m), stop=True)
                 self._say(MavSeverity.INFO, "RTL: climbing to return altitude")
             if here[2] <= self._leg.end_ned_m[2] + self._params.get("NAV_MC_ALT_RAD"):
@@ -957,12 +966,13 @@ class Autopilot:
         if self._fence is None:
             return None
         for item in mission.items:
-            if item.has_position:
-                north, east, _ = self._geo.ned_from_geodetic(
-                    item.lat_deg, item.lon_deg, self._home.alt_amsl_m
-                )
-                if not self._fence.contains_xy(north, east):
-                    return item.seq
+            if not item.has_position:
+                continue
+            north, east, _ = self._geo.ned_from_geodetic(item.lat_deg, item.lon_deg, self._home.alt_amsl_m)
+            alt_amsl_m = item.z if item.frame not in RELATIVE_FRAMES else self._home.alt_amsl_m + item.z
+            too_high = math.isfinite(item.z) and alt_amsl_m - self._geo.alt0_m > self._fence.alt_max_m
+            if too_high or not self._fence.contains_xy(north, east):
+                return item.seq
         return None
 
     def _say(self, severity: MavSeverity, text: str) -> None:

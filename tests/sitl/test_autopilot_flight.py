@@ -416,3 +416,16 @@ def test_takeoff_before_arming_waits_and_mode_changes_are_reported():
         (FlightMode.AUTO_LOITER, FlightMode.AUTO_TAKEOFF),
         (FlightMode.AUTO_TAKEOFF, FlightMode.AUTO_LOITER),
     ]
+
+
+def test_rtl_never_climbs_through_the_fence_ceiling():
+    flight = Flight({"RTL_RETURN_ALT": 100.0}, fence=FenceBox(-600.0, 0.0, 0.0, 600.0, 30.0))
+    flight.take_off()
+    flight.command(MavCmd.DO_REPOSITION, -1, 1, 0, math.nan, *latlon(-250.0, 350.0), GEO.alt0_m + 20.0)
+    flight.run(30.0)
+    flight.command(MavCmd.NAV_RETURN_TO_LAUNCH)
+    flight.run_until(lambda: not flight.autopilot.armed, 200.0)
+    assert max(-position[2] for _, position, _ in flight.track) == pytest.approx(28.0, abs=0.5)
+    assert not [text for text in flight.texts() if "Geofence" in text]
+    too_high = waypoint(0, -250.0, 350.0, alt_m=40.0)
+    assert flight.autopilot.set_mission([too_high]) == 14  # MAV_MISSION_DENIED
