@@ -1,8 +1,9 @@
 """Headless exploration: a ray-cast sweep on a known grid, driven by ``decide``, maps the reachable area.
 
 The world is a building of 4 × 4 rooms joined by doors, with one closed room no UAV can enter. The
-belief is one shared state grid (a perfect merge); UAVs fly their waypoints at a fixed speed and
-sweep every tick.
+belief is one shared grid (a perfect merge); UAVs fly their waypoints at a fixed speed and sweep
+every tick. Two sensors: an ideal ray caster writing cell states directly, and the project's
+72-sector log-odds sensor model (``maps.sensor_model``) followed by ``classify``.
 """
 
 from __future__ import annotations
@@ -13,8 +14,10 @@ import cv2
 import numpy as np
 import pytest
 
-from maps.grid import CellState, GridSpec
+from maps.bench import sweep_ranges_m
+from maps.grid import CellState, GridSpec, OccupancyGrid, classify
 from maps.paths import polyline_clear
+from maps.sensor_model import SensorModel, integrate_sweep
 from maps.team_mapping import MappingParams, Status, decide
 
 SIZE = 160
@@ -75,6 +78,19 @@ def sweep(belief: np.ndarray, world: np.ndarray, xy_m: tuple[float, float]) -> N
     belief[rows[ray, first_hit[ray]], cols[ray, first_hit[ray]]] = CellState.OCCUPIED
 
 
+class LogOddsSensor:
+    """The project's sensor model on one shared log-odds grid; ``sweep`` refreshes the states."""
+
+    def __init__(self) -> None:
+        self.grid = OccupancyGrid(GridSpec(SIZE, SIZE, 1.0))
+        self.model = SensorModel(max_range_m=RANGE_M)
+
+    def sweep(self, belief: np.ndarray, world: np.ndarray, xy_m: tuple[float, float]) -> None:
+        ranges_m = sweep_ranges_m(world, self.grid.spec, xy_m, self.model.max_range_m)
+        integrate_sweep(self.grid, self.model, xy_m, ranges_m)
+        belief[:] = classify(self.grid.log_odds)
+
+
 def advance(xy_m, waypoints, distance):
     """Move along ``waypoints`` by ``distance`` cells; returns the new position and remaining waypoints."""
     x, y = xy_m
@@ -93,7 +109,9 @@ def advance(xy_m, waypoints, distance):
     return (x, y), remaining
 
 
-def explore(agents: int, params: MappingParams, max_ticks: int = 1500) -> tuple[int, float, np.ndarray]:
+def explore(
+    agents: int, params: MappingParams, max_ticks: int = 1500, sense=sweep
+) -> tuple[int, float, np.ndarray]:
     """Run the team until every UAV says DONE; returns ``(ticks, coverage, belief)``."""
     world = building()
     spec = GridSpec(SIZE, SIZE, 1.0)
@@ -103,12 +121,12 @@ def explore(agents: int, params: MappingParams, max_ticks: int = 1500) -> tuple[
     claims = {}
     done = [False] * agents
     for xy in positions:
-        sweep(belief, world, xy)
+        sense(belief, world, xy)
     for tick in range(max_ticks):
         now_ms = tick * TICK_MS
         for i in range(agents):
             positions[i], plans[i] = advance(positions[i], plans[i], SPEED_CELLS_PER_TICK)
-            sweep(belief, world, positions[i])
+            sense(belief, world, positions[i])
             assert not world[int(positions[i][1]), int(positions[i][0])], f"agent {i} flew into a wall"
         blocked = belief == CellState.OCCUPIED
         for i in range(agents):
@@ -155,3 +173,9 @@ def test_three_agents_are_at_least_twice_as_fast(solo):
 def test_thesis_configuration_also_maps_the_area():
     ticks, coverage, _ = explore(3, MappingParams.thesis(sensor_range_m=RANGE_M))
     assert coverage >= 0.99, f"thesis coverage {coverage:.4f} after {ticks} ticks"
+
+
+def test_the_team_maps_the_area_through_the_log_odds_sensor_model():
+    ticks, coverage, belief = explore(3, PARAMS, sense=LogOddsSensor().sweep)
+    assert coverage >= 0.99, f"coverage {coverage:.4f} after {ticks} ticks"
+    assert np.all(belief[104:112, 104:112] == CellState.UNKNOWN)
