@@ -192,3 +192,42 @@ def test_encode_plus_decode_is_fast():
         decode_tile(encode_tile(tile))
     per_tile_ms = (time.perf_counter() - start) / n * 1e3
     assert per_tile_ms < 0.4                               # budget 0.2 ms; slack for a shared machine
+
+
+def _ranges_to_walls(xy, width_m, height_m, max_range_m=60.0):
+    """Ranges [m] of 72 north-clockwise sectors from ``xy`` to the walls of a ``width × height`` box."""
+    bearing = np.radians(np.arange(72) * 5.0)
+    dx, dy = np.sin(bearing), -np.cos(bearing)
+    with np.errstate(divide="ignore"):
+        to_x = np.where(dx > 0, (width_m - xy[0]) / dx, np.where(dx < 0, -xy[0] / dx, np.inf))
+        to_y = np.where(dy > 0, (height_m - xy[1]) / dy, np.where(dy < 0, -xy[1] / dy, np.inf))
+    r = np.minimum(to_x, to_y) - 1e-6
+    return np.where(r < max_range_m, r, np.inf)
+
+
+def test_a_lawnmower_run_publishes_a_small_fraction_of_resending_the_grid():
+    from maps.sensor_model import SensorModel, integrate_sweep
+
+    # A 128 × 128 grid has only 16 tiles, so a sweep touching 1-4 of them is a large share of
+    # the grid: tiles go out at most once per second of sim time (a sweep is every 0.2 s).
+    spec = GridSpec(128, 128, 5.0)
+    grid = OccupancyGrid(spec)
+    store = TileStore(grid, source_id=0)
+    every_sweep, per_second = TileTraffic(), TileTraffic()
+    eager = TileStore(OccupancyGrid(spec), source_id=0)
+    model = SensorModel()
+    t_ms = 0
+    for lane, y in enumerate(np.arange(50.0, 640.0, 100.0)):
+        xs = np.arange(5.0, 635.0, 2.0)
+        for x in xs[::-1] if lane % 2 else xs:
+            t_ms += 200                                           # 10 m/s, a sweep every 2 m
+            ranges = _ranges_to_walls((x, y), 640.0, 640.0)
+            store.mark_changed(integrate_sweep(grid, model, (x, y), ranges))
+            per_second.record_sweep(store.publish(t_ms, min_interval_ms=1000), store.whole_grid_bytes())
+            eager.mark_changed(integrate_sweep(eager.grid, model, (x, y), ranges))
+            every_sweep.record_sweep(eager.publish(t_ms), eager.whole_grid_bytes())
+    store.publish(t_ms + 1000, min_interval_ms=1000)
+    assert (grid.classify() != 0).mean() > 0.95
+    assert np.array_equal(quantize(grid.log_odds), quantize(eager.grid.log_odds))
+    assert per_second.ratio < 0.05 < every_sweep.ratio
+    assert store.whole_grid_bytes() == sum(len(encode_tile(p.tile)) for p in store.published())
