@@ -133,12 +133,12 @@ class _Compiler:
         raise self.fail(node, f"operator {type(node.op).__name__} is not allowed")
 
     def compare(self, node: ast.Compare) -> Evaluator:
-        operands = [self.compile(node.left), *(self.compile(c) for c in node.comparators)]
         ops = []
         for op in node.ops:
             if type(op) not in _COMPARE:
                 raise self.fail(node, f"comparison {type(op).__name__} is not allowed")
             ops.append(_COMPARE[type(op)])
+        operands = [self.compile(node.left), *(self.compile(c) for c in node.comparators)]
         if len(ops) == 1:
             left, right, op = operands[0], operands[1], ops[0]
             return lambda facts: op(left(facts), right(facts))

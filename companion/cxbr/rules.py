@@ -273,10 +273,11 @@ def _pattern(raw: SExpr, rule: str) -> Pattern:
     if not isinstance(raw, tuple) or not raw or not isinstance(raw[0], str) or raw[0] in _KEYWORDS:
         raise RuleSyntaxError(f"{_show(raw)} is not an ordered-fact pattern of the subset", rule)
     for term in raw[1:]:
+        token = term.name if isinstance(term, Var) else term
+        if isinstance(token, str) and any(mark in token for mark in "&|~:$"):
+            raise RuleSyntaxError(f"field constraint {token!r} is outside the subset; use (test ...)", rule)
         if isinstance(term, tuple):
             raise RuleSyntaxError(f"nested list in pattern {_show(raw)}", rule)
-        if isinstance(term, str) and ("&" in term or "|" in term or term.startswith("$?")):
-            raise RuleSyntaxError(f"field constraint {term!r} is outside the subset; use (test ...)", rule)
     try:
         check_fact_name(raw[0])
     except ValueError as exc:

@@ -1,0 +1,180 @@
+"""The mapping mission file: its contexts switch as expected on facts alone (no vehicle, no team)."""
+
+from __future__ import annotations
+
+import pytest
+
+from companion.cxbr.agent import Agent, AgentState
+from companion.cxbr.mission import Outcome
+from companion.missions import mapping
+from companion.missions.mapping import (
+    Arm,
+    FlyToGoal,
+    HoldPosition,
+    Land,
+    ReleaseFrontier,
+    ReturnToBase,
+    ScanArea,
+    SelectFrontier,
+    Takeoff,
+)
+
+SPEC = mapping.load_mapping_mission()
+CRUISE = {"armed": True, "in_air": True, "altitude_m": 120.0}
+
+
+class Flight:
+    """One agent on the mapping mission, fed facts tick by tick at 1 s."""
+
+    def __init__(self) -> None:
+        self.now_s = 0.0
+        self.agent = Agent("uav1", SPEC.build(), lambda: self.now_s)
+        self.agent.setup()
+        self.agent.start()
+        self.launch = self.tick()
+
+    def tick(self, **facts):
+        self.agent.update_facts(facts)
+        self.now_s += 1.0
+        return self.agent.tick()
+
+    @property
+    def active(self):
+        return self.agent.active
+
+    def explore(self):
+        self.tick(**CRUISE)
+        assert self.active == ("Explore", "SelectFrontier")
+
+
+def test_launch_arms_and_takes_off_to_cruise_altitude():
+    flight = Flight()
+    assert flight.active == ("Launch",)
+    assert flight.launch == (Arm(), Takeoff(alt_m=120.0))
+    assert flight.tick(armed=True, in_air=True, altitude_m=60.0) == ()  # still climbing
+    assert flight.active == ("Launch",)
+
+
+def test_explore_cycles_select_transit_scan():
+    flight = Flight()
+    assert flight.tick(**CRUISE) == (SelectFrontier(),)
+    assert flight.active == ("Explore", "SelectFrontier")
+    assert flight.tick(goal_selected=True) == (FlyToGoal(alt_m=120.0, speed_m_s=8.0),)
+    assert flight.active == ("Explore", "Transit")
+    assert flight.tick(goal_reached=True) == (ScanArea(yaw_rate_deg_s=45.0, duration_s=8.0),)
+    assert flight.active == ("Explore", "Scan")
+    assert flight.tick(scan_done=True) == (SelectFrontier(),)
+    assert flight.active == ("Explore", "SelectFrontier")
+    flight.tick(goal_selected=True, goal_reached=False, scan_done=False)
+    assert flight.active == ("Explore", "Transit")
+
+
+def test_a_lost_claim_during_transit_selects_again():
+    flight = Flight()
+    flight.explore()
+    flight.tick(goal_selected=True)
+    flight.tick(goal_selected=False)
+    assert flight.active == ("Explore", "SelectFrontier")
+
+
+def test_no_free_frontier_waits_and_a_new_one_resumes_exploring():
+    flight = Flight()
+    flight.explore()
+    assert flight.tick(frontier_available=False) == (ReleaseFrontier(), HoldPosition())
+    assert flight.active == ("AwaitFrontier",)
+    flight.tick(frontier_available=True)
+    assert flight.active == ("Explore", "SelectFrontier")
+
+
+def test_starved_at_launch_waits_instead_of_exploring():
+    flight = Flight()
+    flight.tick(frontier_available=False, **CRUISE)
+    assert flight.active == ("AwaitFrontier",)
+
+
+@pytest.mark.parametrize(
+    ("facts", "context"),
+    [
+        ({"battery": 0.19}, "LowBattery"),  # below the floor anywhere
+        ({"battery": 0.30, "distance_to_base_m": 2000.0}, "LowBattery"),  # the CLIPS reserve rule
+        ({"link_ok": False}, "LostLink"),
+        ({"team_done": True}, "ReturnToBase"),
+    ],
+)
+def test_emergencies_and_the_end_of_the_map_preempt_exploring(facts, context):
+    flight = Flight()
+    flight.explore()
+    flight.tick(**facts)
+    assert flight.active == (context,)
+
+
+def test_battery_reserve_grows_with_distance_from_base():
+    flight = Flight()
+    flight.explore()
+    flight.tick(battery=0.30, distance_to_base_m=1000.0)  # reserve 0.25: fine
+    assert flight.active[0] == "Explore"
+    flight.tick(distance_to_base_m=1600.0)  # reserve 0.31: go home
+    assert flight.active == ("LowBattery",)
+
+
+def test_low_battery_outranks_a_lost_link():
+    flight = Flight()
+    flight.explore()
+    flight.tick(battery=0.1, link_ok=False)
+    assert flight.active == ("LowBattery",)
+
+
+def test_link_back_resumes_and_a_long_outage_goes_home():
+    flight = Flight()
+    flight.explore()
+    flight.tick(link_ok=False, link_lost_s=1.0)
+    flight.tick(link_ok=True, link_lost_s=0.0)
+    assert flight.active == ("Explore", "SelectFrontier")
+    flight.tick(link_ok=False, link_lost_s=1.0)
+    flight.tick(link_lost_s=29.0)
+    assert flight.active == ("LostLink",)
+    assert flight.tick(link_lost_s=30.0) == (ReturnToBase(alt_m=120.0, speed_m_s=8.0),)
+    assert flight.active == ("ReturnToBase",)
+
+
+def test_home_land_done_is_the_objective_when_the_team_is_done():
+    flight = Flight()
+    flight.explore()
+    flight.tick(team_done=True, distance_to_base_m=800.0)
+    assert flight.tick(distance_to_base_m=4.0) == (Land(),)
+    flight.tick(in_air=False, armed=False)
+    assert flight.active == ("Done",)
+    flight.tick()
+    assert flight.agent.state is AgentState.DONE and flight.agent.outcome is Outcome.DONE
+
+
+def test_landing_before_the_map_is_done_fails_the_mission():
+    flight = Flight()
+    flight.explore()
+    flight.tick(battery=0.1, distance_to_base_m=300.0)
+    flight.tick(distance_to_base_m=2.0)
+    flight.tick(in_air=False, armed=False)
+    flight.tick()
+    assert flight.agent.outcome is Outcome.FAILED
+
+
+def test_losing_the_vehicle_fails_at_once():
+    flight = Flight()
+    flight.explore()
+    flight.tick(vehicle_lost=True)
+    assert flight.agent.state is AgentState.FAILED
+
+
+def test_every_declared_command_is_emitted_along_one_mission():
+    flight = Flight()
+    emitted = {type(c) for c in flight.launch}
+    for facts in [
+        CRUISE,
+        {"goal_selected": True},
+        {"goal_reached": True},
+        {"frontier_available": False},
+        {"team_done": True},
+        {"distance_to_base_m": 0.0},
+    ]:
+        emitted.update(type(c) for c in flight.tick(**facts))
+    assert emitted == set(mapping.COMMANDS)
