@@ -8,8 +8,9 @@ rejected: a 400 × 400 grid is 160 kB raw per update, while a sweep changes a fe
 Body: log-odds quantized to int8 in steps of ``LOG_ODDS_STEP`` (1/32, range ±3.97, wider than
 any clamp the sensor model uses; -128 is never produced and is rejected), compressed with
 zlib. PNG via OpenCV was measured as the alternative (it is deflate too, behind a PNG filter
-and chunk framing): on 32 × 32 tiles it came out larger (its framing costs ~70 bytes against
-zlib's 6) and slower to encode and decode, so zlib won; ``docs/mapping.md`` has the figures.
+and chunk framing): on 32 × 32 tiles it was as fast but 115-150 bytes larger per tile (mean
+191 against 68 bytes over a mapped 400 × 400 grid), so zlib won; ``docs/mapping.md`` has the
+figures.
 A raw body is written when compression would not make it shorter (noise-like tiles).
 
 Byte layout (little-endian), header ``HEADER.size`` = 34 bytes, then the body:
