@@ -37,23 +37,21 @@ class HeightField:
     """
 
     def __init__(self, ground_height_m: np.ndarray, top_height_m: np.ndarray, cell_size_m: float) -> None:
-        self._ground = ground_height_m.tolist()
-        self._top = top_height_m.tolist()
+        self._ground = ground_height_m.ravel().tolist()
+        self._top = top_height_m.ravel().tolist()
         self._rows, self._cols = top_height_m.shape
         self._inv_cell = 1.0 / cell_size_m
 
-    def _pixel(self, x_m: float, y_m: float) -> tuple[int, int]:
+    def _index(self, x_m: float, y_m: float) -> int:
         col = min(max(math.floor(x_m * self._inv_cell), 0), self._cols - 1)
         row = min(max(math.floor(y_m * self._inv_cell), 0), self._rows - 1)
-        return row, col
+        return row * self._cols + col
 
     def ground_m(self, x_m: float, y_m: float) -> float:
-        row, col = self._pixel(x_m, y_m)
-        return self._ground[row][col]
+        return self._ground[self._index(x_m, y_m)]
 
     def top_m(self, x_m: float, y_m: float) -> float:
-        row, col = self._pixel(x_m, y_m)
-        return self._top[row][col]
+        return self._top[self._index(x_m, y_m)]
 
 
 class CollisionKind(Enum):
@@ -100,13 +98,11 @@ def check_collisions(
                 Collision(i, CollisionKind.HARD_TOUCHDOWN, f"hard touchdown at {sink_m_s:.1f} m/s")
             )
             crashed.add(i)
-    for i in range(len(states)):
-        for j in range(i + 1, len(states)):
-            if not (active[i] and active[j]):
-                continue
-            a, b = states[i].position_ned_m, states[j].position_ned_m
-            gap_m = ((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2) ** 0.5
-            if gap_m < VEHICLE_SEPARATION_M:
+    flying = [(i, states[i].position_ned_m) for i in range(len(states)) if active[i]]
+    for n, (i, a) in enumerate(flying):
+        for j, b in flying[n + 1 :]:
+            dn, de, dd = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+            if dn * dn + de * de + dd * dd < VEHICLE_SEPARATION_M**2:
                 for k, other in ((i, j), (j, i)):
                     if k not in crashed:
                         crashes.append(

@@ -353,17 +353,17 @@ def obstacle_distance(
 ) -> mavlink.MAVLink_message:
     """A north-aligned sweep: sector k at bearing 5k° (MAV_FRAME_LOCAL_NED, angle_offset 0).
 
-    Distances are cm, clipped to [min, max]; no hit (inf) is max_distance + 1 (MAVLink spec).
+    Distances are cm, at least min_distance; no hit (inf) is max_distance + 1 (MAVLink spec).
     """
     min_cm = round(min_distance_m * 100.0)
     max_cm = round(max_distance_m * 100.0)
-    hits = np.isfinite(distances_m)
-    cm = np.where(hits, np.clip(np.nan_to_num(distances_m * 100.0), min_cm, max_cm), max_cm + 1)
+    # inf (and anything past max, which the sensor never returns) becomes max + 1
+    cm = np.maximum(np.minimum(np.rint(distances_m * 100.0), max_cm + 1), min_cm).astype(np.uint16)
     increment_deg = 360.0 / len(distances_m)
     return mav.obstacle_distance_encode(
         time_us(now_s),
         mavlink.MAV_DISTANCE_SENSOR_LASER,
-        np.rint(cm).astype(np.int64).tolist(),
+        cm.tolist(),
         round(increment_deg),
         min_cm,
         max_cm,
