@@ -30,7 +30,6 @@ from maps.grid import GridSpec
 _DR = np.array([-1, 1, 0, 0, -1, -1, 1, 1], dtype=np.int64)
 _DC = np.array([0, 0, -1, 1, -1, 1, -1, 1], dtype=np.int64)
 _NO_GOAL = -1
-_TIE_BREAK = 1e-9  # among equal f, pop the deeper cell first: fewer expansions, same optimal cost
 
 
 class NoPathError(Exception):
@@ -178,7 +177,6 @@ def _search(cost, start, goal, resolution_m, heuristic_factor, dist, parent):
                     dr = abs(nr - goal_r)
                     dc = abs(nc - goal_c)
                     key += heuristic_factor * (max(dr, dc) + (math.sqrt(2.0) - 1.0) * min(dr, dc))
-                    key -= _TIE_BREAK * candidate
                 size = _heap_set(keys, items, pos, size, key, nxt)
     return goal < 0
 

@@ -169,7 +169,7 @@ def decide(
     """
     start_rc = cell_of_xy(own_xy_m, spec)
     cost = release_start(cost_map(states, probability, spec, params), states, start_rc, params.escape_cost)
-    field_ = cost_to_all(cost, spec, start_rc)
+    cost_field = cost_to_all(cost, spec, start_rc)
     own, teammates = alloc.split_allocations(allocations, own_id, now_ms)
     claims = alloc.winning_claims(own, teammates)
     weight = None
@@ -177,7 +177,7 @@ def decide(
         weight = alloc.gain_weight(claims, spec, params.gain_discount)
     piece_width_m = None if params.whole_regions else (params.piece_width_m or params.sensor_range_m)
     frontiers = detect_frontiers(
-        states, spec, field_, params.sensor_range_m, piece_width_m, weight, params.line_of_sight_gain
+        states, spec, cost_field, params.sensor_range_m, piece_width_m, weight, params.line_of_sight_gain
     )
     useful = [f for f in frontiers if f.gain_cells >= params.min_gain_cells]
     if not useful:
@@ -191,7 +191,7 @@ def decide(
         reason = f"all {len(useful)} reachable frontiers are claimed by agents {holders}"
         return Decision(Status.STARVED, reason)
     chosen = _select(candidates, params, spec.resolution_m)
-    path_rc = simplify_path(field_.path_to(chosen.goal_rc), cost, states, spec, params.path_tolerance)
+    path_rc = simplify_path(cost_field.path_to(chosen.goal_rc), cost, states, spec, params.path_tolerance)
     waypoints = cell_centres_xy_m(path_rc[1:] if len(path_rc) > 1 else path_rc, spec)
     claim = Allocation(
         agent_id=own_id,
