@@ -55,6 +55,8 @@ MAX_ABS_XY_M = 1.0e6
 MAX_SPEED_M_S = 200.0
 MAX_ALT_M = 20_000.0
 MAX_RADIUS_M = 100_000.0
+MAX_DISTANCE_M = 1.0e7
+MAX_PATH_POINTS = 32
 MAX_TILE_INDEX = 65_535
 MAX_RECEIVERS = 64
 MAX_CONTENT_BYTES = 8192
@@ -315,6 +317,29 @@ class _Fields:
             raise ProtocolError(DropReason.MALFORMED, name, f"element {item} beyond ±{limit}")
         return float(item)
 
+    def boolean(self, name: str) -> bool:
+        value = self._obj[name]
+        if not isinstance(value, bool):
+            raise ProtocolError(DropReason.MALFORMED, name, f"not a boolean: {value!r:.40}")
+        return value
+
+    def optional_integer(self, name: str, low: int, high: int) -> int | None:
+        return None if self._obj[name] is None else self.integer(name, low, high)
+
+    def optional_vector(self, name: str, length: int, limit: float) -> tuple[float, ...] | None:
+        return None if self._obj[name] is None else self.vector(name, length, limit)
+
+    def points(self, name: str, max_points: int, limit: float) -> tuple[tuple[float, float], ...]:
+        value = self._obj[name]
+        if not isinstance(value, list) or len(value) > max_points:
+            raise ProtocolError(DropReason.MALFORMED, name, f"not a list of at most {max_points} points")
+        points = []
+        for item in value:
+            if not isinstance(item, list) or len(item) != 2:
+                raise ProtocolError(DropReason.MALFORMED, name, f"point {item!r:.30} is not [x, y]")
+            points.append((self._element(name, item[0], limit), self._element(name, item[1], limit)))
+        return tuple(points)
+
     def token(self, name: str, optional: bool = False) -> str | None:
         value = self._obj[name]
         if value is None and optional:
@@ -366,6 +391,13 @@ class AgentState:
     altitude) and in the world frame (``x_m`` east, ``y_m`` south, see ``maps.geo``);
     ``vel_ned_m_s`` in NED; ``mode`` the autopilot's flight mode name; ``context`` the
     CxBR context active now; fractions in [0, 1] (``health_frac`` 1 = undamaged).
+
+    What the ground station and the launcher watch: ``subcontext`` (the active sub-context, or
+    None), ``armed``/``in_air`` as the autopilot reports them, ``goal_xy_m`` and ``path_xy_m``
+    (the allocated frontier and the waypoints being flown, world frame, at most
+    ``MAX_PATH_POINTS``), ``distance_m`` flown since take-off, ``status`` (the mission's
+    progress word: e.g. ``launching``, ``exploring``, ``starved``, ``done``, ``returning``,
+    ``landed``) and ``takeoff_time_ms`` (sim time of the first take-off, None before).
     """
 
     sender: int
@@ -381,10 +413,19 @@ class AgentState:
     fuel_frac: float
     battery_frac: float
     health_frac: float
+    subcontext: str | None = None
+    armed: bool = False
+    in_air: bool = False
+    goal_xy_m: tuple[float, float] | None = None
+    path_xy_m: tuple[tuple[float, float], ...] = ()
+    distance_m: float = 0.0
+    status: str = "idle"
+    takeoff_time_ms: int | None = None
 
     FIELDS = frozenset(
         {"schema", "sender", "sim_time_ms", "lat_deg", "lon_deg", "alt_m", "x_m", "y_m", "vel_ned_m_s",
-         "mode", "context", "fuel_frac", "battery_frac", "health_frac"}
+         "mode", "context", "fuel_frac", "battery_frac", "health_frac", "subcontext", "armed", "in_air",
+         "goal_xy_m", "path_xy_m", "distance_m", "status", "takeoff_time_ms"}
     )
 
     def encode_unchecked(self) -> bytes:
@@ -393,7 +434,10 @@ class AgentState:
              "lat_deg": self.lat_deg, "lon_deg": self.lon_deg, "alt_m": self.alt_m, "x_m": self.x_m,
              "y_m": self.y_m, "vel_ned_m_s": list(self.vel_ned_m_s), "mode": self.mode,
              "context": self.context, "fuel_frac": self.fuel_frac, "battery_frac": self.battery_frac,
-             "health_frac": self.health_frac}
+             "health_frac": self.health_frac, "subcontext": self.subcontext, "armed": self.armed,
+             "in_air": self.in_air, "goal_xy_m": None if self.goal_xy_m is None else list(self.goal_xy_m),
+             "path_xy_m": [list(point) for point in self.path_xy_m], "distance_m": self.distance_m,
+             "status": self.status, "takeoff_time_ms": self.takeoff_time_ms}
         )
 
     def encode(self) -> bytes:
@@ -416,6 +460,14 @@ class AgentState:
             fuel_frac=f.number("fuel_frac", 0.0, 1.0),
             battery_frac=f.number("battery_frac", 0.0, 1.0),
             health_frac=f.number("health_frac", 0.0, 1.0),
+            subcontext=f.token("subcontext", optional=True),
+            armed=f.boolean("armed"),
+            in_air=f.boolean("in_air"),
+            goal_xy_m=f.optional_vector("goal_xy_m", 2, MAX_ABS_XY_M),  # type: ignore[arg-type]
+            path_xy_m=f.points("path_xy_m", MAX_PATH_POINTS, MAX_ABS_XY_M),
+            distance_m=f.number("distance_m", 0.0, MAX_DISTANCE_M),
+            status=f.token("status"),  # type: ignore[arg-type]
+            takeoff_time_ms=f.optional_integer("takeoff_time_ms", 0, MAX_SIM_TIME_MS),
         )
 
 
