@@ -238,9 +238,6 @@ class TileLayout:
         tile_cols = range(c0 // n, (c1 - 1) // n + 1)
         return [(tx, ty) for ty in tile_rows for tx in tile_cols]
 
-    def all_tiles(self) -> list[tuple[int, int]]:
-        return [(tx, ty) for ty in range(self.tiles_y) for tx in range(self.tiles_x)]
-
     def extract(self, log_odds: np.ndarray, tile_x: int, tile_y: int) -> np.ndarray:
         """The tile's cells of a (rows, cols) array, padded with 0 to ``tile_cells`` square."""
         b = self.bounds(tile_x, tile_y)
