@@ -1,8 +1,8 @@
 """The multicopter cascade, PX4-style, as pure functions on floats and tuples.
 
 position P -> velocity PI (an acceleration setpoint, anti-windup) -> thrust vector with tilt and
-thrust limits -> desired attitude (Euler ZYX from the thrust direction and the yaw setpoint)
--> attitude P on the angle errors -> body-rate PID -> mixer with desaturation -> four ESC
+thrust limits -> attitude P, tilt first (the error between the body z axis and the thrust
+direction, the heading error apart) -> body-rate PID -> mixer with desaturation -> four ESC
 commands in [0, 1], in the F450's engine order (front right, aft left, front left, aft right).
 
 Decision: plain Python float math. One step runs about a hundred scalar operations; numpy
@@ -67,6 +67,7 @@ class ControlParams:
     hover_esc: float = 0.41  # MPC_THR_HOVER
     min_thrust_ratio: float = 0.15  # MPC_THR_MIN, as a fraction of the weight
     max_thrust_ratio: float = 2.2  # of the weight, below what ESC 1.0 gives
+    min_authority_esc: float = 0.15  # below this collective the torque scaling stops growing
     # attitude P [rad/s per rad]
     att_p_rp: float = 5.0  # MC_ROLL_P, MC_PITCH_P
     att_p_yaw: float = 2.8  # MC_YAW_P
@@ -103,11 +104,15 @@ def step(
         return MOTORS_OFF, INITIAL_STATE
     vel_sp = velocity_setpoint(params, vehicle.position_ned_m, setpoint)
     force, vel_int = thrust_vector(params, ctrl.vel_int_ned_m_s2, vehicle, vel_sp, dt_s)
-    yaw_sp = vehicle.attitude_rpy_rad[2] if setpoint.yaw_rad is None else setpoint.yaw_rad
-    roll_sp, pitch_sp, collective_esc = attitude_from_thrust(params, force, yaw_sp)
-    rate_sp = rate_setpoint(params, vehicle.attitude_rpy_rad, roll_sp, pitch_sp, yaw_sp)
+    attitude = vehicle.attitude_rpy_rad
+    yaw_sp = attitude[2] if setpoint.yaw_rad is None else setpoint.yaw_rad
+    rate_sp = rate_setpoint(params, attitude, force, yaw_sp)
     torques, rate_int = rate_control(params, ctrl, vehicle, rate_sp, dt_s)
-    motors = mix(collective_esc, torques)
+    collective = collective_esc(params, force)
+    # thrust ~ ESC^2: one ESC step gives torque in proportion to the collective, so scale the
+    # rate loop's output back to its hover-tuned authority (PX4's thrust-model factor)
+    authority = params.hover_esc / max(collective, params.min_authority_esc)
+    motors = mix(collective, (torques[0] * authority, torques[1] * authority, torques[2] * authority))
     return motors, ControllerState(vel_int, rate_int, vehicle.angular_rate_frd_rad_s)
 
 
@@ -187,45 +192,49 @@ def thrust_vector(
     return (an, ae, fd), (in_, ie, id_)
 
 
-def attitude_from_thrust(
-    params: ControlParams, force_ned: Vec3, yaw_rad: float
-) -> tuple[float, float, float]:
-    """Specific force [m/s^2, NED] + yaw -> (roll [rad], pitch [rad], collective ESC).
-
-    The body z axis must point along minus the force; in the yaw-rotated frame its
-    components give pitch and roll of the ZYX Euler sequence directly.
-    """
+def collective_esc(params: ControlParams, force_ned: Vec3) -> float:
+    """The ESC command all four motors share to give the specific force ``force_ned`` [m/s^2]."""
     fn, fe, fd = force_ned
-    norm = math.sqrt(fn * fn + fe * fe + fd * fd)
-    c = math.cos(yaw_rad)
-    s = math.sin(yaw_rad)
-    zx = -(c * fn + s * fe) / norm
-    zy = -(-s * fn + c * fe) / norm
-    zz = -fd / norm
-    pitch = math.atan2(zx, zz)
-    roll = math.asin(min(max(-zy, -1.0), 1.0))
-    collective = params.hover_esc * math.sqrt(norm / GRAVITY_M_S2)
-    return roll, pitch, collective
+    return params.hover_esc * math.sqrt(math.sqrt(fn * fn + fe * fe + fd * fd) / GRAVITY_M_S2)
 
 
-def rate_setpoint(
-    params: ControlParams, attitude_rpy_rad: Vec3, roll_sp: float, pitch_sp: float, yaw_sp: float
-) -> Vec3:
-    """Attitude P on the Euler angle errors, turned into body rates p, q, r [rad/s]."""
+def rate_setpoint(params: ControlParams, attitude_rpy_rad: Vec3, force_ned: Vec3, yaw_sp_rad: float) -> Vec3:
+    """Attitude P -> body rates p, q, r [rad/s], tilt first (PX4's reduced attitude).
+
+    The body z axis must point along minus the force. Its desired direction, expressed in
+    body axes, gives the tilt error as a rotation about a horizontal body axis, turned into
+    p and q; the heading error drives r alone, about the body z axis. The rejected
+    alternative, P on Euler angle errors turned into body rates by the Euler kinematics,
+    asks for roll and pitch rates that only cancel a yaw rate the weak yaw authority never
+    delivers: a big heading change while tilted then overshot the 35° tilt limit by 9°.
+    """
     roll, pitch, yaw = attitude_rpy_rad
-    roll_dot = params.att_p_rp * (roll_sp - roll)
-    pitch_dot = params.att_p_rp * (pitch_sp - pitch)
-    yaw_err = (yaw_sp - yaw + math.pi) % (2.0 * math.pi) - math.pi
-    yaw_limit = params.max_rate_yaw_rad_s
-    yaw_dot = min(max(params.att_p_yaw * yaw_err, -yaw_limit), yaw_limit)
     sr = math.sin(roll)
     cr = math.cos(roll)
     sp = math.sin(pitch)
     cp = math.cos(pitch)
+    sy = math.sin(yaw)
+    cy = math.cos(yaw)
+    fn, fe, fd = force_ned
+    inv_norm = -1.0 / math.sqrt(fn * fn + fe * fe + fd * fd)
+    zn = fn * inv_norm
+    ze = fe * inv_norm
+    zd = fd * inv_norm
+    # the desired body z axis in body coordinates (rows of the body-to-NED rotation, ZYX)
+    bx = cy * cp * zn + sy * cp * ze - sp * zd
+    by = (cy * sp * sr - sy * cr) * zn + (sy * sp * sr + cy * cr) * ze + cp * sr * zd
+    bz = (cy * sp * cr + sy * sr) * zn + (sy * sp * cr - cy * sr) * ze + cp * cr * zd
+    axis_norm = math.hypot(bx, by)
     limit = params.max_rate_rp_rad_s
-    p = min(max(roll_dot - sp * yaw_dot, -limit), limit)
-    q = min(max(cr * pitch_dot + sr * cp * yaw_dot, -limit), limit)
-    r = -sr * pitch_dot + cr * cp * yaw_dot
+    if axis_norm > 1e-12:
+        gain = params.att_p_rp * math.atan2(axis_norm, bz) / axis_norm
+        p = min(max(-by * gain, -limit), limit)
+        q = min(max(bx * gain, -limit), limit)
+    else:
+        p = q = 0.0
+    yaw_err = (yaw_sp_rad - yaw + math.pi) % (2.0 * math.pi) - math.pi
+    yaw_limit = params.max_rate_yaw_rad_s
+    r = min(max(params.att_p_yaw * yaw_err, -yaw_limit), yaw_limit)
     return p, q, r
 
 

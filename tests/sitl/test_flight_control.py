@@ -55,18 +55,28 @@ def test_mixer_output_stays_in_the_esc_range_and_keeps_roll_pitch_direction(coll
     assert roll_out * roll >= -1e-9 and pitch_out * pitch >= -1e-9
 
 
-def test_force_straight_up_is_level_at_hover_esc():
-    roll, pitch, esc = control.attitude_from_thrust(PARAMS, (0.0, 0.0, -control.GRAVITY_M_S2), 0.7)
-    assert abs(roll) < 1e-12 and abs(pitch) < 1e-12
-    assert math.isclose(esc, PARAMS.hover_esc)
+def test_force_straight_up_at_the_setpoint_heading_asks_no_rates_and_hover_esc():
+    up = (0.0, 0.0, -control.GRAVITY_M_S2)
+    assert control.rate_setpoint(PARAMS, (0.0, 0.0, 0.7), up, 0.7) == (0.0, 0.0, 0.0)
+    assert math.isclose(control.collective_esc(PARAMS, up), PARAMS.hover_esc)
 
 
 def test_forward_force_pitches_nose_down_and_sideways_force_rolls():
     g = control.GRAVITY_M_S2
-    roll, pitch, _ = control.attitude_from_thrust(PARAMS, (g, 0.0, -g), 0.0)  # north, facing north
-    assert math.isclose(pitch, -math.pi / 4) and abs(roll) < 1e-12
-    roll, pitch, _ = control.attitude_from_thrust(PARAMS, (g, 0.0, -g), math.pi / 2)  # north, facing east
-    assert math.isclose(roll, -math.pi / 4) and abs(pitch) < 1e-9
+    north = (0.2 * g, 0.0, -g)
+    tilt = math.atan(0.2)
+    p, q, r = control.rate_setpoint(PARAMS, (0.0, 0.0, 0.0), north, 0.0)  # facing north
+    assert math.isclose(q, -PARAMS.att_p_rp * tilt) and abs(p) < 1e-12 and r == 0.0
+    p, q, r = control.rate_setpoint(PARAMS, (0.0, 0.0, math.pi / 2), north, math.pi / 2)  # facing east
+    assert math.isclose(p, -PARAMS.att_p_rp * tilt) and abs(q) < 1e-12
+
+
+def test_tilted_as_asked_leaves_only_the_heading_error():
+    g = control.GRAVITY_M_S2
+    pitched = (0.0, -math.atan(0.2), 0.0)
+    p, q, r = control.rate_setpoint(PARAMS, pitched, (0.2 * g, 0.0, -g), 0.5)
+    assert abs(p) < 1e-12 and abs(q) < 1e-12
+    assert math.isclose(r, min(PARAMS.att_p_yaw * 0.5, PARAMS.max_rate_yaw_rad_s))
 
 
 def test_velocity_setpoint_respects_speed_and_climb_limits():

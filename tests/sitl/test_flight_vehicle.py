@@ -1,6 +1,7 @@
 """The JSBSim F450 under the cascade: hover, take-off and landing, a leg, limits, ground, determinism."""
 
 import math
+import random
 
 import pytest
 
@@ -151,3 +152,25 @@ def test_throttle_positions_with_the_fcs_off_fly_like_the_f450_esc_inputs():
     assert abs(via_fcs[-1][0]) > 0.1 and abs(via_fcs[-1][2]) > 0.01  # the uneven commands roll and yaw it
     for a, b in zip(via_fcs[1:], direct[:-1], strict=True):
         assert all(math.isclose(x, y, rel_tol=1e-2, abs_tol=1e-9) for x, y in zip(a, b, strict=True))
+
+
+def test_abrupt_setpoints_keep_the_vehicle_within_its_tilt_limit():
+    """Far jumps in position and heading, with and without velocity, some asking for a descent."""
+    rng = random.Random(1)
+    vehicle = new_vehicle()
+    flight_bench.climb_to_hover(vehicle, alt_m=30.0, settle_s=8.0)
+    limit_rad = vehicle.control_params.max_tilt_rad
+    worst_rad = 0.0
+    for index in range(20):
+        target = (rng.uniform(-200, 200), rng.uniform(-200, 200), -rng.uniform(5, 80))
+        velocity = (
+            (rng.uniform(-12, 12), rng.uniform(-12, 12), rng.uniform(-3, 2)) if index % 3 == 0 else None
+        )
+        setpoint = Setpoint(
+            position_ned_m=target, velocity_ned_m_s=velocity, yaw_rad=rng.uniform(-math.pi, math.pi)
+        )
+        for state in fly(vehicle, lambda _t, sp=setpoint: sp, 6.0):
+            roll, pitch, _ = state.attitude_rpy_rad
+            worst_rad = max(worst_rad, math.acos(math.cos(roll) * math.cos(pitch)))
+            assert not state.on_ground
+    assert limit_rad * 0.8 < worst_rad < limit_rad + math.radians(2.0)
