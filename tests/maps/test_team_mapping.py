@@ -6,8 +6,13 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from maps.allocation import Allocation, AllocationMode
+from maps.costs import InflationParams
+from maps.frontiers import frontier_mask
 from maps.grid import CellState, GridSpec
 from maps.paths import cell_of_xy, polyline_clear
 from maps.team_mapping import MappingParams, Selection, Status, decide
@@ -127,3 +132,23 @@ def test_decisions_are_deterministic():
     states = two_sided_map()
     runs = {decide(states, None, SPEC, (20.5, 30.5), 2, [], PARAMS, 0) for _ in range(3)}
     assert len(runs) == 1
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    cells=arrays(np.uint8, (24, 24), elements=st.sampled_from([int(state) for state in CellState])),
+    start=st.tuples(st.integers(0, 23), st.integers(0, 23)),
+)
+def test_any_go_decision_targets_a_reachable_frontier_along_a_clear_route(cells, start):
+    spec = GridSpec(24, 24, 1.0)
+    cells[start] = CellState.FREE
+    own_xy_m = (start[1] + 0.5, start[0] + 0.5)
+    inflation = InflationParams(safety_radius_m=0.5)
+    params = MappingParams(sensor_range_m=6.0, inflation=inflation, min_gain_cells=1.0)
+    decision = decide(cells, None, spec, own_xy_m, 0, [], params, 0)
+    assert decision.status is not Status.STARVED, "nobody else claims anything"
+    if decision.status is Status.DONE:
+        return
+    goal_rc = cell_of_xy(decision.goal_xy_m, spec)
+    assert frontier_mask(cells)[goal_rc]
+    assert polyline_clear(cells == CellState.OCCUPIED, spec, [own_xy_m, *decision.waypoints_xy_m])
