@@ -14,6 +14,7 @@ import json
 import os
 import select
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -123,8 +124,6 @@ def wait_for(agents, predicate, timeout_s=5.0, now_ms=None) -> list[dict]:
 @pytest.fixture(params=["router", "peers"])
 def team(request, port_block):
     """Three agent processes, through a router on loopback or as a peer mesh; multicast off."""
-    import socket
-
     base = port_block(len(AGENTS) + 2, socket.SOCK_STREAM)  # router, the agents, a late joiner
     endpoints = [f"tcp/127.0.0.1:{base + i}" for i in range(len(AGENTS) + 2)]
     router_proc = None
@@ -192,6 +191,23 @@ def test_killing_a_process_releases_its_allocations_within_one_lease(team):
     assert all(3 not in r["allocations"] and 3 not in r["members"] for r in reports)
     assert released_after_s <= zenoh_config.DEFAULT_LEASE_MS / 1000
     assert reports[0]["digest"] == expected_digest()  # the dead teammate's map evidence stays
+
+
+def test_a_frozen_process_loses_its_allocations_when_its_link_lease_runs_out(team):
+    agents, _ = team
+    survivors, frozen = agents[:2], agents[2]
+    wait_for(survivors, lambda r: 3 in r["allocations"])
+    frozen.proc.send_signal(signal.SIGSTOP)  # its TCP links stay up: only the lease can tell
+    try:
+        frozen_at = time.monotonic()
+        lease_s = zenoh_config.DEFAULT_LEASE_MS / 1000
+        reports = wait_for(survivors, lambda r: 3 not in r["allocations"], timeout_s=lease_s + 2.0)
+        released_after_s = time.monotonic() - frozen_at
+    finally:
+        frozen.proc.kill()
+        frozen.proc.wait()
+    assert all(3 not in r["allocations"] and 3 not in r["members"] for r in reports)
+    assert 0.5 * lease_s <= released_after_s <= lease_s + 0.5
 
 
 if __name__ == "__main__" and sys.argv[1:2] == ["child"]:
