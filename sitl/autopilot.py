@@ -176,14 +176,33 @@ AutopilotEvent = (
 
 @dataclass(frozen=True)
 class Leg:
-    """A straight line to fly: start and end in world NED [m], speed limits [m/s]."""
+    """A straight line to fly in world NED [m], with what following it needs worked out once."""
 
     start_ned_m: Vec3
     end_ned_m: Vec3
-    speed_xy_m_s: float
-    speed_up_m_s: float
-    speed_down_m_s: float
-    stop: bool  # arrive at rest (else keep speed through the end)
+    unit: Vec3  # direction, start to end
+    length_m: float
+    speed_m_s: float  # along the line: the horizontal and vertical limits applied
+    stop_accel_m_s2: float | None  # slow down at this to arrive at rest; None: keep speed through the end
+    yaw_rad: float | None  # facing along the line, or None for a (nearly) vertical leg
+
+    @classmethod
+    def between(
+        cls, start: Vec3, end: Vec3, speed_xy_m_s: float, up_m_s: float, down_m_s: float, stop_accel_m_s2
+    ) -> Leg:
+        delta = (end[0] - start[0], end[1] - start[1], end[2] - start[2])
+        length_m = math.sqrt(delta[0] ** 2 + delta[1] ** 2 + delta[2] ** 2)
+        if length_m < 1e-6:
+            return cls(start, end, (0.0, 0.0, 0.0), 0.0, 0.0, stop_accel_m_s2, None)
+        unit = (delta[0] / length_m, delta[1] / length_m, delta[2] / length_m)
+        horizontal = math.hypot(unit[0], unit[1])
+        speed = speed_xy_m_s / horizontal if horizontal > 1e-9 else math.inf
+        if unit[2] < -1e-9:
+            speed = min(speed, up_m_s / -unit[2])
+        elif unit[2] > 1e-9:
+            speed = min(speed, down_m_s / unit[2])
+        yaw_rad = math.atan2(unit[1], unit[0]) if horizontal * length_m > 1.0 else None
+        return cls(start, end, unit, length_m, speed, stop_accel_m_s2, yaw_rad)
 
 
 class RtlPhase(Enum):
@@ -240,6 +259,8 @@ class Autopilot:
         self._yaw_rad = 0.0
         self._events: list[AutopilotEvent] = []
         self._phase = _Phase.FLYING
+        self._command_handlers = self._command_table()
+        self._nav_context_cache: tuple[tuple[int, HomePosition], NavContext] | None = None
         self._reset_plan()
 
     # ----------------------------------------------------------------- read-only state
@@ -316,7 +337,7 @@ class Autopilot:
         Never raises on bad input: unknown commands are UNSUPPORTED, bad parameters DENIED.
         """
         p = tuple(float(v) for v in params[:7]) + (math.nan,) * max(0, 7 - len(params))
-        handler = self._handlers().get(command)
+        handler = self._command_handlers.get(command)
         if handler is None:
             return CommandOutcome(MavResult.UNSUPPORTED, f"command {command} not supported")
         return handler(p, now_s, frame)
@@ -379,9 +400,9 @@ class Autopilot:
         if self._crash_reason is not None:
             return IDLE
         self._detect_takeoff_and_landing(state, now_s)
-        self._check_battery(battery, now_s)
+        self._check_battery(battery)
         if self._armed and self._in_air:
-            self._check_fence(state, now_s)
+            self._check_fence(state)
         if self._armed and self._mode is FlightMode.OFFBOARD:
             self._check_offboard_loss(now_s)
         self._phase = _Phase.FLYING
@@ -393,7 +414,7 @@ class Autopilot:
 
     # ----------------------------------------------------------------- commands
 
-    def _handlers(self) -> dict[int, Callable[[tuple[float, ...], float, int], CommandOutcome]]:
+    def _command_table(self) -> dict[int, Callable[[tuple[float, ...], float, int], CommandOutcome]]:
         return {
             MavCmd.COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
             MavCmd.NAV_TAKEOFF: self._cmd_takeoff,
@@ -773,13 +794,18 @@ class Autopilot:
                 self._mission_takeoff_leg = self._make_leg(here, top, stop=True, takeoff=True)
 
     def _nav_context(self) -> NavContext:
-        return NavContext(
-            geo=self._geo,
-            home_alt_amsl_m=self._home.alt_amsl_m,
-            takeoff_alt_m=self._params.get("MIS_TAKEOFF_ALT"),
-            acceptance_radius_m=self._params.get("NAV_ACC_RAD"),
-            alt_acceptance_m=self._params.get("NAV_MC_ALT_RAD"),
-        )
+        """The navigator's context, rebuilt only when home or a parameter changed (it caches by identity)."""
+        key = (self._params.version, self._home)
+        if self._nav_context_cache is None or self._nav_context_cache[0] != key:
+            context = NavContext(
+                geo=self._geo,
+                home_alt_amsl_m=self._home.alt_amsl_m,
+                takeoff_alt_m=self._params.get("MIS_TAKEOFF_ALT"),
+                acceptance_radius_m=self._params.get("NAV_ACC_RAD"),
+                alt_acceptance_m=self._params.get("NAV_MC_ALT_RAD"),
+            )
+            self._nav_context_cache = (key, context)
+        return self._nav_context_cache[1]
 
     def _forward_navigator_events(self) -> None:
         for event in self._navigator.drain_events():
@@ -795,34 +821,26 @@ class Autopilot:
     def _make_leg(
         self, start: Vec3, end: Vec3, stop: bool, speed_xy_m_s: float | None = None, takeoff: bool = False
     ) -> Leg:
-        up_m_s = self._params.get("MPC_TKO_SPEED" if takeoff else "MPC_Z_VEL_MAX_UP")
-        speed = min(speed_xy_m_s or self.cruise_speed_m_s, self._params.get("MPC_XY_VEL_MAX"))
-        return Leg(start, end, speed, up_m_s, self._params.get("MPC_Z_VEL_MAX_DN"), stop)
+        params = self._params
+        up_m_s = params.get("MPC_TKO_SPEED" if takeoff else "MPC_Z_VEL_MAX_UP")
+        speed = min(speed_xy_m_s or self.cruise_speed_m_s, params.get("MPC_XY_VEL_MAX"))
+        accel = params.get("MPC_ACC_HOR") if stop else None
+        return Leg.between(start, end, speed, up_m_s, params.get("MPC_Z_VEL_MAX_DN"), accel)
 
     def _follow(self, leg: Leg, state: VehicleState) -> Setpoint:
         """The closest point of the leg to the vehicle, with the along-leg velocity as feed-forward."""
-        start, end, here = leg.start_ned_m, leg.end_ned_m, state.position_ned_m
-        delta = tuple(e - s for s, e in zip(start, end, strict=True))
-        length_m = math.sqrt(sum(d * d for d in delta))
-        if length_m < 1e-6:
-            return Setpoint(end, (0.0, 0.0, 0.0), self._yaw_rad)
-        unit = tuple(d / length_m for d in delta)
-        along_m = sum((h - s) * u for h, s, u in zip(here, start, unit, strict=True))
-        if along_m >= length_m:
-            return Setpoint(end, (0.0, 0.0, 0.0), self._yaw_rad)
+        (sn, se, sd), (un, ue, ud), (hn, he, hd) = leg.start_ned_m, leg.unit, state.position_ned_m
+        along_m = (hn - sn) * un + (he - se) * ue + (hd - sd) * ud
+        if along_m >= leg.length_m:
+            return Setpoint(leg.end_ned_m, (0.0, 0.0, 0.0), self._yaw_rad)
         along_m = max(along_m, 0.0)
-        closest = tuple(s + u * along_m for s, u in zip(start, unit, strict=True))
-        horizontal = math.hypot(unit[0], unit[1])
-        speed = leg.speed_xy_m_s / horizontal if horizontal > 1e-9 else math.inf
-        if unit[2] < -1e-9:
-            speed = min(speed, leg.speed_up_m_s / -unit[2])
-        elif unit[2] > 1e-9:
-            speed = min(speed, leg.speed_down_m_s / unit[2])
-        if leg.stop:
-            speed = min(speed, math.sqrt(2.0 * self._params.get("MPC_ACC_HOR") * (length_m - along_m)))
-        if horizontal * length_m > 1.0:
-            self._yaw_rad = math.atan2(unit[1], unit[0])
-        return Setpoint(closest, tuple(u * speed for u in unit), self._yaw_rad)
+        speed = leg.speed_m_s
+        if leg.stop_accel_m_s2 is not None:
+            speed = min(speed, math.sqrt(2.0 * leg.stop_accel_m_s2 * (leg.length_m - along_m)))
+        if leg.yaw_rad is not None:
+            self._yaw_rad = leg.yaw_rad
+        closest = (sn + un * along_m, se + ue * along_m, sd + ud * along_m)
+        return Setpoint(closest, (un * speed, ue * speed, ud * speed), self._yaw_rad)
 
     # ----------------------------------------------------------------- detection and failsafes
 
@@ -876,7 +894,7 @@ class Autopilot:
         if now_s - self._landed_at_s >= self._params.get("COM_DISARM_LAND"):
             self._disarm("auto disarm after landing")
 
-    def _check_battery(self, battery: BatteryLike, now_s: float) -> None:
+    def _check_battery(self, battery: BatteryLike) -> None:
         remaining = battery.remaining
         thresholds = ("BAT_LOW_THR", "BAT_CRIT_THR", "BAT_EMERGEN_THR")
         stage = sum(1 for name in thresholds if remaining <= self._params.get(name))
@@ -918,7 +936,7 @@ class Autopilot:
         if act:
             self._set_mode(wanted)
 
-    def _check_fence(self, state: VehicleState, now_s: float) -> None:
+    def _check_fence(self, state: VehicleState) -> None:
         if self._fence is None:
             return
         here = state.position_ned_m

@@ -262,6 +262,7 @@ class Navigator:
         self._state = MissionState.NOT_STARTED if self._mission.items else MissionState.NO_MISSION
         self._anchor_ned_m: Vec3 | None = None  # where a 0/0 item is flown: the vehicle on becoming current
         self._hold_since_s: float | None = None
+        self._resolved: tuple[NavContext, NavTarget] | None = None  # the current item, resolved in a context
         self._events: list[NavigatorEvent] = []
 
     @property
@@ -314,6 +315,7 @@ class Navigator:
             self._set_state(MissionState.PAUSED)
         self._anchor_ned_m = None
         self._hold_since_s = None
+        self._resolved = None
 
     def update(self, position_ned_m: Vec3, now_s: float, ctx: NavContext) -> NavTarget | None:
         """The target to fly now (None: complete or empty), after marking whatever the vehicle reached."""
@@ -328,7 +330,9 @@ class Navigator:
                 self._do_change_speed(item)
                 self._reached_and_advance()
                 continue
-            target = self._resolve(item, position_ned_m, ctx)
+            if self._resolved is None or self._resolved[0] is not ctx:
+                self._resolved = (ctx, self._resolve(item, position_ned_m, ctx))
+            target = self._resolved[1]
             if target.action in (NavAction.LAND, NavAction.RTL) or not self._reached(
                 target, position_ned_m, ctx
             ):
@@ -403,6 +407,7 @@ class Navigator:
             self._jump(self._current + 1)
         else:
             self._current = len(self._mission)
+            self._resolved = None
 
     def _finish(self) -> None:
         self._current = len(self._mission) - 1
@@ -412,6 +417,7 @@ class Navigator:
         self._current = seq
         self._anchor_ned_m = None
         self._hold_since_s = None
+        self._resolved = None
         self._events.append(MissionCurrentChanged(seq, len(self._mission), self._state))
 
     def _set_state(self, state: MissionState) -> None:

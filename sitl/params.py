@@ -169,6 +169,7 @@ class ParamSet:
         if too_long:
             raise ValueError(f"parameter names longer than {PARAM_ID_MAX_LEN}: {too_long}")
         self._values = [spec.default for spec in specs]
+        self._version = 0
         for name, value in (overrides or {}).items():
             self.set(name, value)
 
@@ -190,9 +191,15 @@ class ParamSet:
     def spec(self, key: str | int) -> ParamSpec:
         return self._specs[self._resolve(key)]
 
+    @property
+    def version(self) -> int:
+        """Counts successful sets, so readers can cache what they derive from the values."""
+        return self._version
+
     def get(self, key: str | int) -> float:
         """The value of a parameter by name or index (INT32 values as whole floats)."""
-        return self._values[self._resolve(key)]
+        index = self._index.get(key) if isinstance(key, str) else None
+        return self._values[self._resolve(key) if index is None else index]
 
     def get_int(self, key: str | int) -> int:
         return int(self.get(key))
@@ -201,6 +208,7 @@ class ParamSet:
         """Set by name or index; returns the stored value. Raises ``UnknownParam``/``ParamValueError``."""
         index = self._resolve(key)
         self._values[index] = self._specs[index].check(value)
+        self._version += 1
         return self._values[index]
 
     def items(self) -> list[tuple[str, float]]:

@@ -429,3 +429,14 @@ def test_rtl_never_climbs_through_the_fence_ceiling():
     assert not [text for text in flight.texts() if "Geofence" in text]
     too_high = waypoint(0, -250.0, 350.0, alt_m=40.0)
     assert flight.autopilot.set_mission([too_high]) == 14  # MAV_MISSION_DENIED
+
+
+def test_a_parameter_set_in_flight_takes_effect_on_the_current_item():
+    flight = Flight()
+    flight.take_off()
+    flight.autopilot.set_mission([waypoint(0, -300, 340, 10.0), waypoint(1, -300, 380, 10.0)])
+    flight.set_mode(FlightMode.AUTO_MISSION)
+    flight.run(3.0)
+    flight.params.set("NAV_ACC_RAD", 0.5)
+    flight.run_until(lambda: flight.of_type(MissionItemReached), 60.0)
+    assert math.dist(flight.position[:2], (-300.0, 340.0)) <= 0.5

@@ -89,3 +89,11 @@ def test_overrides_are_checked_like_sets():
     assert ParamSet({"RTL_RETURN_ALT": 120.0}).get("RTL_RETURN_ALT") == 120.0
     with pytest.raises(ParamValueError):
         ParamSet({"RTL_RETURN_ALT": -5.0})
+
+
+def test_version_counts_successful_sets_only():
+    params = ParamSet()
+    params.set("NAV_ACC_RAD", 3.0)
+    with pytest.raises(ParamValueError):
+        params.set("NAV_ACC_RAD", -3.0)
+    assert params.version == 1
