@@ -192,12 +192,23 @@ class TeamLink:
     # ------------------------------------------------------------------------------------ lifecycle
 
     def open(self) -> TeamLink:
-        """Connect, declare subscribers (then token, publishers, queryable) and ask for current tiles."""
+        """Connect; declare subscribers, then publishers, queryables and token; ask for current payloads.
+
+        Subscribers come first so that nothing published while we catch up falls in a gap. On a
+        Zenoh error the session is closed again and the error propagates.
+        """
         if self._session is not None:
             raise TeamLinkError("team link already open")
+        self._session = zenoh.open(self.config.zenoh.to_config())
+        try:
+            self._declare_all(self._session)
+        except zenoh.ZError:
+            self.close()
+            raise
+        return self
+
+    def _declare_all(self, session: zenoh.Session) -> None:
         cfg = self.config
-        session = zenoh.open(cfg.zenoh.to_config())
-        self._session = session
         subscriptions = [self._selectors.state, self._selectors.intent, self._selectors.map]
         if cfg.observer:
             subscriptions.append(f"{protocol.team_prefix(cfg.team)}/msg/*")
@@ -222,7 +233,6 @@ class TeamLink:
                 declare(session.declare_queryable(selector, self._handle_query, complete=True))
             declare(liveliness.declare_token(protocol.alive_key(team, own)))
         self._catch_up(self._selectors.map, self._selectors.state, self._selectors.intent)
-        return self
 
     def close(self) -> None:
         """Withdraw the token and declarations and close the session; teammates see us leave at once."""
@@ -276,15 +286,14 @@ class TeamLink:
 
     def publish_tiles(self, now_ms: int, min_interval_ms: int = 0) -> int:
         """Publish the dirty tiles whose content changed (``TileStore.publish``); returns how many."""
-        self._require_open()
-        if self._tiles is None:
-            raise TeamLinkError("an observer publishes no tiles")
+        self._require_publisher()
         publications = self._tiles.publish(now_ms, min_interval_ms)
         self.put_tiles(publications)
         return len(publications)
 
     def put_tiles(self, publications: Iterable[Publication]) -> None:
         """Put already encoded tiles of our own evidence on the wire and serve them to late joiners."""
+        self._require_publisher()
         team, own = self.config.team, self.config.agent_id
         for publication in publications:
             tile = publication.tile
@@ -300,16 +309,16 @@ class TeamLink:
             self._served[key] = (key_class, payload)
 
     def _own(self, message):
-        self._require_open()
-        if self.config.observer:
-            raise TeamLinkError("an observer link publishes nothing")
+        self._require_publisher()
         if message.sender != self.config.agent_id:
             raise TeamLinkError(f"sender {message.sender} is not this link's agent {self.config.agent_id}")
         return message
 
-    def _require_open(self) -> None:
+    def _require_publisher(self) -> None:
         if self._session is None:
             raise TeamLinkError("team link is not open")
+        if self.config.observer:
+            raise TeamLinkError("an observer link publishes nothing")
 
     # ------------------------------------------------------------------------------ zenoh's threads
 
