@@ -500,6 +500,8 @@ class Autopilot:
         if _finite(p[4]) and _finite(p[5]):
             north_m, east_m, _ = self._geo.ned_from_geodetic(p[4], p[5], self._home.alt_amsl_m)
             self._land_ne_m = (float(north_m), float(east_m))
+        else:
+            self._say(MavSeverity.INFO, "Landing at current position")
         return CommandOutcome(MavResult.ACCEPTED)
 
     def _cmd_rtl(self, p, now_s, frame) -> CommandOutcome:
@@ -507,6 +509,7 @@ class Autopilot:
         if refusal:
             return refusal
         self._set_mode(FlightMode.AUTO_RTL)
+        self._say(MavSeverity.INFO, "Returning to launch")
         return CommandOutcome(MavResult.ACCEPTED)
 
     def _cmd_set_mode(self, p, now_s, frame) -> CommandOutcome:

@@ -440,3 +440,23 @@ def test_a_parameter_set_in_flight_takes_effect_on_the_current_item():
     flight.params.set("NAV_ACC_RAD", 0.5)
     flight.run_until(lambda: flight.of_type(MissionItemReached), 60.0)
     assert math.dist(flight.position[:2], (-300.0, 340.0)) <= 0.5
+
+
+def test_hold_pauses_a_mission_and_mission_mode_resumes_it_at_the_same_item():
+    flight = Flight()
+    flight.take_off()
+    flight.autopilot.set_mission(square_mission())
+    flight.set_mode(FlightMode.AUTO_MISSION)
+    flight.run_until(lambda: flight.autopilot.mission_current == 2, 60.0)
+    flight.run(3.0)
+    for mode in (FlightMode.AUTO_LOITER, FlightMode.POSCTL, FlightMode.ALTCTL):
+        assert flight.set_mode(mode).result is MavResult.ACCEPTED
+        flight.run(10.0)
+        held = flight.position
+        flight.run(10.0)
+        assert math.dist(held, flight.position) < 0.05
+        assert flight.autopilot.mission_state is MissionState.PAUSED
+    flight.events.clear()
+    flight.set_mode(FlightMode.AUTO_MISSION)
+    flight.run_until(lambda: flight.autopilot.mission_state is MissionState.COMPLETE, 200.0)
+    assert [e.seq for e in flight.of_type(MissionItemReached)] == list(range(2, 10))
