@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import random
 import time
 
@@ -65,7 +66,8 @@ def raw(mesh, link):
         token.undeclare()
 
 
-def test_fuzzed_payloads_on_every_key_are_dropped_and_counted_and_the_link_keeps_running(link, raw):
+def test_fuzzed_payloads_on_every_key_are_dropped_and_counted_and_the_link_keeps_running(link, raw, caplog):
+    caplog.set_level(logging.WARNING, logger="skyscout.team")
     rng = random.Random(5)
     tile = Tile(2, 1, 1, 1, 1_000, np.full((32, 32), 16, dtype=np.int8))
     valid = {
@@ -103,6 +105,8 @@ def test_fuzzed_payloads_on_every_key_are_dropped_and_counted_and_the_link_keeps
     assert link.states[2] == state_of(2)
     assert link.evidence.latest(2, 1, 1) is not None
     assert link.traffic()["map"]["rx_msgs"] >= 120
+    warnings = [record for record in caplog.records if record.name == "skyscout.team"]
+    assert 5 <= len(warnings) <= len(p.DropReason)  # one per reason seen, rate-limited, not one per drop
 
 
 def test_messages_reach_their_receivers_and_broadcasts_reach_everyone(link, raw, mesh):
