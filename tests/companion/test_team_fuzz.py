@@ -96,12 +96,15 @@ def test_fuzzed_payloads_on_every_key_are_dropped_and_counted_and_the_link_keeps
     raw.put(p.state_key(TEAM, 2), json.dumps(wrong_version).encode())
     raw.put(p.msg_key(TEAM, None), b"{" * 20_000)
     raw.put(f"skyscout/{TEAM}/agent/x/state", valid[p.state_key(TEAM, 2)])
+    bogus_token = raw.liveliness().declare_token(f"skyscout/{TEAM}/alive/uav9")
     for key, payload in valid.items():
         raw.put(key, payload)
-    poll_until(link, lambda: 2 in link.states and 2 in link.allocations and len(link.take_messages()) == 0)
+    poll_until(link, lambda: 2 in link.states and 2 in link.allocations and link.drops()["bad_key"] >= 2)
     drops = link.drops()
     assert drops["spoofed"] >= 3 and drops["wrong_version"] >= 1 and drops["oversized"] >= 1
-    assert drops["bad_key"] >= 1 and drops["malformed"] >= sent // 2
+    assert drops["bad_key"] >= 2 and drops["malformed"] >= sent // 2
+    assert link.members == {2}
+    bogus_token.undeclare()
     assert link.states[2] == state_of(2)
     assert link.evidence.latest(2, 1, 1) is not None
     assert link.traffic()["map"]["rx_msgs"] >= 120
