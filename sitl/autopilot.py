@@ -343,7 +343,7 @@ class Autopilot:
         return handler(p, now_s, frame)
 
     def set_mission(self, items: Sequence[MissionItem]) -> MavMissionResult:
-        """Replace the mission (validated as a whole). A mission being flown restarts on the new one."""
+        """Replace the mission (validated as a whole). In mission mode the new one is flown at once."""
         try:
             mission = Mission.of(items)
         except MissionRejected as error:
@@ -354,6 +354,8 @@ class Autopilot:
             self._say(MavSeverity.WARNING, f"Mission rejected: item {outside} outside the geofence")
             return MavMissionResult.DENIED
         self._navigator.replace(mission)
+        if self._mode is FlightMode.AUTO_MISSION and self._crash_reason is None:
+            self._navigator.start()  # in mission mode a new mission is flown at once, finished or not
         self._replan_mission()
         return MavMissionResult.ACCEPTED
 

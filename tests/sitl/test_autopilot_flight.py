@@ -460,3 +460,23 @@ def test_hold_pauses_a_mission_and_mission_mode_resumes_it_at_the_same_item():
     flight.set_mode(FlightMode.AUTO_MISSION)
     flight.run_until(lambda: flight.autopilot.mission_state is MissionState.COMPLETE, 200.0)
     assert [e.seq for e in flight.of_type(MissionItemReached)] == list(range(2, 10))
+
+
+def test_a_mission_uploaded_in_mission_mode_after_the_last_one_finished_is_flown_at_once():
+    flight = Flight()
+    flight.take_off()
+    flight.autopilot.set_mission([waypoint(0, -300, 330, 10.0)])
+    flight.set_mode(FlightMode.AUTO_MISSION)
+    flight.run_until(lambda: flight.autopilot.mission_state is MissionState.COMPLETE, 60.0)
+    flight.run(5.0)
+    companion_style = [
+        MissionItem(
+            0, MavFrame.MISSION, MavCmd.DO_CHANGE_SPEED, current=1, param1=1.0, param2=7.0, param3=-1.0
+        ),
+        waypoint(1, -260, 330, 12.0),
+    ]
+    assert flight.autopilot.set_mission(companion_style) == 0
+    assert flight.autopilot.mission_state is MissionState.ACTIVE  # no start_mission() needed
+    flight.run_until(lambda: flight.autopilot.mission_state is MissionState.COMPLETE, 60.0)
+    assert math.dist(flight.position[:2], (-260.0, 330.0)) < 10.0
+    assert flight.autopilot.cruise_speed_m_s == 7.0
