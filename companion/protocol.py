@@ -94,7 +94,7 @@ class KeyClass(StrEnum):
 
 
 MAX_PAYLOAD_BYTES: Mapping[KeyClass, int] = {
-    KeyClass.STATE: 2048,
+    KeyClass.STATE: 4096,  # worst case with a full path is ~2.2 KiB
     KeyClass.INTENT: 1024,
     KeyClass.MAP: 16_384,  # a 32 × 32 int8 tile is 1 KiB raw; compressed it is smaller
     KeyClass.MSG: 16_384,
