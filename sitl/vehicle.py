@@ -25,8 +25,14 @@ Decisions:
 - Every state is integrated with rectangular Euler. JSBSim's default Adams-Bashforth
   schemes for translation make the F450's stiff landing-gear springs chatter at 120 Hz (the
   resting vehicle hops by millimetres at up to 0.36 m/s and loses weight-on-wheels every few
-  steps); Euler rests still, and hover and tracking figures are unchanged. The physics cannot
-  go below about 90 Hz: at 60 Hz the F450 does not fly under this controller.
+  steps); Euler rests still, and hover and tracking figures are unchanged.
+- In the air the F450 flies as well at a 60 Hz physics rate as at 120 Hz, but its gear
+  springs need at least 90 Hz (at 80 Hz the resting vehicle is thrown off the ground).
+  Below ``CONTACT_HEIGHT_M`` the FDM therefore sub-steps to ``CONTACT_HZ``, so that
+  ``physics_hz`` may be 60 (half the cost of every per-step task in the world process)
+  with physical ground contact; at the default 120 Hz there is nothing to sub-step.
+  Euler integration is what makes changing JSBSim's step size harmless (no multi-step
+  history).
 - The reported position is the centre of gravity; ``height_above_ground_m`` is that of the
   landing gear, so it reads 0 at rest.
 """
@@ -55,6 +61,8 @@ GEAR_HEIGHT_M = 0.1524  # the F450's contact points below its centre of gravity 
 RESTING_COMPRESSION_M = 0.0015  # its three 3000 N/m gear springs under 1.4 kg
 DEFAULT_PHYSICS_HZ = 120.0
 DEFAULT_CONTROL_HZ = 60.0
+CONTACT_HZ = 120.0  # the gear springs need at least this integration rate
+CONTACT_HEIGHT_M = 1.0  # below this height the FDM sub-steps to CONTACT_HZ
 BATTERY_HZ = 10.0  # the pack changes slowly; draining it every control step would cost 2 µs a step
 
 
@@ -69,7 +77,7 @@ class SimVehicle:
     ``ground_height_m`` (world height above the origin altitude [m]) unless the start's
     down component puts it higher. ``control_hz`` must divide ``physics_hz``: the
     controller runs every ``physics_hz / control_hz`` physics steps and the ESC commands
-    hold in between.
+    hold in between. ``physics_hz`` may be as low as 60 (see the module docstring).
     """
 
     def __init__(
@@ -96,6 +104,8 @@ class SimVehicle:
         self._m_per_deg_lat = frame.metres_per_deg_lat
         self._m_per_deg_lon = frame.metres_per_deg_lon
 
+        self._contact_substeps = math.ceil(CONTACT_HZ * self.physics_dt_s - 1e-9)
+        self._substeps = 1
         self._fdm = _load_quiet(props.AIRCRAFT_F450)
         self._fdm.set_dt(self.physics_dt_s)
         for integrator in (
@@ -170,8 +180,13 @@ class SimVehicle:
                 set_esc(esc)
             self._drain_battery()
         self._terrain_node.set_double_value((self._frame.alt0_m + ground_height_m) * FT_PER_M)
-        if not self._fdm.run():
-            raise VehicleError(f"JSBSim run failed at sim time {self.state.time_s:.3f} s")
+        substeps = self._contact_substeps if self.state.height_above_ground_m < CONTACT_HEIGHT_M else 1
+        if substeps != self._substeps:
+            self._fdm.set_dt(self.physics_dt_s / substeps)
+            self._substeps = substeps
+        for _ in range(substeps):
+            if not self._fdm.run():
+                raise VehicleError(f"JSBSim run failed at sim time {self.state.time_s:.3f} s")
         self._steps += 1
         self.state = self._read_state(ground_height_m)
         return self.state

@@ -39,8 +39,9 @@ def test_leg_at_ten_metres_a_second_tracks_within_two_metres():
     assert flight_bench.leg_crosstrack_m(new_vehicle()) < 2.0
 
 
-def test_takes_off_to_ten_metres_and_lands_gently():
-    vehicle = new_vehicle()
+@pytest.mark.parametrize("physics_hz", [120.0, 60.0])  # 60 Hz: the FDM sub-steps near the ground
+def test_takes_off_to_ten_metres_and_lands_gently(physics_hz):
+    vehicle = SimVehicle(BENCH_FRAME, (0.0, 0.0, 0.0), 0.0, 0.0, physics_hz=physics_hz, control_hz=60.0)
     states = fly(vehicle, hold((0.0, 0.0, -10.0)), 10.0)
     assert not states[-1].on_ground
     assert abs(states[-1].position_ned_m[2] + 10.0) < 0.3
@@ -54,7 +55,7 @@ def test_takes_off_to_ten_metres_and_lands_gently():
     assert math.hypot(*states[touchdown].position_ned_m[:2]) < 0.5
 
     states = fly(vehicle, lambda _t: IDLE, 2.0)
-    assert all(state.on_ground for state in states[-60:])
+    assert all(state.on_ground for state in states[len(states) // 2 :])
     assert abs(states[-1].velocity_ned_m_s[2]) < 0.05 and abs(states[-1].height_above_ground_m) < 0.02
     assert vehicle.motor_commands == (0.0, 0.0, 0.0, 0.0)
 
@@ -80,12 +81,16 @@ def test_climb_and_descent_rates_are_limited():
     assert max(s.velocity_ned_m_s[2] for s in descend) < 1.5 * 1.1
 
 
-@pytest.mark.parametrize("ground_m", [50.0])
-def test_rests_on_raised_ground_and_feels_it_rise(ground_m):
-    vehicle = SimVehicle(BENCH_FRAME, (30.0, 30.0, 0.0), 0.0, ground_m)
+@pytest.mark.parametrize("physics_hz", [120.0, 60.0])
+def test_rests_on_raised_ground_and_feels_it_rise(physics_hz):
+    ground_m = 50.0
+    vehicle = SimVehicle(
+        BENCH_FRAME, (30.0, 30.0, 0.0), 0.0, ground_m, physics_hz=physics_hz, control_hz=60.0
+    )
     states = fly(vehicle, lambda _t: IDLE, 3.0, ground_height_m=ground_m)
     assert all(state.on_ground for state in states)
     assert abs(states[-1].position_ned_m[2] + ground_m + 0.1524) < 0.02
+    assert max(abs(state.velocity_ned_m_s[2]) for state in states) < 0.05
 
     fly(vehicle, hold((30.0, 30.0, -ground_m - 10.0)), 8.0, ground_height_m=ground_m)
     risen = fly(vehicle, hold((30.0, 30.0, -ground_m - 10.0)), 1.0, ground_height_m=ground_m + 6.0)
@@ -103,6 +108,11 @@ def test_battery_drains_faster_when_climbing_than_hovering():
     climb_mah = vehicle.battery.consumed_mah - before
     assert climb_mah > hover_mah * 1.05 > 0.0
     assert vehicle.battery.remaining < 1.0
+
+
+def test_control_rate_must_divide_the_physics_rate():
+    with pytest.raises(ValueError, match="must divide"):
+        SimVehicle(BENCH_FRAME, (0.0, 0.0, 0.0), 0.0, 0.0, physics_hz=120.0, control_hz=50.0)
 
 
 def test_two_runs_of_the_same_setpoints_give_identical_states():
