@@ -15,8 +15,10 @@ with the same inputs give the same commands.
 The collective thrust is mapped to ESC with ``esc = hover_esc * sqrt(thrust / weight)``:
 the F450's propellers give roughly thrust ~ ESC^1.8 at low advance ratio, so the square root
 makes the vertical loop close to linear; the vertical integrator trims what is left (climb
-speed lowers the propellers' thrust, so the trim is not constant). Torques are in ESC units
-and add to each motor's collective through the mixer signs below.
+speed lowers the propellers' thrust, so the trim is not constant). Torques are in ESC units,
+scaled by ``hover_esc / collective`` (a step of ESC gives torque in proportion to the
+collective, so the rate loop keeps its hover-tuned authority at any thrust), and add to
+each motor's collective through the mixer signs below.
 
 Motor layout (body FRD, arms at 0.1651 m on each axis, ``aircraft/F450/Propulsion.xml``):
 
@@ -105,7 +107,9 @@ def step(
     vel_sp = velocity_setpoint(params, vehicle.position_ned_m, setpoint)
     force, vel_int = thrust_vector(params, ctrl.vel_int_ned_m_s2, vehicle, vel_sp, dt_s)
     attitude = vehicle.attitude_rpy_rad
-    yaw_sp = attitude[2] if setpoint.yaw_rad is None else setpoint.yaw_rad
+    yaw_sp = setpoint.yaw_rad
+    if yaw_sp is None or yaw_sp != yaw_sp:  # none or NaN: no heading to hold
+        yaw_sp = attitude[2]
     rate_sp = rate_setpoint(params, attitude, force, yaw_sp)
     torques, rate_int = rate_control(params, ctrl, vehicle, rate_sp, dt_s)
     collective = collective_esc(params, force)
@@ -120,11 +124,17 @@ def velocity_setpoint(params: ControlParams, position_ned_m: Vec3, setpoint: Set
     """Position P plus velocity feed-forward, limited in speed [m/s, NED].
 
     An axis whose position is NaN (or a setpoint with no position) takes the setpoint's
-    velocity on that axis (0 when there is none): the velocity is then the command.
+    velocity on that axis: the velocity is then the command. A velocity that is absent or
+    NaN on an axis counts as 0 there (no feed-forward; stop, if no position either).
     """
-    ff = setpoint.velocity_ned_m_s or (0.0, 0.0, 0.0)
     pos = setpoint.position_ned_m
-    vn, ve, vd = ff
+    vn, ve, vd = setpoint.velocity_ned_m_s or (0.0, 0.0, 0.0)
+    if vn != vn:
+        vn = 0.0
+    if ve != ve:
+        ve = 0.0
+    if vd != vd:
+        vd = 0.0
     if pos is not None:
         if pos[0] == pos[0]:  # not NaN
             vn += params.pos_p_xy * (pos[0] - position_ned_m[0])

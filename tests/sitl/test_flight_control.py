@@ -112,3 +112,16 @@ def test_hover_at_the_setpoint_commands_hover_esc_on_all_motors():
     setpoint = Setpoint(position_ned_m=(0.0, 0.0, -10.0), yaw_rad=0.0)
     motors, _ = control.step(PARAMS, control.INITIAL_STATE, HOVERING, setpoint, 0.01)
     assert all(math.isclose(m, PARAMS.hover_esc) for m in motors)
+
+
+def test_nan_velocity_and_yaw_mean_none():
+    nan = math.nan
+    setpoint = Setpoint(position_ned_m=(5.0, nan, -12.0), velocity_ned_m_s=(nan, nan, nan), yaw_rad=nan)
+    motors, ctrl = control.step(PARAMS, control.INITIAL_STATE, HOVERING, setpoint, 0.01)
+    assert all(0.0 <= m <= 1.0 for m in motors)
+    assert all(math.isfinite(x) for x in ctrl.vel_int_ned_m_s2 + ctrl.rate_int_esc)
+    assert control.velocity_setpoint(PARAMS, (0.0, 0.0, -10.0), setpoint) == (
+        PARAMS.pos_p_xy * 5.0,
+        0.0,
+        -PARAMS.pos_p_z * 2.0,
+    )
