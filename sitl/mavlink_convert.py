@@ -56,8 +56,10 @@ SENSORS = (
     | mavlink.MAV_SYS_STATUS_SENSOR_GPS
     | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+    | mavlink.MAV_SYS_STATUS_GEOFENCE
 )
-"""SYS_STATUS sensor bits: present, enabled and healthy (the simulated sensors never fail)."""
+"""SYS_STATUS sensor bits: present, enabled and healthy (the simulated sensors never fail). The
+geofence (the world's edges) is always on; MAVProxy says "fence breach" when the bit is absent."""
 
 # SET_POSITION_TARGET_*.type_mask: a set bit means "ignore this field".
 IGNORE_X, IGNORE_Y, IGNORE_Z = 1, 2, 4

@@ -441,3 +441,35 @@ def test_bad_input_is_ignored_and_counted_while_the_vehicle_flies_on(port_block)
         after = process.truth()[0].position_ned_m
         assert math.dist(before, after) < 1.0  # the hover held through it all
         assert process.slots[0].autopilot.armed and not process.slots[0].crashed
+
+
+def test_a_vehicle_flown_into_a_wall_crashes_alone(port_block):
+    world = walls_world()
+    with sitl_and_gcs(port_block, vehicles=2, world=world, params=(("MIS_TAKEOFF_ALT", 10.0),)) as (
+        process,
+        gcs,
+        _,
+    ):
+        gcs.wait_type(1, "HEARTBEAT")
+        gcs.wait_type(2, "HEARTBEAT")
+        take_off(gcs, 1, 10.0)
+        take_off(gcs, 2, 10.0)
+        north_m, _, _ = process.truth()[0].position_ned_m
+        lat_deg, lon_deg, _ = world.origin.geodetic_from_ned(north_m, 135.0)  # beyond the wall at x = 120 m
+        nan = math.nan
+        result = gcs.command(1, mavlink.MAV_CMD_DO_REPOSITION, -1, 1, 0, nan, lat_deg, lon_deg, 20.0)
+        assert result == mavlink.MAV_RESULT_ACCEPTED
+        crash = gcs.wait_type(1, "STATUSTEXT", 10, where=lambda m: "rash" in m.text)
+        assert crash.severity == mavlink.MAV_SEVERITY_CRITICAL and "obstacle" in crash.text
+        heartbeat = gcs.wait_type(
+            1, "HEARTBEAT", 3, where=lambda m: m.system_status == mavlink.MAV_STATE_EMERGENCY
+        )
+        assert not heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        landed = gcs.wait_type(1, "EXTENDED_SYS_STATE", 3)
+        assert landed.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+        wreck = process.truth()[0].position_ned_m
+        assert 117.0 < wreck[1] < 125.5  # stopped at the wall, not through it
+        assert process.slots[0].crashed and not process.slots[1].crashed
+        assert process.slots[1].autopilot.armed and process.truth()[1].position_ned_m[2] < -8.0  # flies on
+        result = gcs.command(1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, nan)
+        assert result == mavlink.MAV_RESULT_DENIED  # a wreck does not re-arm
