@@ -12,6 +12,17 @@ the vehicle depend on the companion's loop rate and on a fast sim clock.
 Time: "now" is the autopilot's clock (GLOBAL_POSITION_INT.time_boot_ms), never the
 companion's; MAVSDK's own retries and timeouts are wall time, which is what a real link needs.
 
+Identity: the link speaks as its own MAVLink system (``COMPANION_SYSTEM_ID``, component
+ONBOARD_COMPUTER) instead of MAVSDK's companion default, which borrows system id 1. A PX4
+accepts commands from any system id, and the skyscout SITL drops packets carrying its own
+system id as its own loop-back, so a borrowed id would silence vehicle 0; the rejected
+alternative, sharing the autopilot's id as an onboard PX4 companion often does, would also make
+routing between links ambiguous.
+
+Mission progress: after an upload the progress counters are reset, and progress reports whose
+total is not the uploaded mission's are dropped, so a late "finished" of the replaced mission
+never reads as the new one finished.
+
 Failures are typed: ``NoAutopilotError`` when nothing answers within the connect timeout,
 ``VehicleCommandError(call, result)`` when the autopilot refuses or does not answer. A
 message with unusable fields is counted in ``rejected`` and dropped, never raised.
@@ -29,7 +40,7 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+from mavsdk.asyncio import Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
@@ -53,6 +64,8 @@ MAV_CMD_DO_CHANGE_SPEED = 178
 MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
 MAV_FRAME_MISSION = 2
 SPEED_TYPE_GROUND = 1
+MAV_COMP_ID_ONBOARD_COMPUTER = 191
+COMPANION_SYSTEM_ID = 199  # our own MAVLink system id; see the module docstring
 POSE_HISTORY = 64
 LINK_LOST_AFTER_S = 3.0  # wall seconds without a position: what MAVSDK itself uses for heartbeats
 
@@ -111,8 +124,10 @@ class LinkCounters:
 class VehicleLink:
     """One autopilot, reached by URL. ``__init__`` configures; ``open()`` connects."""
 
-    def __init__(self, url: str, connect_timeout_s: float = 10.0, sweep_queue_size: int = 256):
+    def __init__(self, url: str, connect_timeout_s: float = 10.0, sweep_queue_size: int = 256,
+                 system_id: int = COMPANION_SYSTEM_ID):
         self.url = url
+        self.system_id = system_id
         self.connect_timeout_s = connect_timeout_s
         self.status = VehicleStatus()
         self.counters = LinkCounters()
@@ -120,6 +135,7 @@ class VehicleLink:
         self._poses: deque[Pose] = deque(maxlen=POSE_HISTORY)
         self._pose_times: deque[int] = deque(maxlen=POSE_HISTORY)
         self._last_pose_wall_s = -math.inf
+        self._uploaded_items = 0
         self._mavsdk: Mavsdk | None = None
         self._tasks: list[asyncio.Task] = []
 
@@ -132,7 +148,7 @@ class VehicleLink:
 
     async def open(self) -> None:
         """Connect and wait for the autopilot; raises ``NoAutopilotError`` after the timeout."""
-        config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+        config = Configuration.create_manual(self.system_id, MAV_COMP_ID_ONBOARD_COMPUTER, True)
         self._mavsdk = Mavsdk(config)
         try:
             await self._mavsdk.add_any_connection(self.url)
@@ -180,6 +196,13 @@ class VehicleLink:
     def link_ok(self) -> bool:
         """True while positions keep arriving (wall time: a link is a real-time thing)."""
         return time.monotonic() - self._last_pose_wall_s < LINK_LOST_AFTER_S
+
+    @property
+    def mission_finished(self) -> bool:
+        """True once the autopilot reports the last uploaded mission flown to its end."""
+        status = self.status
+        return (self._uploaded_items > 0 and status.mission_total == self._uploaded_items
+                and status.mission_current >= status.mission_total)
 
     @property
     def now_ms(self) -> int | None:
@@ -256,6 +279,8 @@ class VehicleLink:
         del self.counters.status_texts[:-50]
 
     def _on_progress(self, progress) -> None:
+        if self._uploaded_items and progress.total != self._uploaded_items:
+            return  # the replaced mission's last words
         self.status = replace(self.status, mission_current=progress.current, mission_total=progress.total)
 
     # ---- actions ---------------------------------------------------------------------
@@ -287,6 +312,8 @@ class VehicleLink:
             raise VehicleCommandError("fly_waypoints()", "no waypoints")
         items = mission_items(waypoints, speed_m_s, acceptance_radius_m)
         await self._act("upload_mission()", self._mission.upload_mission(items))
+        self._uploaded_items = len(items)
+        self.status = replace(self.status, mission_current=0, mission_total=len(items))
         if self.status.flight_mode != "MISSION":
             await self._act("start_mission()", self._mission.start_mission())
 

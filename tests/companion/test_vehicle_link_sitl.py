@@ -1,0 +1,97 @@
+"""The vehicle link against `skyscout sitl` run as a real process: MAVSDK 4.x over real UDP.
+
+One flight covers what the companion relies on: discovery (vehicle 0, system id 1, which a
+link borrowing MAVSDK's companion id would never reach), telemetry on the autopilot's clock,
+sweeps paired with the pose at their timestamp, arm and take-off, a waypoint mission flown to
+its end, a replacement mission while one is active, hold, RTL and land.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from companion.vehicle_link import VehicleLink, Waypoint
+from maps.geo import GeoFrame
+
+pytestmark = [pytest.mark.sitl, pytest.mark.timeout(90)]
+
+SPEEDUP = 20.0
+ALT_M = 15.0
+
+
+def start_sitl(companion_port: int, gcs_port: int) -> subprocess.Popen:
+    command = [sys.executable, "-m", "sitl.cli", "--world", "small", "--speedup", str(SPEEDUP),
+               "--companion-port-base", str(companion_port), "--gcs-port", str(gcs_port)]
+    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+async def until(predicate, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        await asyncio.sleep(0.05)
+
+
+async def fly(url: str) -> dict:
+    link = VehicleLink(url, connect_timeout_s=15.0)
+    async with link:
+        await until(lambda: link.status.pose is not None and link.status.landed_state == "ON_GROUND",
+                    10, "telemetry")
+        first_ms = link.now_ms
+        await asyncio.sleep(0.5)
+        clock_advance_ms = link.now_ms - first_ms
+        home = link.status.pose
+        await link.arm()
+        await link.takeoff(ALT_M)
+        await until(lambda: link.status.pose.relative_alt_m > ALT_M - 1.0 and link.status.in_air,
+                    20, "take-off")
+        frame = GeoFrame(home.lat_deg, home.lon_deg, home.alt_amsl_m)
+        far = frame.geodetic_from_ned(40.0, 30.0)
+        await link.fly_waypoints([Waypoint(far[0], far[1], ALT_M)], 8.0, 2.0)
+        assert not link.mission_finished  # the counters start over with the upload
+        await until(lambda: link.status.flight_mode == "MISSION", 5, "mission mode")
+        await asyncio.sleep(0.3)
+        back = frame.geodetic_from_ned(0.0, 10.0)
+        await link.fly_waypoints([Waypoint(back[0], back[1], ALT_M)], 8.0, 2.0)  # replace it mid-flight
+        await until(lambda: link.mission_finished, 30, "the replacement mission to finish")
+        end = link.status.pose
+        north_m, east_m, _ = frame.ned_from_geodetic(end.lat_deg, end.lon_deg, end.alt_amsl_m)
+        sweeps = link.drain_sweeps()
+        await link.hold()
+        await until(lambda: link.status.flight_mode == "HOLD", 5, "hold")
+        await link.return_to_launch()
+        await until(lambda: link.status.flight_mode == "RETURN_TO_LAUNCH", 5, "RTL")
+        await link.land()
+        await until(lambda: not link.status.in_air, 30, "landing")
+        return {"clock_advance_ms": clock_advance_ms, "end_ne_m": (north_m, east_m), "sweeps": sweeps,
+                "rejected": link.counters.rejected}
+
+
+def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_block):
+    companion_port, gcs_port = port_block(1), port_block(1)
+    sitl = start_sitl(companion_port, gcs_port)
+    try:
+        result = asyncio.run(fly(f"udpin://127.0.0.1:{companion_port}"))
+    finally:
+        sitl.terminate()
+        sitl.wait(timeout=10)
+    # "now" is the autopilot's clock: 0.5 s wall at speed-up 20 is about 10 s of it
+    assert 5_000 < result["clock_advance_ms"] < 15_000
+    north_m, east_m = result["end_ne_m"]
+    assert math.hypot(north_m - 0.0, east_m - 10.0) < 4.0, "the replacement mission, not the first, was flown"
+    sweeps = result["sweeps"]
+    assert len(sweeps) > 50
+    for sweep, pose in sweeps:
+        assert abs(sweep.time_ms - pose.time_ms) <= 100  # 10 Hz poses: the nearest is within a period
+        assert sweep.distances_m.shape == (72,) and sweep.max_m > 0
+        readings = sweep.distances_m[~np.isnan(sweep.distances_m)]
+        assert ((readings >= sweep.min_m) & ((readings <= sweep.max_m) | np.isinf(readings))).all()
+    assert result["rejected"] == 0
