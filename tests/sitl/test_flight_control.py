@@ -125,3 +125,32 @@ def test_nan_velocity_and_yaw_mean_none():
         0.0,
         -PARAMS.pos_p_z * 2.0,
     )
+
+
+finite = st.floats(-1e4, 1e4)
+angle = st.floats(-math.pi, math.pi)
+vec = st.tuples(finite, finite, finite)
+
+
+@given(
+    position=vec,
+    velocity=st.tuples(st.floats(-30, 30), st.floats(-30, 30), st.floats(-30, 30)),
+    attitude=st.tuples(st.floats(-1.4, 1.4), st.floats(-1.4, 1.4), angle),
+    rates=st.tuples(st.floats(-10, 10), st.floats(-10, 10), st.floats(-10, 10)),
+    target=vec,
+    feed_forward=st.none() | vec,
+    yaw=st.none() | angle,
+    on_ground=st.booleans(),
+)
+def test_any_state_and_setpoint_give_finite_commands_within_limits(
+    position, velocity, attitude, rates, target, feed_forward, yaw, on_ground
+):
+    vehicle = VehicleState(0.0, position, velocity, attitude, rates, on_ground, 1.0)
+    setpoint = Setpoint(position_ned_m=target, velocity_ned_m_s=feed_forward, yaw_rad=yaw)
+    vel_sp = control.velocity_setpoint(PARAMS, position, setpoint)
+    assert math.hypot(vel_sp[0], vel_sp[1]) <= PARAMS.max_speed_xy_m_s * (1 + 1e-9)
+    assert -PARAMS.max_climb_m_s <= vel_sp[2] <= PARAMS.max_descent_m_s
+    motors, ctrl = control.step(PARAMS, control.INITIAL_STATE, vehicle, setpoint, 1 / 60)
+    assert all(0.0 <= m <= 1.0 for m in motors)
+    assert all(abs(x) <= PARAMS.vel_int_max_z_m_s2 for x in ctrl.vel_int_ned_m_s2)
+    assert all(abs(x) <= PARAMS.rate_int_max for x in ctrl.rate_int_esc)
