@@ -57,6 +57,7 @@ MAX_ALT_M = 20_000.0
 MAX_RADIUS_M = 100_000.0
 MAX_DISTANCE_M = 1.0e7
 MAX_PATH_POINTS = 32
+MAX_PATH_COST_M = 1.0e9
 MAX_TILE_INDEX = 65_535
 MAX_RECEIVERS = 64
 MAX_CONTENT_BYTES = 8192
@@ -478,7 +479,10 @@ class Intent:
     ``goal_xy_m`` is the allocated frontier point in the world frame and ``radius_m`` the
     vicinity teammates filter out around it (the sensor-based estimate); the allocation holds
     until ``lease_expiry_ms`` on the sender's sim clock unless renewed. ``goal_xy_m`` None
-    releases the sender's allocation (goal reached or given up).
+    releases the sender's allocation (goal reached or given up). ``path_cost_m`` is the
+    cost of the sender's planned path to the goal (metres of flight, weighted by the cost map):
+    when two agents claim the same frontier at once the lower cost keeps it, ties to the lower id
+    (``maps.allocation``), so every receiver resolves the conflict the same way.
     """
 
     sender: int
@@ -486,9 +490,11 @@ class Intent:
     goal_xy_m: tuple[float, float] | None
     radius_m: float
     lease_expiry_ms: int
+    path_cost_m: float
 
     FIELDS = frozenset(
-        {"schema", "performative", "sender", "sim_time_ms", "goal_xy_m", "radius_m", "lease_expiry_ms"}
+        {"schema", "performative", "sender", "sim_time_ms", "goal_xy_m", "radius_m", "lease_expiry_ms",
+         "path_cost_m"}
     )
 
     def encode_unchecked(self) -> bytes:
@@ -496,7 +502,8 @@ class Intent:
             {"schema": SCHEMA_VERSION, "performative": Performative.INFORM.value, "sender": self.sender,
              "sim_time_ms": self.sim_time_ms,
              "goal_xy_m": None if self.goal_xy_m is None else list(self.goal_xy_m),
-             "radius_m": self.radius_m, "lease_expiry_ms": self.lease_expiry_ms}
+             "radius_m": self.radius_m, "lease_expiry_ms": self.lease_expiry_ms,
+             "path_cost_m": self.path_cost_m}
         )
 
     def encode(self) -> bytes:
@@ -515,6 +522,7 @@ class Intent:
             goal_xy_m=goal,  # type: ignore[arg-type]
             radius_m=f.number("radius_m", 0.0, MAX_RADIUS_M),
             lease_expiry_ms=f.integer("lease_expiry_ms", sim_time_ms, MAX_SIM_TIME_MS),
+            path_cost_m=f.number("path_cost_m", 0.0, MAX_PATH_COST_M),
         )
 
 

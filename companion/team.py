@@ -58,6 +58,7 @@ import zenoh
 from companion import protocol
 from companion.protocol import AgentState, DropReason, FipaMessage, Intent, KeyClass, ProtocolError
 from companion.zenoh_config import ZenohSettings
+from maps.allocation import Allocation as Claim
 from maps.grid import CellBounds, GridSpec, OccupancyGrid
 from maps.merge import EvidenceStore, TileRejected
 from maps.tiles import DEFAULT_TILE_CELLS, Publication, TileLayout, TileStore
@@ -104,13 +105,21 @@ class TeamLinkConfig:
 
 @dataclass(frozen=True)
 class Allocation:
-    """A teammate's allocated frontier (thesis 4.2.2.1): goal and vicinity radius in the world frame [m]."""
+    """A teammate's allocated frontier (thesis 4.2.2.1): goal and vicinity radius in the world frame [m].
+
+    ``sim_time_ms`` orders intents from one sender; ``as_claim()`` is the planner's view of it.
+    """
 
     agent_id: int
     goal_xy_m: tuple[float, float]
     radius_m: float
     lease_expiry_ms: int
     sim_time_ms: int
+    path_cost_m: float
+
+    def as_claim(self) -> Claim:
+        """The allocation as ``maps.allocation`` filters frontiers with it."""
+        return Claim(self.agent_id, self.goal_xy_m, self.radius_m, self.lease_expiry_ms, self.path_cost_m)
 
 
 @dataclass(frozen=True)
@@ -450,7 +459,8 @@ class TeamLink:
             self.allocations.pop(intent.sender, None)
             return
         self.allocations[intent.sender] = Allocation(
-            intent.sender, intent.goal_xy_m, intent.radius_m, intent.lease_expiry_ms, intent.sim_time_ms
+            intent.sender, intent.goal_xy_m, intent.radius_m, intent.lease_expiry_ms, intent.sim_time_ms,
+            intent.path_cost_m,
         )
 
     def _expire(self, now_ms: int) -> list[int]:

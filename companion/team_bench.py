@@ -123,13 +123,15 @@ def run_bench(roundtrips: int, tiles: int, tile_bytes: int) -> dict:
             samples_ms = []
             for seq in range(1, roundtrips + 1):
                 start = time.perf_counter()
-                link.publish_intent(protocol.Intent(SENDER, seq, (1.0, 1.0), 10.0, LONG_LEASE_MS))
+                link.publish_intent(protocol.Intent(SENDER, seq, (1.0, 1.0), 10.0, LONG_LEASE_MS, 100.0))
                 while link.states[ECHO].sim_time_ms != seq:
                     if time.perf_counter() - start > ECHO_TIMEOUT_S:
                         raise TimeoutError(f"echo did not answer round trip {seq} in {ECHO_TIMEOUT_S} s")
                     link.poll(0, timeout_s=0.1)
                 samples_ms.append((time.perf_counter() - start) * 1000.0)
-            link.publish_intent(protocol.Intent(SENDER, roundtrips + 1, (0.0, 0.0), 10.0, LONG_LEASE_MS))
+            link.publish_intent(
+                protocol.Intent(SENDER, roundtrips + 1, (0.0, 0.0), 10.0, LONG_LEASE_MS, 100.0)
+            )
             time.sleep(0.2)  # let the echo leave its round-trip loop
             first_at = time.monotonic()
             link.put_tiles(publications)

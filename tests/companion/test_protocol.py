@@ -18,7 +18,7 @@ STATE = p.AgentState(
     health_frac=1.0,
 )
 INTENT = p.Intent(sender=1, sim_time_ms=12_500, goal_xy_m=(400.0, 200.0), radius_m=60.0,
-                  lease_expiry_ms=42_500)
+                  lease_expiry_ms=42_500, path_cost_m=812.5)
 MESSAGE = p.FipaMessage(
     performative=p.Performative.CFP, sender=1, receivers=(2, 3), conversation_id="alloc-7",
     content={"frontier": [400, 200]}, sim_time_ms=12_500, reply_with="r1",
@@ -32,7 +32,7 @@ def test_the_full_fipa_set_of_22_performatives():
     }
 
 
-@pytest.mark.parametrize("message", [STATE, INTENT, MESSAGE, p.Intent(1, 5, None, 0.0, 5)])
+@pytest.mark.parametrize("message", [STATE, INTENT, MESSAGE, p.Intent(1, 5, None, 0.0, 5, 0.0)])
 def test_messages_round_trip(message):
     assert type(message).decode(message.encode()) == message
 

@@ -37,3 +37,22 @@ def test_bad_watched_fields_are_rejected_by_name(field, value):
     with pytest.raises(p.ProtocolError) as err:
         p.AgentState.decode(json.dumps(obj).encode())
     assert err.value.field == field
+
+
+def test_an_intent_carries_its_path_cost_for_conflict_resolution():
+    intent = p.Intent(2, 1_000, (10.0, 20.0), 60.0, 61_000, path_cost_m=345.5)
+    assert p.Intent.decode(intent.encode()).path_cost_m == 345.5
+    obj = json.loads(intent.encode())
+    obj["path_cost_m"] = -1.0
+    with pytest.raises(p.ProtocolError) as err:
+        p.Intent.decode(json.dumps(obj).encode())
+    assert err.value.field == "path_cost_m"
+
+
+def test_a_team_allocation_is_the_planners_claim():
+    from companion.team import Allocation
+
+    held = Allocation(2, (10.0, 20.0), 60.0, 61_000, 1_000, 345.5)
+    claim = held.as_claim()
+    assert (claim.agent_id, claim.goal_xy_m, claim.radius_m, claim.lease_expiry_ms, claim.path_cost_m) == (
+        2, (10.0, 20.0), 60.0, 61_000, 345.5)

@@ -72,7 +72,7 @@ def test_fuzzed_payloads_on_every_key_are_dropped_and_counted_and_the_link_keeps
     tile = Tile(2, 1, 1, 1, 1_000, np.full((32, 32), 16, dtype=np.int8))
     valid = {
         p.state_key(TEAM, 2): state_of(2).encode(),
-        p.intent_key(TEAM, 2): p.Intent(2, 1_000, (5.0, 5.0), 20.0, 9_000).encode(),
+        p.intent_key(TEAM, 2): p.Intent(2, 1_000, (5.0, 5.0), 20.0, 9_000, 100.0).encode(),
         p.tile_key(TEAM, 2, 1, 1): encode_tile(tile),
         p.msg_key(TEAM, None): p.FipaMessage(p.Performative.INFORM, 2, (), "c1", "hi", 1_000).encode(),
         p.msg_key(TEAM, 1): p.FipaMessage(p.Performative.REQUEST, 2, (1,), "c2", {"go": 1}, 1_000).encode(),
@@ -134,22 +134,23 @@ def test_messages_reach_their_receivers_and_broadcasts_reach_everyone(link, raw,
 
 
 def test_a_released_intent_and_a_withdrawn_token_free_the_allocation(link, raw):
-    raw.put(p.intent_key(TEAM, 2), p.Intent(2, 1_000, (5.0, 5.0), 20.0, 90_000).encode())
+    raw.put(p.intent_key(TEAM, 2), p.Intent(2, 1_000, (5.0, 5.0), 20.0, 90_000, 100.0).encode())
     poll_until(link, lambda: 2 in link.allocations)
-    raw.put(p.intent_key(TEAM, 2), p.Intent(2, 2_000, None, 0.0, 2_000).encode())
+    raw.put(p.intent_key(TEAM, 2), p.Intent(2, 2_000, None, 0.0, 2_000, 100.0).encode())
     poll_until(link, lambda: 2 not in link.allocations)
     assert 2 not in link.allocations
-    raw.put(p.intent_key(TEAM, 2), p.Intent(2, 3_000, (9.0, 9.0), 20.0, 90_000).encode())
+    raw.put(p.intent_key(TEAM, 2), p.Intent(2, 3_000, (9.0, 9.0), 20.0, 90_000, 100.0).encode())
     poll_until(link, lambda: 2 in link.allocations)
     assert link.allocations[2].goal_xy_m == (9.0, 9.0)
     token = raw.liveliness().declare_token(p.alive_key(TEAM, 4))
-    raw.put(p.intent_key(TEAM, 4), p.Intent(4, 3_000, (7.0, 7.0), 20.0, 90_000).encode())
+    raw.put(p.intent_key(TEAM, 4), p.Intent(4, 3_000, (7.0, 7.0), 20.0, 90_000, 100.0).encode())
     poll_until(link, lambda: 4 in link.allocations and 4 in link.members)
     token.undeclare()
     left = poll_reports(link, lambda reports: any(r.left for r in reports))
     assert [agent for r in left for agent in r.left] == [4]
     assert 4 not in link.allocations and 4 not in link.members
-    raw.put(p.intent_key(TEAM, 4), p.Intent(4, 3_500, (7.0, 7.0), 20.0, 90_000).encode())  # was in flight
+    in_flight = p.Intent(4, 3_500, (7.0, 7.0), 20.0, 90_000, 100.0)
+    raw.put(p.intent_key(TEAM, 4), in_flight.encode())
     assert poll_reports(link, lambda reports: any(r.handled for r in reports))[-1].handled == 1
     assert 4 not in link.allocations
 
@@ -160,7 +161,7 @@ def test_an_observer_publishes_nothing_and_catches_up_with_states_intents_and_ti
     link.mark_changed(CellBounds(0, 40, 0, 40))
     assert link.publish_tiles(1_000) == 4
     link.publish_state(state_of(1))
-    link.publish_intent(p.Intent(1, 1_000, (1.0, 2.0), 30.0, 5_000))
+    link.publish_intent(p.Intent(1, 1_000, (1.0, 2.0), 30.0, 5_000, 100.0))
     observer_settings = zenoh_config.peer(listen=(mesh[2],), connect=(mesh[0],))
     with TeamLink(TeamLinkConfig(TEAM, None, SPEC, observer_settings)) as observer:
         poll_until(observer, lambda: 1 in observer.states and 1 in observer.allocations

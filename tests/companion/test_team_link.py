@@ -65,7 +65,7 @@ def child_main(agent_id: int, settings_json: str) -> None:
         link.mark_changed(bounds)
         link.publish_tiles(now_ms)
         goal = (100.0 * agent_id, 50.0)
-        link.publish_intent(protocol.Intent(agent_id, now_ms, goal, 40.0, now_ms + LEASE_MS))
+        link.publish_intent(protocol.Intent(agent_id, now_ms, goal, 40.0, now_ms + LEASE_MS, 100.0))
         print(json.dumps({"ready": agent_id}), flush=True)
         while True:
             link.poll(now_ms)
