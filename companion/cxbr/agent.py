@@ -89,6 +89,7 @@ class Agent:
         self._state = AgentState.CREATED
         self._outcome: Outcome | None = None
         self._now_s = 0.0
+        self._conclusions: Mapping[str, Value] = {}
 
     # --- control ---------------------------------------------------------------------------
 
@@ -193,13 +194,14 @@ class Agent:
         return self._release(emitted)
 
     def _infer(self) -> None:
-        before = dict((name, self._facts.view[name]) for name in self._facts.inferred)
         changed = tuple(self._facts.changed)
         self._facts.changed.clear()
         result = self._engine.infer(self._facts.view, changed)
         for rule in result.fired:
             self._record(EventKind.RULE_FIRED, rule=rule)
-        if result.conclusions != before:
+        before = self._conclusions
+        self._conclusions = result.conclusions
+        if result.conclusions is not before and result.conclusions != before:
             for name, value in result.conclusions.items():
                 if before.get(name, _ABSENT) != value:
                     self._record(EventKind.FACT_INFERRED, fact=name, value=value)

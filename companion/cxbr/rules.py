@@ -88,17 +88,23 @@ class Rule:
     conclusions: tuple[Pattern, ...]
     text: str
 
-    @property
-    def clips(self) -> str:
+    def clips(self, marker: str = "") -> str:
         """The rule for CLIPS, its whole left side under ``logical`` (truth maintenance).
 
         With ``logical`` CLIPS retracts a conclusion as soon as the facts that supported it change,
-        so mirroring only the changed facts keeps the conclusions right without a reset.
+        so mirroring only the changed facts keeps the conclusions right without a reset. With
+        ``marker``, the rule also asserts ``(marker rule-name ?var ...)`` with all its variables:
+        one new fact per firing, which tells the trace what fired without a call into Python.
         """
         lhs = " ".join(_render_condition(c) for c in self.conditions)
-        rhs = " ".join(_render_pattern(p) for p in self.conclusions)
+        conclusions = [_render_pattern(p) for p in self.conclusions]
+        if marker:
+            bound = dict.fromkeys(
+                v for c in self.conditions if isinstance(c, Pattern) for v in _variables(c.terms)
+            )
+            conclusions.append("(" + " ".join([marker, self.name, *(f"?{v}" for v in bound)]) + ")")
         salience = f" (declare (salience {self.salience}))" if self.salience else ""
-        return f"(defrule {self.name}{salience} (logical {lhs}) => (assert {rhs}))"
+        return f"(defrule {self.name}{salience} (logical {lhs}) => (assert {' '.join(conclusions)}))"
 
 
 @dataclass(frozen=True)

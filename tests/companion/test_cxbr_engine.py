@@ -105,13 +105,25 @@ def test_rules_outside_the_subset_are_refused_with_the_reason(text, message):
         parse_rules(text)
 
 
-def test_rules_run_in_clips_with_their_left_side_under_logical():
-    rule = parse_rules("(defrule r (declare (salience 5)) (a ?x) (test (< ?x 2)) => (assert (b ?x)))").rules[
-        0
-    ]
-    assert (
-        rule.clips == "(defrule r (declare (salience 5)) (logical (a ?x) (test (< ?x 2))) => (assert (b ?x)))"
-    )
+def test_rules_run_in_clips_with_their_left_side_under_logical_and_a_firing_marker():
+    text = "(defrule r (declare (salience 5)) (a ?x) (test (< ?x 2)) => (assert (b ?x)))"
+    rule = parse_rules(text).rules[0]
+    lhs = "(logical (a ?x) (test (< ?x 2)))"
+    assert rule.clips() == f"(defrule r (declare (salience 5)) {lhs} => (assert (b ?x)))"
+    assert rule.clips("mark") == f"(defrule r (declare (salience 5)) {lhs} => (assert (b ?x) (mark r ?x)))"
+
+
+def test_a_long_run_of_changing_facts_stays_right_and_leaks_no_facts():
+    engine = ClipsEngine("(defrule hot (temp ?t) (test (> ?t 30)) => (assert (hot TRUE)))")
+    memory = []
+    for tick in range(2400):
+        facts = {"temp": float(tick % 60)}
+        result = engine.infer(facts, ["temp"])
+        assert ("hot" in result.conclusions) == (tick % 60 > 30)
+        assert result.fired == (("hot",) if tick % 60 > 30 else ())
+        if tick % 600 == 599:
+            memory.append(engine.memory_bytes())
+    assert len(set(memory)) == 1, memory  # retracted facts are freed, not kept as garbage
 
 
 class Idle(Context):
