@@ -43,7 +43,7 @@ class Worker(Context):
 
 
 def build_mission(with_rules: bool) -> Mission:
-    facts = {f"f{i}": 0.0 for i in range(FACTS - 1)} | {"phase": 0}
+    facts = {f"f{i}": 0.0 for i in range(FACTS - 1)} | {"phase": 0}  # 50 input facts
     majors = []
     for index in range(8):
         sentinels = [
@@ -65,8 +65,8 @@ def build_mission(with_rules: bool) -> Mission:
     return Mission(
         "bench",
         ContextSet.of(majors, transitions),
-        Objective(done=Sentinel.expression("never", "f49 > 1e9", known_facts=facts | {"f49": 0.0})),
-        facts=facts | {"f49": 0.0} if "f49" not in facts else facts,
+        Objective(done=Sentinel.expression("never", "phase > 1000", known_facts=facts)),
+        facts=facts,
         rules=RULES if with_rules else "",
     )
 
