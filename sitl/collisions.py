@@ -14,8 +14,7 @@ the ground sits at the top of its cell; ``OBSTACLE_MARGIN_M`` keeps it from coun
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
@@ -43,8 +42,11 @@ class HeightField:
         self._inv_cell = 1.0 / cell_size_m
 
     def _index(self, x_m: float, y_m: float) -> int:
-        col = min(max(math.floor(x_m * self._inv_cell), 0), self._cols - 1)
-        row = min(max(math.floor(y_m * self._inv_cell), 0), self._rows - 1)
+        # int() truncates towards zero, which differs from floor only below 0: clamped to 0 anyway
+        col = int(x_m * self._inv_cell)
+        row = int(y_m * self._inv_cell)
+        col = 0 if col < 0 else (self._cols - 1 if col >= self._cols else col)
+        row = 0 if row < 0 else (self._rows - 1 if row >= self._rows else row)
         return row * self._cols + col
 
     def ground_m(self, x_m: float, y_m: float) -> float:
@@ -52,6 +54,11 @@ class HeightField:
 
     def top_m(self, x_m: float, y_m: float) -> float:
         return self._top[self._index(x_m, y_m)]
+
+    def heights_m(self, x_m: float, y_m: float) -> tuple[float, float]:
+        """(ground, top) under one point, one lookup."""
+        index = self._index(x_m, y_m)
+        return self._ground[index], self._top[index]
 
 
 class CollisionKind(Enum):
@@ -73,21 +80,20 @@ def check_collisions(
     states: Sequence[VehicleState],
     previous: Sequence[VehicleState],
     active: Sequence[bool],
-    top_height_at_xy: Callable[[float, float], float],
+    tops_m: Sequence[float],
 ) -> list[Collision]:
     """Crashes of this step; ``previous`` are the states one step earlier (touchdown speed).
 
-    ``top_height_at_xy(x_m, y_m)`` is the world's terrain-or-building top [m above origin] in
-    the world frame (x east, y south); states are world NED.
+    ``tops_m[i]`` is the world's terrain-or-building top [m above origin] of the cell vehicle i
+    is in now (``HeightField.heights_m``); states are world NED.
     """
     crashes: list[Collision] = []
     crashed: set[int] = set()
     for i, (state, before) in enumerate(zip(states, previous, strict=True)):
         if not active[i]:
             continue
-        north_m, east_m, down_m = state.position_ned_m
-        alt_m = -down_m
-        top_m = top_height_at_xy(east_m, -north_m)
+        alt_m = -state.position_ned_m[2]
+        top_m = tops_m[i]
         if top_m - alt_m > OBSTACLE_MARGIN_M:
             crashes.append(Collision(i, CollisionKind.OBSTACLE, f"crashed into obstacle (top {top_m:.0f} m)"))
             crashed.add(i)

@@ -97,6 +97,8 @@ class VehicleSlot:
     battery: BatteryState
     setpoint: Setpoint
     sweep_every_steps: int
+    ground_m: float  # ground and top height of the cell the vehicle is in [m above origin]
+    top_m: float
     sweep_m: np.ndarray | None = None
     crashed: bool = False
     throttle: float = 0.0
@@ -231,6 +233,8 @@ class WorldProcess:
             battery=vehicle.battery,
             setpoint=Setpoint(idle=True),
             sweep_every_steps=self._steps_per(params.get("SIM_RANGE_HZ")),
+            ground_m=-start_ned_m[2],
+            top_m=self.heights.top_m(start_ned_m[1], -start_ned_m[0]),
         )
         slot_holder.append(slot)
         log.info(
@@ -282,9 +286,10 @@ class WorldProcess:
             if control_due:
                 slot.setpoint = slot.autopilot.update(slot.state, slot.battery, now_s)
             slot.previous = slot.state
-            north_m, east_m, _ = slot.state.position_ned_m
-            slot.state = slot.vehicle.step(slot.setpoint, heights.ground_m(east_m, -north_m))
+            slot.state = state = slot.vehicle.step(slot.setpoint, slot.ground_m)
             slot.battery = slot.vehicle.battery
+            north_m, east_m, _ = state.position_ned_m
+            slot.ground_m, slot.top_m = heights.heights_m(east_m, -north_m)
         self._apply_collisions(now_s)
         for slot in self.slots:
             if steps % slot.sweep_every_steps == 0 and not slot.crashed:
@@ -305,7 +310,7 @@ class WorldProcess:
             [s.state for s in slots],
             [s.previous for s in slots],
             [not s.crashed for s in slots],
-            self.heights.top_m,
+            [s.top_m for s in slots],
         )
         for crash in crashes:
             slot = slots[crash.vehicle]

@@ -109,7 +109,9 @@ def test_collisions_with_obstacles_hard_touchdowns_and_each_other():
     above_building = state_at(-30.0, 55.0, -60.0)
     resting = state_at(-30.0, 20.0, 0.0, on_ground=True)
     states = [inside_building, above_building, resting]
-    crashes = check_collisions(states, states, [True, True, True], top)
+    crashes = check_collisions(
+        states, states, [True, True, True], [top(s.position_ned_m[1], -s.position_ned_m[0]) for s in states]
+    )
     assert [(c.vehicle, c.kind) for c in crashes] == [(0, CollisionKind.OBSTACLE)]
 
     falling, landed = (
@@ -117,17 +119,18 @@ def test_collisions_with_obstacles_hard_touchdowns_and_each_other():
         state_at(-30.0, 20.0, 0.0, vd_m_s=0.5, on_ground=True),
     )
     gentle = state_at(-30.0, 20.0, -0.5, vd_m_s=0.8)
-    assert [c.kind for c in check_collisions([landed], [falling], [True], top)] == [
+    assert [c.kind for c in check_collisions([landed], [falling], [True], [0.0])] == [
         CollisionKind.HARD_TOUCHDOWN
     ]
-    assert check_collisions([landed], [gentle], [True], top) == []
+    assert check_collisions([landed], [gentle], [True], [0.0]) == []
 
     a, b, far = state_at(-30.0, 20.0, -10.0), state_at(-30.5, 20.3, -10.2), state_at(-30.0, 30.0, -10.0)
-    crashes = check_collisions([a, b, far], [a, b, far], [True, True, True], top)
+    crashes = check_collisions([a, b, far], [a, b, far], [True, True, True], [0.0] * 3)
     assert sorted(c.vehicle for c in crashes) == [0, 1] and {c.kind for c in crashes} == {
         CollisionKind.VEHICLE
     }
-    assert check_collisions([a, b], [a, b], [True, False], top) == []  # a wreck takes no one down
+    assert check_collisions([a, b], [a, b], [True, False], [0.0] * 2) == []  # a wreck takes no one down
+    assert HEIGHTS.heights_m(55.0, 30.0) == (0.0, 50.0)
 
 
 GEO = GeoScale.of(GeoFrame(28.6024, -81.2001, 30.0))
