@@ -143,11 +143,13 @@ def heartbeat(mav: MAV, mode: FlightMode, armed: bool, system_status: MavState) 
     )
 
 
-def sys_status(mav: MAV, battery: BatteryState) -> mavlink.MAVLink_message:
+def sys_status(mav: MAV, battery: BatteryState, armable: bool) -> mavlink.MAVLink_message:
+    """``armable`` sets the PREARM_CHECK health bit (MAVSDK's ``health.is_armable``)."""
+    sensors = SENSORS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
     return mav.sys_status_encode(
-        SENSORS,
-        SENSORS,
-        SENSORS,
+        sensors,
+        sensors,
+        sensors if armable else SENSORS,
         0,
         int(battery.voltage_v * 1000.0),
         int(battery.current_a * 100.0),

@@ -30,7 +30,7 @@ import numpy as np
 from sitl import mavlink_convert as convert
 from sitl.autopilot import Armed, Disarmed, HomeChanged, ModeChanged, StatusText
 from sitl.energy import BatteryState
-from sitl.mav_enums import FlightMode
+from sitl.mav_enums import FlightMode, MavState
 from sitl.mavlink_convert import GeoScale, WireValueError, mavlink
 from sitl.mission import MissionCurrentChanged, MissionItemReached
 from sitl.mission_protocol import MissionProtocol
@@ -210,6 +210,7 @@ class VehicleEndpoint:
         self.counters = InputCounters()
         self.links = [_Link(link, schedule) for link, schedule in links]
         self._autopilot = autopilot
+        self._params = params
         self._geo = geo
         self._origin_ned_m = origin_ned_m
         self._epoch_unix_s = epoch_unix_s
@@ -233,7 +234,9 @@ class VehicleEndpoint:
             self._handlers[name] = self._param_handler(handler)
         self._encoders: dict[Stream, Callable[[TelemetrySource, float], mavlink.MAVLink_message | None]] = {
             Stream.HEARTBEAT: lambda src, now_s: self._heartbeat_message(),
-            Stream.SYS_STATUS: lambda src, now_s: convert.sys_status(self.mav, src.battery),
+            Stream.SYS_STATUS: lambda src, now_s: convert.sys_status(
+                self.mav, src.battery, self._armable(src)
+            ),
             Stream.SYSTEM_TIME: lambda src, now_s: convert.system_time(self.mav, self._epoch_unix_s, now_s),
             Stream.GPS_RAW_INT: lambda src, now_s: convert.gps_raw_int(self.mav, self._geo, now_s, src.state),
             Stream.ATTITUDE: lambda src, now_s: convert.attitude(self.mav, now_s, src.state),
@@ -276,11 +279,17 @@ class VehicleEndpoint:
         self._source = source
         if self._heartbeat.due(wall_s):
             self.broadcast(self._heartbeat_message())
-        for event in self._autopilot.drain_events():
+        events = self._autopilot.drain_events()
+        for event in events:
             self._publish_event(event)
-        packed: dict[Stream, bytes] = {}
+        packed: dict[Stream, bytes] | None = None
         for entry in self.links:
-            for stream in entry.schedule.due(now_s):
+            due = entry.schedule.due(now_s)
+            if not due:
+                continue  # the usual case on a physics step
+            if packed is None:
+                packed = {}
+            for stream in due:
                 data = packed.get(stream)
                 if data is None:
                     message = self._encoders[stream](source, now_s)
@@ -288,7 +297,8 @@ class VehicleEndpoint:
                         continue
                     data = packed[stream] = message.pack(self.mav)
                 entry.link.send(data)
-        self.missions.tick(wall_s)
+        if self.missions.uploads_in_flight:
+            self.missions.tick(wall_s)
 
     def _publish_event(self, event) -> None:
         if isinstance(event, StatusText):
@@ -321,6 +331,13 @@ class VehicleEndpoint:
             return None
         return convert.obstacle_distance(
             self.mav, now_s, source.sweep_m, source.range_min_m, source.range_max_m
+        )
+
+    def _armable(self, source: TelemetrySource) -> bool:
+        """What the autopilot's arming check looks at: not crashed, battery above BAT_LOW_THR."""
+        return (
+            self._autopilot.system_status != MavState.EMERGENCY
+            and source.battery.remaining > self._params.get("BAT_LOW_THR")
         )
 
     def _home_ned_m(self) -> Vec3:

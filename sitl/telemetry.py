@@ -103,10 +103,10 @@ class TelemetrySchedule:
         self.set_rate_hz(stream, 0.0 if math.isinf(period_s) else 1.0 / period_s, now_s)
         return True
 
-    def due(self, now_s: float) -> list[Stream]:
+    def due(self, now_s: float) -> list[Stream] | tuple[()]:
         """Streams whose message is due at ``now_s`` (advancing their next due time)."""
         if now_s < self._next_any_s:
-            return []
+            return ()
         due: list[Stream] = []
         next_any_s = math.inf
         for stream, next_s in self._next_s.items():

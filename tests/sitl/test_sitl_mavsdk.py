@@ -76,6 +76,8 @@ async def fly_mission(port: int) -> dict:
         assert abs(start.latitude_deg - home.latitude_deg) < 1e-4
         assert abs(start.relative_altitude_m) < 0.5
         assert not await telemetry.in_air()
+        health = await wait_for(_healthy(telemetry), 10, "health all ok")
+        assert health.is_armable and health.is_global_position_ok and health.is_home_position_ok
 
         await action.set_takeoff_altitude(TAKEOFF_ALT_M)
         await action.arm()
@@ -125,6 +127,18 @@ async def _known(getter):
     """The value once it holds a real latitude (MAVSDK answers NaN before the first message)."""
     value = await getter()
     return value if math.isfinite(value.latitude_deg) else None
+
+
+def _healthy(telemetry):
+    async def check():
+        health = await telemetry.health()
+        return (
+            health
+            if health.is_armable and health.is_global_position_ok and health.is_home_position_ok
+            else None
+        )
+
+    return check
 
 
 async def _above(telemetry, alt_m: float) -> bool:
