@@ -65,7 +65,6 @@ from maps.tiles import DEFAULT_TILE_CELLS, Publication, TileLayout, TileStore
 
 LOG = logging.getLogger("skyscout.team")
 
-OBSERVER_SOURCE_ID = -1  # no tile carries a negative source id, so an observer's store merges every tile
 DEFAULT_INBOX_LIMIT = 200_000
 ACCOUNTED_CLASSES = (KeyClass.STATE, KeyClass.INTENT, KeyClass.MAP, KeyClass.MSG)
 
@@ -176,8 +175,7 @@ class TeamLink:
             raise ValueError("an observer has no own grid")
         layout = TileLayout(config.grid_spec, config.tile_cells)
         self.own_grid = own_grid if own_grid is not None else OccupancyGrid(config.grid_spec)
-        source_id = OBSERVER_SOURCE_ID if config.observer else config.agent_id
-        self.evidence = EvidenceStore(self.own_grid, source_id, layout)
+        self.evidence = EvidenceStore(self.own_grid, None if config.observer else config.agent_id, layout)
         self._tiles = None if config.observer else TileStore(self.own_grid, config.agent_id, layout)
         self._selectors = protocol.TeamSelectors.for_team(config.team)
         self.states: dict[int, AgentState] = {}

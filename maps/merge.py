@@ -63,10 +63,12 @@ class EvidenceStore:
 
     ``own`` is the agent's live grid (the sensor model writes it); after each update call
     ``refresh_own(bounds)``. ``merged`` is kept current incrementally; treat it as read-only.
-    Tiles from ``own_id`` are ignored: the live grid already holds that evidence.
+    Tiles from ``own_id`` are ignored: the live grid already holds that evidence. ``own_id``
+    None makes an observer (a ground station): no source is its own, so it merges every tile
+    over an ``own`` grid nobody writes.
     """
 
-    def __init__(self, own: OccupancyGrid, own_id: int, layout: TileLayout | None = None,
+    def __init__(self, own: OccupancyGrid, own_id: int | None, layout: TileLayout | None = None,
                  clamp: LogOddsClamp = DEFAULT_CLAMP) -> None:
         self.own = own
         self.own_id = own_id
@@ -107,7 +109,7 @@ class EvidenceStore:
         if not self.layout.contains(tile.tile_x, tile.tile_y):
             raise TileRejected(f"tile ({tile.tile_x}, {tile.tile_y}) from source {tile.source_id} lies "
                                f"outside the {self.layout.tiles_x}×{self.layout.tiles_y} tiles of this grid")
-        if tile.source_id == self.own_id:
+        if self.own_id is not None and tile.source_id == self.own_id:
             return Receipt.OWN_SOURCE
         key = (tile.source_id, tile.tile_x, tile.tile_y)
         held = self._latest.get(key)

@@ -53,6 +53,14 @@ def test_duplicate_stale_and_own_tiles_change_nothing():
     assert store.sources == {1}
 
 
+def test_an_observer_store_merges_every_source_including_id_zero():
+    store = EvidenceStore(OccupancyGrid(SPEC), None, LAYOUT, WIDE)
+    for source_id in (0, 1, 2):
+        assert store.receive(_tile(source_id, 1, 1, 1, 100, -10)) is Receipt.APPLIED
+    assert store.sources == {0, 1, 2}
+    assert store.merged.log_odds[20, 20] == pytest.approx(-30 * LOG_ODDS_STEP)
+
+
 def test_newer_tile_replaces_rather_than_adds():
     store = _store()
     store.receive(_tile(1, 0, 0, 1, 100, -13))
