@@ -61,7 +61,8 @@ class AgentState(enum.Enum):
     FAILED = "failed"
 
 
-_FINAL = {AgentState.STOPPED, AgentState.DONE, AgentState.FAILED}
+FINAL_STATES = frozenset({AgentState.STOPPED, AgentState.DONE, AgentState.FAILED})
+"""States an agent never leaves."""
 
 
 class Agent:

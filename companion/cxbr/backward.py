@@ -147,9 +147,10 @@ def _resolve(term: Term, env: Env) -> Term:
 
 
 def _same(a: Value, b: Value) -> bool:
-    return (type(a) is type(b) and a == b) or (
-        isinstance(a, int | float) and isinstance(b, int | float) and not isinstance(a, bool) and a == b
-    )
+    """CLIPS equality: booleans only equal booleans, numbers compare by value, strings by text."""
+    if isinstance(a, bool) or isinstance(b, bool):
+        return type(a) is type(b) and a == b
+    return a == b
 
 
 def _unify(terms: tuple[Term, ...], fields: tuple[Value, ...], env: Env) -> Env | None:

@@ -26,6 +26,7 @@ import enum
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
+from companion.cxbr.backward import Answer
 from companion.cxbr.commands import Command
 from companion.cxbr.errors import MissingFact, MissionError
 from companion.cxbr.facts import Facts, Value
@@ -55,14 +56,14 @@ RUNNING = Step()
 class View:
     """What a context sees during one tick: the facts, the time, the mission parameters, goal queries.
 
-    ``ask`` is the inference engine's backward-chaining query (``engine.Query``), handed over as a
-    function so that contexts do not depend on the engine's implementation.
+    ``ask`` is the inference engine's backward-chaining goal query (``"(danger ?x ?y)"`` -> Answer),
+    handed over as a function so that contexts do not depend on the engine's implementation.
     """
 
     facts: Facts
     now_s: float
     parameters: Mapping[str, Value]
-    ask: Callable[[str], object]
+    ask: Callable[[str], Answer]
 
 
 class Context:

@@ -116,11 +116,6 @@ class FactBase:
             self._set(name, value)
         self._inferred = set(inferred)
 
-    @property
-    def inferred(self) -> frozenset[str]:
-        """Names the engine currently concludes."""
-        return frozenset(self._inferred)
-
     def _set(self, name: str, value: Value) -> None:
         old = self._values.get(name, _ABSENT)
         if type(old) is not type(value) or old != value:

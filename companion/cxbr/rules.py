@@ -37,6 +37,12 @@ _TOKEN = re.compile(
 )
 
 
+class Quoted(str):
+    """A string constant written in double quotes (a plain ``str`` everywhere else)."""
+
+    __slots__ = ()
+
+
 @dataclass(frozen=True)
 class Var:
     """A rule variable ``?name``."""
@@ -207,7 +213,7 @@ def _forms(text: str) -> Iterator[tuple[tuple[SExpr, ...], int, int]]:
 
 def _atom(kind: str, token: str) -> Term:
     if kind == "string":
-        return bytes(token[1:-1], "utf-8").decode("unicode_escape")
+        return Quoted(token[1:-1].replace('\\"', '"').replace("\\\\", "\\"))
     if token == "?":
         return Wildcard()
     if token.startswith("?"):
@@ -226,7 +232,7 @@ def _parse_rule(form: tuple[SExpr, ...], text: str, position: int) -> Rule:
         )
     name = form[1]
     body = list(form[2:])
-    if body and isinstance(body[0], str) and body[0] != "=>":
+    if body and isinstance(body[0], Quoted):
         body.pop(0)  # the rule's comment string
     salience = 0
     if body and isinstance(body[0], tuple) and body[0][:1] == ("declare",):
@@ -280,7 +286,11 @@ def _pattern(raw: SExpr, rule: str) -> Pattern:
         raise RuleSyntaxError(f"{_show(raw)} is not an ordered-fact pattern of the subset", rule)
     for term in raw[1:]:
         token = term.name if isinstance(term, Var) else term
-        if isinstance(token, str) and any(mark in token for mark in "&|~:$"):
+        if (
+            isinstance(token, str)
+            and not isinstance(token, Quoted)
+            and any(mark in token for mark in "&|~:$")
+        ):
             raise RuleSyntaxError(f"field constraint {token!r} is outside the subset; use (test ...)", rule)
         if isinstance(term, tuple):
             raise RuleSyntaxError(f"nested list in pattern {_show(raw)}", rule)

@@ -18,12 +18,10 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Protocol
 
-from companion.cxbr.agent import Agent, AgentState
+from companion.cxbr.agent import FINAL_STATES, Agent
 from companion.cxbr.commands import Command
 from companion.cxbr.errors import ControlError
 from companion.cxbr.facts import Value
-
-_FINAL = {AgentState.STOPPED, AgentState.DONE, AgentState.FAILED}
 
 
 class RunnerClock(Protocol):
@@ -140,9 +138,9 @@ class AgentRunner:
     def _run(self) -> None:
         try:
             next_s = self._clock.now_s()
-            while self.agent.state not in _FINAL:
+            while self.agent.state not in FINAL_STATES:
                 self._handle_requests()
-                if self.agent.state in _FINAL:
+                if self.agent.state in FINAL_STATES:
                     break
                 while not self._inputs.empty():
                     self.agent.update_facts(self._inputs.get())

@@ -160,3 +160,13 @@ def test_the_agent_traces_fired_rules_and_inferred_facts_and_sentinels_read_conc
     ]
     assert withdrawn == [{"fact": "battery_low"}]
     assert "battery_low" not in agent.facts
+
+
+def test_string_and_symbol_values_match_the_same_way_in_both_directions():
+    engine = ClipsEngine('(defrule stop (light red) (sign "stop: all ways") => (assert (halt TRUE)))')
+    facts = {"light": "red", "sign": "stop: all ways"}
+    assert engine.infer(facts, facts.keys()).conclusions == {"halt": True}
+    assert engine.ask("(halt TRUE)", facts)
+    facts["light"] = "green"
+    assert engine.infer(facts, ["light"]).conclusions == {}
+    assert not engine.ask("(halt TRUE)", facts)
