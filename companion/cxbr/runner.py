@@ -12,6 +12,7 @@ asyncio task, would tie the framework to one event loop; an async companion can 
 
 from __future__ import annotations
 
+import enum
 import queue
 import threading
 import time
@@ -22,6 +23,15 @@ from companion.cxbr.agent import FINAL_STATES, Agent
 from companion.cxbr.commands import Command
 from companion.cxbr.errors import ControlError
 from companion.cxbr.facts import Value
+
+
+class Request(enum.Enum):
+    """A control request queued for the runner's thread."""
+
+    SUSPEND = "suspend"
+    RESUME = "resume"
+    STEP = "step"
+    STOP = "stop"
 
 
 class RunnerClock(Protocol):
@@ -84,7 +94,7 @@ class AgentRunner:
         self._clock = clock
         self._on_commands = on_commands
         self._inputs: queue.SimpleQueue[Mapping[str, Value]] = queue.SimpleQueue()
-        self._requests: queue.SimpleQueue[str] = queue.SimpleQueue()
+        self._requests: queue.SimpleQueue[Request] = queue.SimpleQueue()
         self._wake = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"cxbr-{agent.name}", daemon=True)
         self.error: BaseException | None = None
@@ -103,18 +113,18 @@ class AgentRunner:
         self._thread.start()
 
     def suspend(self) -> None:
-        self._request("suspend")
+        self._request(Request.SUSPEND)
 
     def resume(self) -> None:
-        self._request("resume")
+        self._request(Request.RESUME)
 
     def step(self) -> None:
         """Run one tick of the suspended agent (step-by-step debugging)."""
-        self._request("step")
+        self._request(Request.STEP)
 
     def stop(self, timeout_s: float = 5.0) -> None:
         """Stop the agent, wait for the thread, and re-raise any error the agent's thread hit."""
-        self._request("stop")
+        self._request(Request.STOP)
         self.join(timeout_s)
 
     def join(self, timeout_s: float | None = None) -> None:
@@ -131,7 +141,7 @@ class AgentRunner:
 
     # --- the thread ------------------------------------------------------------------------
 
-    def _request(self, request: str) -> None:
+    def _request(self, request: Request) -> None:
         self._requests.put(request)
         self._wake.set()
 
@@ -159,14 +169,14 @@ class AgentRunner:
             except ControlError as exc:  # a request that does not fit the state: refuse, keep running
                 self.refused.append(str(exc))
 
-    def _handle(self, request: str) -> None:
-        if request == "stop":
+    def _handle(self, request: Request) -> None:
+        if request is Request.STOP:
             self._emit(self.agent.stop())
-        elif request == "suspend":
+        elif request is Request.SUSPEND:
             self.agent.suspend()
-        elif request == "resume":
+        elif request is Request.RESUME:
             self.agent.resume()
-        elif request == "step":
+        elif request is Request.STEP:
             while not self._inputs.empty():
                 self.agent.update_facts(self._inputs.get())
             self._emit(self.agent.step())

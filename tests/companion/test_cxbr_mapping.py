@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.cxbr.agent import Agent, AgentState
 from companion.cxbr.mission import Outcome
+from companion.cxbr.trace import EventKind
 from companion.missions import mapping
 from companion.missions.mapping import (
     Arm,
@@ -178,3 +181,36 @@ def test_every_declared_command_is_emitted_along_one_mission():
     ]:
         emitted.update(type(c) for c in flight.tick(**facts))
     assert emitted == set(mapping.COMMANDS)
+
+
+FACT_CHANGES = st.fixed_dictionaries(
+    {},
+    optional={
+        "armed": st.booleans(),
+        "in_air": st.booleans(),
+        "altitude_m": st.sampled_from([0.0, 60.0, 118.0, 120.0]),
+        "battery": st.sampled_from([1.0, 0.5, 0.3, 0.1]),
+        "distance_to_base_m": st.sampled_from([0.0, 3.0, 800.0, 2000.0]),
+        "link_ok": st.booleans(),
+        "link_lost_s": st.sampled_from([0.0, 10.0, 40.0]),
+        "team_done": st.booleans(),
+        "frontier_available": st.booleans(),
+        "goal_selected": st.booleans(),
+        "goal_reached": st.booleans(),
+        "scan_done": st.booleans(),
+    },
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(FACT_CHANGES, min_size=1, max_size=25))
+def test_whatever_the_facts_every_switch_follows_the_transition_tables(changes):
+    flight = Flight()
+    for facts in changes:
+        flight.tick(**facts)
+    mission = flight.agent.mission
+    levels = {0: mission.contexts, 1: mission.contexts.contexts["Explore"].sub_contexts}
+    for event in flight.agent.trace.events():
+        if event.kind is EventKind.SWITCH and event.detail["from"]:
+            table = levels[event.detail["level"]].transitions
+            assert event.detail["to"] in table[event.detail["from"]]
