@@ -108,7 +108,7 @@ def test_mavproxy_reads_params_and_round_trips_a_mission(port_block, tmp_path):
     finally:
         mavproxy.kill()  # MAVProxy ignores SIGTERM while its console thread waits
         mavproxy.wait(timeout=10)
-        sitl.send_signal(signal.SIGTERM)
+        sitl.send_signal(signal.SIGINT)  # Ctrl-C: a clean stop too
         assert sitl.wait(timeout=10) == 0
     saved, sent = rows(tmp_path / "out.txt"), rows(tmp_path / "mission.txt")
     assert len(saved) == len(sent) == 5

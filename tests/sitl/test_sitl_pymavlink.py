@@ -208,6 +208,10 @@ def test_mission_download_returns_what_was_uploaded_and_bad_plans_are_refused(po
             [getattr(m, f) for f in fields] for m in items
         ]
         assert all(math.isnan(m.param4) for m in back)
+        gcs.send(2, gcs.mav.mission_request_encode(2, 1, 1, 0))  # legacy request: answered with _INT
+        assert gcs.wait_type(2, "MISSION_ITEM_INT", where=lambda m: m.seq == 1).x == items[1].x
+        gcs.send(2, gcs.mav.mission_request_int_encode(2, 1, 9, 0))
+        assert gcs.wait_type(2, "MISSION_ACK").type == mavlink.MAV_MISSION_INVALID_SEQUENCE
         assert download(gcs, 1) == []  # the other vehicles keep their own (empty) plans
 
         bad = waypoints(gcs, 2, home, 3, command=31999)  # not a command this autopilot flies
@@ -313,6 +317,9 @@ def test_message_intervals_and_requested_messages(port_block):
         ):
             assert version.capabilities & capability
         assert gcs.command(1, mavlink.MAV_CMD_REQUEST_MESSAGE, 397) == mavlink.MAV_RESULT_UNSUPPORTED
+        gcs.send(1, gcs.mav.timesync_encode(0, 123456))
+        reply = gcs.wait_type(1, "TIMESYNC")
+        assert reply.ts1 == 123456 and reply.tc1 > 0  # our sim time, in ns
         assert gcs.command(1, 31000) == mavlink.MAV_RESULT_UNSUPPORTED  # unknown command: still answered
 
 
@@ -473,3 +480,11 @@ def test_a_vehicle_flown_into_a_wall_crashes_alone(port_block):
         assert process.slots[1].autopilot.armed and process.truth()[1].position_ned_m[2] < -8.0  # flies on
         result = gcs.command(1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, nan)
         assert result == mavlink.MAV_RESULT_DENIED  # a wreck does not re-arm
+
+
+def test_a_speedup_the_machine_cannot_hold_is_reported(port_block):
+    with sitl_and_gcs(port_block, speedup=1e6) as (process, gcs, _):
+        notice = gcs.wait_type(1, "STATUSTEXT", 6, where=lambda m: "SITL slow" in m.text)
+        assert notice.severity == mavlink.MAV_SEVERITY_NOTICE
+        assert 1.0 < process.real_factor < 1e6
+        gcs.wait_type(1, "HEARTBEAT", 2)  # flat out, heartbeats still go out in wall time
