@@ -41,6 +41,7 @@ class Child:
     process: subprocess.Popen
     log_path: Path
     expected_exit: bool = False  # a child that is meant to finish (e.g. a companion after 'done')
+    attached: bool = False  # shares the launcher's terminal and process group
 
 
 @dataclass
@@ -58,16 +59,27 @@ class ProcessGroup:
     def __exit__(self, *exc) -> None:
         self.stop()
 
-    def start(self, name: str, argv: Sequence[str], expected_exit: bool = False) -> Child:
-        """Start ``argv`` with output to ``log_dir/name.log``; its own process group for signals."""
+    def start(
+        self, name: str, argv: Sequence[str], expected_exit: bool = False, attached: bool = False
+    ) -> Child:
+        """Start ``argv`` with output to ``log_dir/name.log``; its own session, so signals are ours to send.
+
+        ``attached`` children (a text ground station) keep the terminal instead: stdin and stdout
+        stay the launcher's, only stderr goes to the log, and they stay in the launcher's process
+        group (a background group reading the terminal would be stopped by SIGTTIN); they are
+        signalled by pid.
+        """
         log_path = self.log_dir / f"{name}.log"
         env = {**os.environ, **(self.env or {})}
         with log_path.open("wb") as log:
-            process = subprocess.Popen(
-                list(argv), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
-                start_new_session=True,
-            )
-        child = Child(name, list(argv), process, log_path, expected_exit)
+            if attached:
+                process = subprocess.Popen(list(argv), stderr=log, env=env)
+            else:
+                process = subprocess.Popen(
+                    list(argv), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
+                    start_new_session=True,
+                )
+        child = Child(name, list(argv), process, log_path, expected_exit, attached)
         self.children.append(child)
         return child
 
@@ -90,16 +102,20 @@ class ProcessGroup:
             if not alive:
                 break
             for child in alive:
-                _signal_group(child.process, sig)
+                _signal(child, sig)
             deadline = time.monotonic() + wait_s
             while time.monotonic() < deadline and any(c.process.poll() is None for c in alive):
                 time.sleep(0.05)
         return {c.name: c.process.poll() for c in self.children}
 
 
-def _signal_group(process: subprocess.Popen, sig: int) -> None:
+def _signal(child: Child, sig: int) -> None:
+    """Signal the child's whole process group (its own children too), or only it when attached."""
     with contextlib.suppress(ProcessLookupError):
-        os.killpg(process.pid, sig)
+        if child.attached:
+            child.process.send_signal(sig)
+        else:
+            os.killpg(child.process.pid, sig)
 
 
 def _tail(path: Path, lines: int = 15) -> str:

@@ -1,0 +1,19 @@
+# valley mapping mission: the whole bundled world 'valley' (the thesis-like 2.5 km valley: ridges, passes, lakes, roads, buildings).
+# Scenario format: docs/companion.md. The companions read this file and nothing of the world;
+# 'world' tells `skyscout run` which world the SITL flies (a bundled name or a folder).
+schema: 1
+name: valley-mapping
+world: valley
+team: team
+area:
+  origin: {lat: 28.6024, lon: -81.2001, alt_m: 30.0}   # the world's top-left corner
+  bounds_m: {x_min: 0, y_min: 0, x_max: 2500, y_max: 2500}
+cell_size_m: 5
+flight_altitude_m: 120
+sensor_range_m: 60      # the SITL's SIM_RANGE_M
+speed_m_s: 10
+agents: 2
+planner:
+  selection: utility
+  allocation: ours
+time_limit_s: 7200

@@ -1,0 +1,275 @@
+"""What the launcher watches while a mission runs: the SITL on its ground-station port, the team on Zenoh.
+
+``SitlWatch`` listens where the SITL sends ground-station telemetry (one UDP port for every
+vehicle, DESIGN.md) and keeps two things only: the sim clock (SYSTEM_TIME) for the time limit and
+the real-time factor, and the vehicles the SITL reported crashed (its CRITICAL "Crash detected"
+STATUSTEXT) for the collision count. The companions never see this port, so no ground truth
+reaches them. A datagram is parsed by pymavlink only when its MAVLink 2 header names one of
+those two messages: with six vehicles at 10× that is 1,500 datagrams a second, and decoding them
+all would cost the launcher a noticeable share of a core. Rejected: reading the SITL's log for
+crash lines (a log format is not an interface) and a new SITL "truth file" option (another
+package's command line, and no live clock).
+
+``TeamWatch`` is a read-only observer ``TeamLink``: it merges every agent's tiles into the team
+map the referee scores, records each agent's track from its states, and notes each agent's first
+take-off and first ``done`` in sim time, which define ``mapping_time_s``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from companion.protocol import AgentState
+from companion.scenario import Scenario
+from companion.team import TeamLink, TeamLinkConfig
+from companion.zenoh_config import ZenohSettings
+from maps.grid import GridSpec
+
+MAVLINK2_MAGIC = 0xFD
+MSG_ID_SYSTEM_TIME = 2
+MSG_ID_STATUSTEXT = 253
+CRASH_TEXT = "Crash detected"
+DONE_STATUS = "done"
+RECEIVE_TIMEOUT_S = 0.2
+TRACK_MIN_STEP_M = 1.0  # closer points add nothing to a picture at cell scale
+MAX_SAMPLES_PER_POLL = 20_000  # bounds one poll, so progress and child checks keep their pace
+
+
+def scenario_grid_spec(scenario: Scenario) -> GridSpec:
+    """The team's grid over the scenario's area (every agent maps exactly this grid)."""
+    area, cell = scenario.area, scenario.cell_size_m
+    return GridSpec(rows=round(area.height_m / cell), cols=round(area.width_m / cell), resolution_m=cell,
+                    origin_xy_m=(area.x_min_m, area.y_min_m))
+
+
+@dataclass
+class ClockSample:
+    sim_s: float
+    wall_s: float
+
+
+class SitlWatch:
+    """A thread reading the SITL's ground-station port; see the module docstring.
+
+    ``open()`` binds ``127.0.0.1:0`` (``port`` then tells the SITL where to send), so the port
+    is ours before the SITL starts and nothing it says is lost.
+    """
+
+    def __init__(self, host: str = "127.0.0.1"):
+        self._host = host
+        self._sock: socket.socket | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._first: ClockSample | None = None
+        self._last: ClockSample | None = None
+        self._crashes: dict[int, str] = {}
+        self._texts: list[tuple[int, str]] = []
+
+    def open(self) -> SitlWatch:
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        self._sock.bind((self._host, 0))
+        self._sock.settimeout(RECEIVE_TIMEOUT_S)
+        self._thread = threading.Thread(target=self._receive_loop, name="sitl-watch", daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        if self._sock is not None:
+            self._sock.close()
+
+    def __enter__(self) -> SitlWatch:
+        return self.open()
+
+    def __exit__(self, *_exc) -> None:
+        self.close()
+
+    @property
+    def port(self) -> int:
+        return self._sock.getsockname()[1]
+
+    @property
+    def sim_s(self) -> float | None:
+        """The SITL's latest sim time [s], None before its first SYSTEM_TIME."""
+        with self._lock:
+            return None if self._last is None else self._last.sim_s
+
+    @property
+    def last_heard_wall_s(self) -> float | None:
+        with self._lock:
+            return None if self._last is None else self._last.wall_s
+
+    @property
+    def realtime_factor(self) -> float:
+        """Sim seconds per wall second between the first and the latest clock sample."""
+        with self._lock:
+            first, last = self._first, self._last
+        if first is None or last is None or last.wall_s <= first.wall_s:
+            return 0.0
+        return (last.sim_s - first.sim_s) / (last.wall_s - first.wall_s)
+
+    @property
+    def crashes(self) -> dict[int, str]:
+        """System id -> crash text, one entry per crashed vehicle."""
+        with self._lock:
+            return dict(self._crashes)
+
+    def take_texts(self) -> list[tuple[int, str]]:
+        """STATUSTEXTs (system id, text) received since the last call."""
+        with self._lock:
+            texts, self._texts = self._texts, []
+        return texts
+
+    def _receive_loop(self) -> None:
+        parser = mavlink.MAVLink(None)
+        while not self._stop.is_set():
+            try:
+                data = self._sock.recv(2048)
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            if len(data) < 10 or data[0] != MAVLINK2_MAGIC:
+                continue
+            msg_id = data[7] | data[8] << 8 | data[9] << 16
+            if msg_id not in (MSG_ID_SYSTEM_TIME, MSG_ID_STATUSTEXT):
+                continue
+            with contextlib.suppress(mavlink.MAVError):
+                for message in parser.parse_buffer(data) or ():
+                    self._handle(message)
+
+    def _handle(self, message) -> None:
+        sysid = message.get_srcSystem()
+        if message.get_msgId() == MSG_ID_SYSTEM_TIME:
+            sample = ClockSample(message.time_boot_ms / 1000.0, time.monotonic())
+            with self._lock:
+                if self._last is None or sample.sim_s >= self._last.sim_s:
+                    self._first = self._first or sample
+                    self._last = sample
+            return
+        text = message.text
+        with self._lock:
+            self._texts.append((sysid, text))
+            if message.severity <= mavlink.MAV_SEVERITY_CRITICAL and text.startswith(CRASH_TEXT):
+                self._crashes.setdefault(sysid, text)
+
+
+@dataclass
+class AgentRecord:
+    """What the launcher keeps of one agent: its latest state, track and milestones (sim ms)."""
+
+    agent_id: int
+    latest: AgentState | None = None
+    track_xy_m: list[tuple[float, float]] = field(default_factory=list)
+    takeoff_ms: int | None = None
+    done_ms: int | None = None
+
+    def add(self, state: AgentState) -> None:
+        if self.latest is not None and state.sim_time_ms <= self.latest.sim_time_ms:
+            return
+        self.latest = state
+        if state.takeoff_time_ms is not None and self.takeoff_ms is None:
+            self.takeoff_ms = state.takeoff_time_ms
+        if state.status == DONE_STATUS and self.done_ms is None:
+            self.done_ms = state.sim_time_ms
+        if state.in_air or state.takeoff_time_ms is not None:
+            point = (state.x_m, state.y_m)
+            if not self.track_xy_m or _distance_m(self.track_xy_m[-1], point) >= TRACK_MIN_STEP_M:
+                self.track_xy_m.append(point)
+
+
+class TeamWatch:
+    """An observer on the team's Zenoh keys: merged map, tracks, take-off and done times."""
+
+    def __init__(self, scenario: Scenario, zenoh: ZenohSettings):
+        self.scenario = scenario
+        self.link = TeamLink(TeamLinkConfig(scenario.team, None, scenario_grid_spec(scenario), zenoh))
+        self.agents = {spec.id: AgentRecord(spec.id) for spec in scenario.agents}
+
+    def open(self) -> TeamWatch:
+        self.link.open()
+        return self
+
+    def close(self) -> None:
+        self.link.close()
+
+    def __enter__(self) -> TeamWatch:
+        return self.open()
+
+    def __exit__(self, *_exc) -> None:
+        self.close()
+
+    def poll(self, timeout_s: float, now_ms: int = 0) -> int:
+        """Apply what arrived (waiting up to ``timeout_s`` for the first sample); returns how many.
+
+        One sample at a time, so that every state an agent published lands on its track, not
+        only the latest of a batch.
+        """
+        applied = 0
+        while applied < MAX_SAMPLES_PER_POLL:
+            report = self.link.poll(now_ms, timeout_s if applied == 0 else 0.0, max_items=1)
+            if report.handled + report.dropped == 0:
+                break
+            applied += 1
+            for agent_id, state in self.link.states.items():
+                record = self.agents.get(agent_id)
+                if record is not None:
+                    record.add(state)
+        return applied
+
+    @property
+    def team_done(self) -> bool:
+        """Every agent of the scenario has said ``done`` (the team's agreed end of mapping)."""
+        return all(record.done_ms is not None for record in self.agents.values())
+
+    def finished(self, agent_id: int) -> bool:
+        return self.agents[agent_id].done_ms is not None
+
+    @property
+    def first_takeoff_ms(self) -> int | None:
+        times = [r.takeoff_ms for r in self.agents.values() if r.takeoff_ms is not None]
+        return min(times) if times else None
+
+    @property
+    def done_ms(self) -> int | None:
+        """Sim time of the last agent's first ``done``, once the team is done."""
+        return max(r.done_ms for r in self.agents.values()) if self.team_done else None
+
+    @property
+    def latest_sim_ms(self) -> int | None:
+        times = [r.latest.sim_time_ms for r in self.agents.values() if r.latest is not None]
+        return max(times) if times else None
+
+    def distances_m(self) -> tuple[float, ...]:
+        """Distance flown per agent in id order (0 for one never heard from)."""
+        return tuple(r.latest.distance_m if r.latest else 0.0 for _, r in sorted(self.agents.items()))
+
+    def team_bytes(self) -> int:
+        """Bytes of every team message the observer received (each publication once)."""
+        return sum(row["rx_bytes"] for row in self.link.traffic().values())
+
+    def contexts(self) -> str:
+        """``0:Explore/Transit 1:AwaitFrontier`` — each agent's active context, for progress lines."""
+        parts = []
+        for agent_id, record in sorted(self.agents.items()):
+            state = record.latest
+            if state is None:
+                parts.append(f"{agent_id}:-")
+                continue
+            sub = f"/{state.subcontext}" if state.subcontext else ""
+            parts.append(f"{agent_id}:{state.context}{sub}")
+        return " ".join(parts)
+
+
+def _distance_m(a: tuple[float, float], b: tuple[float, float]) -> float:
+    return ((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2) ** 0.5
