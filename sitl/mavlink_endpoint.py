@@ -6,6 +6,10 @@ of its own bound to an ephemeral port (``local_port`` 0) or a given one. A clien
 the source address of what it received, so the ground stations of all vehicles can share one
 port and still reach each vehicle's own socket; every address that sends us valid MAVLink
 becomes a peer of that link and receives its telemetry too ("answers whoever talks to it").
+A message addressed to another vehicle of the same world is handed to that vehicle, which
+answers from its own socket: a ground station that replies to whichever vehicle spoke last
+(pymavlink's ``udpin``, MAVProxy) still reaches every vehicle on the shared port. Messages for
+systems not in the world are dropped and counted, as PX4 drops them.
 
 Decoding is per datagram, not per stream: a UDP datagram holds whole packets, so a
 truncated or corrupt one is dropped alone. pymavlink's streaming ``parse_buffer`` was
@@ -56,7 +60,8 @@ class InputCounters:
     bad_bytes: int = 0  # bytes that were not the start of a packet
     bad_packets: int = 0  # truncated, bad CRC, bad length
     unknown_ids: int = 0  # valid framing, message id not in the dialect
-    wrong_target: int = 0  # addressed to another system or component
+    wrong_target: int = 0  # addressed to a system not in this world, or another component
+    routed: int = 0  # addressed to another vehicle of this world: handed to it
     unhandled: int = 0  # valid messages this autopilot does not act on
     rejected: int = 0  # handled but refused (bad field values)
 
@@ -215,6 +220,7 @@ class VehicleEndpoint:
         self._origin_ned_m = origin_ned_m
         self._epoch_unix_s = epoch_unix_s
         self._heartbeat = WallTimer(HEARTBEAT_WALL_PERIOD_S)
+        self.route: Callable[[int], VehicleEndpoint | None] | None = None  # system id -> its endpoint
         self._now_s = 0.0
         self._source: TelemetrySource | None = None
         self.missions = MissionProtocol(self.mav, autopilot, self.statustext)
@@ -345,6 +351,16 @@ class VehicleEndpoint:
 
     # ---- input --------------------------------------------------------------------------
 
+    def dispatch_routed(
+        self, msg: mavlink.MAVLink_message, entry_index: int, address: Address, now_s: float, wall_s: float
+    ) -> None:
+        """A message for us that reached another vehicle's socket: handled as if it had come here.
+
+        Replies leave from our own socket of the same link, so the client learns our address.
+        """
+        self._now_s = now_s
+        self._dispatch(msg, self.links[entry_index], address, wall_s)
+
     def receive(self, entry_index: int, now_s: float, wall_s: float) -> None:
         """Decode and dispatch every datagram waiting on one link."""
         self._now_s = now_s
@@ -360,10 +376,15 @@ class VehicleEndpoint:
         entry.link.learn_peer(address)
         target_system = getattr(msg, "target_system", 0)
         target_component = getattr(msg, "target_component", 0)
-        if target_system not in (0, self.system_id) or target_component not in (
-            0,
-            mavlink.MAV_COMP_ID_AUTOPILOT1,
-        ):
+        if target_system not in (0, self.system_id):
+            other = self.route(target_system) if self.route is not None else None
+            if other is None:
+                self.counters.wrong_target += 1
+                return
+            self.counters.routed += 1
+            other.dispatch_routed(msg, self.links.index(entry), address, self._now_s, wall_s)
+            return
+        if target_component not in (0, mavlink.MAV_COMP_ID_AUTOPILOT1):
             self.counters.wrong_target += 1
             return
         handler = self._handlers.get(msg.get_type())

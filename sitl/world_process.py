@@ -150,6 +150,9 @@ class WorldProcess:
         except BaseException:
             self.close()
             raise
+        endpoints = {slot.system_id: slot.endpoint for slot in self.slots}
+        for slot in self.slots:
+            slot.endpoint.route = endpoints.get
 
     # ---- construction -------------------------------------------------------------------
 

@@ -159,6 +159,14 @@ def test_gcs_port_sees_every_vehicle_with_its_own_system_id(port_block):
         truth = process.truth()
         assert abs(ned[1][0] - truth[1].position_ned_m[0]) < 0.5
 
+        # a command for vehicle 3 sent to vehicle 1's socket is answered by vehicle 3
+        gcs.sock.sendto(
+            gcs.mav.command_long_encode(3, 1, 31000, 0, 0, 0, 0, 0, 0, 0, 0).pack(gcs.mav), gcs.addresses[1]
+        )
+        ack = gcs.wait(lambda m: m.get_type() == "COMMAND_ACK", 3, "COMMAND_ACK")
+        assert ack.get_srcSystem() == 3 and ack.result == mavlink.MAV_RESULT_UNSUPPORTED
+        assert process.slots[0].endpoint.counters.routed == 1
+
 
 def upload(gcs: Gcs, sysid: int, items: list, timeout_s: float = 5.0) -> int:
     """The MISSION_ACK result of uploading ``items`` (MISSION_ITEM_INT messages)."""
