@@ -129,8 +129,8 @@ def run(args: argparse.Namespace) -> dict:
     """All figures as a dict (what ``main`` prints)."""
     world = generate_random_world(args.seed, "rooms", GRID_CELLS).to_world()
     occupied = np.asarray(world.ground_truth_occupied)
-    spec = GridSpec(*occupied.shape, world.cell_size_m)
-    base_xy_m = ((world.base_px[0] + 0.5) * spec.resolution_m, (world.base_px[1] + 0.5) * spec.resolution_m)
+    spec = world.grid_spec
+    base_xy_m = world.base_xy_m
     known = np.where(occupied, CellState.OCCUPIED, CellState.FREE).astype(np.uint8)
     params = MappingParams(sensor_range_m=SensorModel().max_range_m)
     cost = inflation_cost(known, spec, params.inflation)

@@ -202,10 +202,7 @@ def detect_frontiers(
                 size_cells=size,
                 centroid_rc=centroid,
                 goal_rc=goal,
-                goal_xy_m=(
-                    spec.origin_xy_m[0] + (goal[1] + 0.5) * spec.resolution_m,
-                    spec.origin_xy_m[1] + (goal[0] + 0.5) * spec.resolution_m,
-                ),
+                goal_xy_m=tuple(float(v) for v in spec.xy_of_cell(*goal)),
                 path_cost_m=float(field.cost_m[goal]),
                 distance_m=math.hypot(goal[0] - start_r, goal[1] - start_c) * spec.resolution_m,
                 gain_cells=float(gain),

@@ -35,13 +35,70 @@ class CellState(IntEnum):
 
 
 @dataclass(frozen=True)
+class CellBounds:
+    """A half-open window of cells ``[row0, row1) × [col0, col1)``; empty when either span is empty."""
+
+    row0: int
+    row1: int
+    col0: int
+    col1: int
+
+    @property
+    def empty(self) -> bool:
+        return self.row1 <= self.row0 or self.col1 <= self.col0
+
+    @property
+    def slices(self) -> tuple[slice, slice]:
+        return slice(self.row0, self.row1), slice(self.col0, self.col1)
+
+
+@dataclass(frozen=True)
 class GridSpec:
-    """``rows × cols`` cells of ``resolution_m`` metres, the top-left corner at ``origin_xy_m``."""
+    """``rows × cols`` cells of ``resolution_m`` metres, the top-left corner at ``origin_xy_m``.
+
+    The one place that turns world metres into cells and back: every map, the world's pixel
+    grid and the planner's paths use these conversions, so they cannot drift apart.
+    """
 
     rows: int
     cols: int
     resolution_m: float
     origin_xy_m: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(rows, cols)``, the shape of every array over this grid."""
+        return self.rows, self.cols
+
+    @property
+    def all_cells(self) -> CellBounds:
+        """The window of every cell."""
+        return CellBounds(0, self.rows, 0, self.cols)
+
+    def cell_of_xy(self, x_m, y_m) -> tuple[np.ndarray, np.ndarray]:
+        """World xy [m] -> ``(row, col)`` int64 arrays of the cells holding them (may be outside the grid)."""
+        ox, oy = self.origin_xy_m
+        col = np.floor((np.asarray(x_m, dtype=np.float64) - ox) / self.resolution_m).astype(np.int64)
+        row = np.floor((np.asarray(y_m, dtype=np.float64) - oy) / self.resolution_m).astype(np.int64)
+        return row, col
+
+    def xy_of_cell(self, row, col) -> tuple[np.ndarray, np.ndarray]:
+        """``(row, col)`` -> world xy [m] of the cell centres, float64 arrays."""
+        ox, oy = self.origin_xy_m
+        x = ox + (np.asarray(col, dtype=np.float64) + 0.5) * self.resolution_m
+        y = oy + (np.asarray(row, dtype=np.float64) + 0.5) * self.resolution_m
+        return x, y
+
+    def contains(self, row, col) -> np.ndarray:
+        """Boolean mask: which ``(row, col)`` lie inside the grid."""
+        row = np.asarray(row)
+        col = np.asarray(col)
+        return (row >= 0) & (row < self.rows) & (col >= 0) & (col < self.cols)
+
+    def clip(self, bounds: CellBounds) -> CellBounds:
+        """The part of ``bounds`` inside the grid (possibly empty)."""
+        return CellBounds(max(bounds.row0, 0), min(bounds.row1, self.rows),
+                          max(bounds.col0, 0), min(bounds.col1, self.cols))
 
 
 @dataclass(frozen=True)
@@ -75,24 +132,6 @@ class Thresholds:
 
 
 THESIS_THRESHOLDS = Thresholds(0.5, 0.5)
-
-
-@dataclass(frozen=True)
-class CellBounds:
-    """A half-open window of cells ``[row0, row1) × [col0, col1)``; empty when either span is empty."""
-
-    row0: int
-    row1: int
-    col0: int
-    col1: int
-
-    @property
-    def empty(self) -> bool:
-        return self.row1 <= self.row0 or self.col1 <= self.col0
-
-    @property
-    def slices(self) -> tuple[slice, slice]:
-        return slice(self.row0, self.row1), slice(self.col0, self.col1)
 
 
 def log_odds_from_probability(p):
@@ -133,9 +172,9 @@ class OccupancyGrid:
             raise ValueError(f"grid spec needs positive rows, cols and resolution, got {spec}")
         self.spec = spec
         if log_odds is None:
-            self.log_odds = np.zeros((spec.rows, spec.cols), dtype=np.float32)
+            self.log_odds = np.zeros(spec.shape, dtype=np.float32)
         else:
-            if log_odds.shape != (spec.rows, spec.cols):
+            if log_odds.shape != spec.shape:
                 raise ValueError(f"log-odds shape {log_odds.shape} does not match {spec.rows}×{spec.cols}")
             self.log_odds = np.ascontiguousarray(log_odds, dtype=np.float32)
 
@@ -148,26 +187,16 @@ class OccupancyGrid:
         return classify(self.log_odds, free_below, occupied_above)
 
     def cell_of(self, x_m, y_m) -> tuple[np.ndarray, np.ndarray]:
-        """World xy [m] -> (row, col) int arrays of the cells containing them (may lie outside the grid)."""
-        ox, oy = self.spec.origin_xy_m
-        res = self.spec.resolution_m
-        col = np.floor((np.asarray(x_m, dtype=np.float64) - ox) / res).astype(np.int64)
-        row = np.floor((np.asarray(y_m, dtype=np.float64) - oy) / res).astype(np.int64)
-        return row, col
+        """World xy [m] -> (row, col) int arrays of the cells containing them (``GridSpec.cell_of_xy``)."""
+        return self.spec.cell_of_xy(x_m, y_m)
 
     def xy_of(self, row, col) -> tuple[np.ndarray, np.ndarray]:
-        """(row, col) -> world xy [m] of the cell centres, float64 arrays."""
-        ox, oy = self.spec.origin_xy_m
-        res = self.spec.resolution_m
-        x = ox + (np.asarray(col, dtype=np.float64) + 0.5) * res
-        y = oy + (np.asarray(row, dtype=np.float64) + 0.5) * res
-        return x, y
+        """(row, col) -> world xy [m] of the cell centres (``GridSpec.xy_of_cell``)."""
+        return self.spec.xy_of_cell(row, col)
 
     def contains(self, row, col) -> np.ndarray:
         """Boolean mask: which (row, col) lie inside the grid."""
-        row = np.asarray(row)
-        col = np.asarray(col)
-        return (row >= 0) & (row < self.spec.rows) & (col >= 0) & (col < self.spec.cols)
+        return self.spec.contains(row, col)
 
     def copy(self) -> OccupancyGrid:
         return OccupancyGrid(self.spec, self.log_odds.copy())

@@ -80,7 +80,7 @@ class EvidenceStore:
         self._others_q = np.zeros((self.layout.tiles_y * n, self.layout.tiles_x * n), dtype=np.int32)
         self._latest: dict[tuple[int, int, int], Tile] = {}
         self.merged = own.copy()
-        self.refresh_own(CellBounds(0, own.spec.rows, 0, own.spec.cols))
+        self.refresh_own(own.spec.all_cells)
 
     @property
     def sources(self) -> frozenset[int]:
@@ -92,11 +92,10 @@ class EvidenceStore:
 
     def refresh_own(self, bounds: CellBounds) -> None:
         """Recompute the merged belief where the own grid changed."""
-        r0, r1 = max(bounds.row0, 0), min(bounds.row1, self.own.spec.rows)
-        c0, c1 = max(bounds.col0, 0), min(bounds.col1, self.own.spec.cols)
-        if r1 <= r0 or c1 <= c0:
+        inside = self.own.spec.clip(bounds)
+        if inside.empty:
             return
-        window = (slice(r0, r1), slice(c0, c1))
+        window = inside.slices
         others = self._others_q[window].astype(np.float32) * np.float32(LOG_ODDS_STEP)
         total = self.own.log_odds[window] + others
         np.clip(total, self.clamp.min_l, self.clamp.max_l, out=self.merged.log_odds[window])
@@ -114,9 +113,9 @@ class EvidenceStore:
         key = (tile.source_id, tile.tile_x, tile.tile_y)
         held = self._latest.get(key)
         if held is not None:
-            if held.order_key == tile.order_key and np.array_equal(held.log_odds_q, tile.log_odds_q):
+            if _newness(held) == _newness(tile):
                 return Receipt.DUPLICATE
-            if _newness(held) >= _newness(tile):
+            if _newness(held) > _newness(tile):
                 return Receipt.STALE
         self._replace(key, held, tile)
         return Receipt.APPLIED
@@ -134,5 +133,5 @@ class EvidenceStore:
 
 def _newness(tile: Tile) -> tuple[int, int, bytes]:
     """A total order on tiles of one key: sim time, version, then content (so arrival order never matters)."""
-    return tile.sim_time_ms, tile.version, tile.log_odds_q.tobytes()
+    return (*tile.order_key, tile.log_odds_q.tobytes())
 

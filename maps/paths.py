@@ -125,10 +125,8 @@ def simplify_path(
 
 def cell_centres_xy_m(cells_rc: np.ndarray, spec: GridSpec) -> np.ndarray:
     """World-frame centres ``(n, 2)`` float64 ``(x east, y south)`` [m] of ``(row, col)`` cells."""
-    cells_rc = np.asarray(cells_rc, dtype=np.float64).reshape(-1, 2)
-    x_m = spec.origin_xy_m[0] + (cells_rc[:, 1] + 0.5) * spec.resolution_m
-    y_m = spec.origin_xy_m[1] + (cells_rc[:, 0] + 0.5) * spec.resolution_m
-    return np.stack([x_m, y_m], axis=1)
+    cells_rc = np.asarray(cells_rc).reshape(-1, 2)
+    return np.stack(spec.xy_of_cell(cells_rc[:, 0], cells_rc[:, 1]), axis=1)
 
 
 class OutsideGridError(ValueError):
@@ -137,13 +135,12 @@ class OutsideGridError(ValueError):
 
 def cell_of_xy(xy_m: tuple[float, float], spec: GridSpec) -> tuple[int, int]:
     """The ``(row, col)`` cell containing world point ``(x, y)`` [m]; ``OutsideGridError`` if none does."""
-    col = math.floor((xy_m[0] - spec.origin_xy_m[0]) / spec.resolution_m)
-    row = math.floor((xy_m[1] - spec.origin_xy_m[1]) / spec.resolution_m)
-    if not (0 <= row < spec.rows and 0 <= col < spec.cols):
+    row, col = spec.cell_of_xy(xy_m[0], xy_m[1])
+    if not spec.contains(row, col):
         raise OutsideGridError(
             f"point {xy_m} m is outside the {spec.rows} × {spec.cols} grid at {spec.origin_xy_m}"
         )
-    return row, col
+    return int(row), int(col)
 
 
 def polyline_clear(blocked: np.ndarray, spec: GridSpec, points_xy_m) -> bool:

@@ -91,9 +91,8 @@ def integrate_sweep(grid: OccupancyGrid, model: SensorModel, sensor_xy_m: tuple[
     if not (math.isfinite(x_m) and math.isfinite(y_m)):
         raise ValueError(f"sensor position must be finite, got {sensor_xy_m}")
     col_s, row_s = math.floor(x_m / res), math.floor(y_m / res)
-    rows = _clip_span(row_s, fp.reach, spec.rows)
-    cols = _clip_span(col_s, fp.reach, spec.cols)
-    bounds = CellBounds(rows.start, rows.stop, cols.start, cols.stop)
+    reach = fp.reach
+    bounds = spec.clip(CellBounds(row_s - reach, row_s + reach + 1, col_s - reach, col_s + reach + 1))
     if bounds.empty:
         return bounds
 
@@ -105,8 +104,8 @@ def integrate_sweep(grid: OccupancyGrid, model: SensorModel, sensor_xy_m: tuple[
     band_lo = np.where(hit, ranges_m - half, np.inf)
     band_hi = np.where(hit, ranges_m + half, -np.inf)
 
-    local_rows = slice(rows.start - (row_s - fp.reach), rows.stop - (row_s - fp.reach))
-    local_cols = slice(cols.start - (col_s - fp.reach), cols.stop - (col_s - fp.reach))
+    local_rows = slice(bounds.row0 - (row_s - reach), bounds.row1 - (row_s - reach))
+    local_cols = slice(bounds.col0 - (col_s - reach), bounds.col1 - (col_s - reach))
     dx = fp.centre_x_m[:, local_cols] - (x_m - col_s * res)
     dy = fp.centre_y_m[local_rows, :] - (y_m - row_s * res)
     distance = np.hypot(dx, dy)
@@ -114,7 +113,7 @@ def integrate_sweep(grid: OccupancyGrid, model: SensorModel, sensor_xy_m: tuple[
     sector = np.floor((bearing_deg - angle_offset_deg) * (n / 360.0) + 0.5).astype(np.intp) % n
 
     occupied = (distance >= band_lo[sector]) & (distance < band_hi[sector])
-    _mark_central_hits(occupied, ranges_m, hit, angle_offset_deg, x_m, y_m, res, rows.start, cols.start)
+    _mark_central_hits(occupied, ranges_m, hit, angle_offset_deg, x_m, y_m, res, bounds.row0, bounds.col0)
     free = (distance < free_limit[sector]) & ~occupied
 
     window = grid.log_odds[bounds.slices]
@@ -122,10 +121,6 @@ def integrate_sweep(grid: OccupancyGrid, model: SensorModel, sensor_xy_m: tuple[
     window[occupied] += np.float32(model.l_occ)
     np.clip(window, model.clamp.min_l, model.clamp.max_l, out=window)
     return bounds
-
-
-def _clip_span(centre: int, reach: int, size: int) -> slice:
-    return slice(min(max(centre - reach, 0), size), max(min(centre + reach + 1, size), 0))
 
 
 def _mark_central_hits(occupied: np.ndarray, ranges_m: np.ndarray, hit: np.ndarray, angle_offset_deg: float,

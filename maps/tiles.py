@@ -229,13 +229,12 @@ class TileLayout:
 
     def tiles_in(self, bounds: CellBounds) -> list[tuple[int, int]]:
         """(tile x, tile y) of every tile overlapping ``bounds``, clipped to the grid."""
-        r0, r1 = max(bounds.row0, 0), min(bounds.row1, self.spec.rows)
-        c0, c1 = max(bounds.col0, 0), min(bounds.col1, self.spec.cols)
-        if r1 <= r0 or c1 <= c0:
+        inside = self.spec.clip(bounds)
+        if inside.empty:
             return []
         n = self.tile_cells
-        tile_rows = range(r0 // n, (r1 - 1) // n + 1)
-        tile_cols = range(c0 // n, (c1 - 1) // n + 1)
+        tile_rows = range(inside.row0 // n, (inside.row1 - 1) // n + 1)
+        tile_cols = range(inside.col0 // n, (inside.col1 - 1) // n + 1)
         return [(tx, ty) for ty in tile_rows for tx in tile_cols]
 
     def extract(self, log_odds: np.ndarray, tile_x: int, tile_y: int) -> np.ndarray:
@@ -272,7 +271,6 @@ class TileStore:
             raise ValueError("tile layout and grid have different specs")
         self._dirty: set[tuple[int, int]] = set()
         self._published: dict[tuple[int, int], Publication] = {}
-        self._last_time_ms: dict[tuple[int, int], int] = {}
         zero = np.zeros((self.layout.tile_cells,) * 2, dtype=np.int8)
         self._empty_tile_bytes = len(encode_tile(Tile(source_id, 0, 0, 0, 0, zero)))
 
@@ -292,12 +290,11 @@ class TileStore:
         """The dirty tiles whose quantized content changed, as new versions; clears what it handled."""
         out: list[Publication] = []
         for key in sorted(self._dirty):
-            last_ms = self._last_time_ms.get(key)
-            if last_ms is not None and sim_time_ms - last_ms < min_interval_ms:
+            previous = self._published.get(key)
+            if previous is not None and sim_time_ms - previous.tile.sim_time_ms < min_interval_ms:
                 continue
             self._dirty.discard(key)
             q = quantize(self.layout.extract(self.grid.log_odds, *key))
-            previous = self._published.get(key)
             if previous is not None and np.array_equal(previous.tile.log_odds_q, q):
                 continue
             if previous is None and not q.any():
@@ -305,7 +302,6 @@ class TileStore:
             tile = Tile(self.source_id, key[0], key[1], self.version(*key) + 1, sim_time_ms, q)
             publication = Publication(tile, encode_tile(tile))
             self._published[key] = publication
-            self._last_time_ms[key] = sim_time_ms
             out.append(publication)
         return out
 

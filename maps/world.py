@@ -225,7 +225,7 @@ class World:
     def height_m(self) -> float:
         return self.rows * self.cell_size_m
 
-    @property
+    @cached_property
     def grid_spec(self) -> GridSpec:
         """The world's pixel grid as an occupancy-grid geometry (origin at the top-left corner)."""
         return GridSpec(rows=self.rows, cols=self.cols, resolution_m=self.cell_size_m)
@@ -241,16 +241,14 @@ class World:
         Scalars give ints, arrays give int arrays; positions outside the image give indices
         outside ``[0, cols) × [0, rows)`` (callers that need a valid pixel clamp or mask).
         """
-        col = np.floor(np.asarray(x_m, dtype=float) / self.cell_size_m).astype(np.int64)
-        row = np.floor(np.asarray(y_m, dtype=float) / self.cell_size_m).astype(np.int64)
+        row, col = self.grid_spec.cell_of_xy(x_m, y_m)
         if col.ndim == 0:
             return int(col), int(row)
         return col, row
 
     def xy_of_pixel(self, col, row):
         """Pixel(s) ``(col, row)`` -> world-frame centre(s) ``(x, y)`` [m]; scalars or arrays."""
-        x = (np.asarray(col, dtype=float) + 0.5) * self.cell_size_m
-        y = (np.asarray(row, dtype=float) + 0.5) * self.cell_size_m
+        x, y = self.grid_spec.xy_of_cell(row, col)
         if x.ndim == 0:
             return float(x), float(y)
         return x, y
@@ -306,7 +304,8 @@ class World:
         """
         col, row = self.base_px
         free_cost = np.where(self.reachable_free, 1.0, np.inf)
-        cells = cost_to_all(free_cost, GridSpec(self.rows, self.cols, 1.0), (row, col)).cost_m
+        unit_cells = GridSpec(self.rows, self.cols, 1.0)  # path lengths in cells, scaled below
+        cells = cost_to_all(free_cost, unit_cells, (row, col)).cost_m
         beyond = np.full_like(cells, np.inf)
         padded = np.pad(cells, 1, constant_values=np.inf)
         for d_row in (-1, 0, 1):

@@ -4,6 +4,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from maps.grid import (
+    CellBounds,
     CellState,
     GridSpec,
     LogOddsClamp,
@@ -72,3 +73,17 @@ def test_probability_and_log_odds_are_inverse():
 def test_wrong_shaped_log_odds_are_refused():
     with pytest.raises(ValueError, match="shape"):
         OccupancyGrid(SPEC, np.zeros((6, 4)))
+
+
+def test_spec_clip_keeps_the_part_inside_and_empties_what_lies_outside():
+    assert SPEC.clip(CellBounds(-3, 2, 4, 9)) == CellBounds(0, 2, 4, 6)
+    assert SPEC.clip(SPEC.all_cells) == SPEC.all_cells == CellBounds(0, 4, 0, 6)
+    assert SPEC.clip(CellBounds(5, 9, 0, 6)).empty
+    assert SPEC.shape == (4, 6)
+
+
+def test_points_on_a_cell_edge_belong_to_the_cell_east_and_south_of_it():
+    row, col = SPEC.cell_of_xy(np.array([100.0, 104.999, 105.0]), np.array([-20.0, -15.001, -15.0]))
+    assert row.tolist() == [0, 0, 1] and col.tolist() == [0, 0, 1]
+    inside = SPEC.contains(np.array([-1, 0, 3, 4]), np.array([0, 5, 5, 0]))
+    assert inside.tolist() == [False, True, True, False]
