@@ -18,6 +18,7 @@ take-off and first ``done`` in sim time, which define ``mapping_time_s``.
 from __future__ import annotations
 
 import contextlib
+import math
 import socket
 import threading
 import time
@@ -42,10 +43,14 @@ MAX_SAMPLES_PER_POLL = 20_000  # bounds one poll, so progress and child checks k
 
 
 def scenario_grid_spec(scenario: Scenario) -> GridSpec:
-    """The team's grid over the scenario's area (every agent maps exactly this grid)."""
+    """The team's grid over the scenario's area: whole cells, top-left at the area's (as the companions').
+
+    The same rule as ``companion.runtime.grid_spec``, which this module does not import: it would
+    pull MAVSDK into the launcher. A tile on any other grid would be rejected by the merge.
+    """
     area, cell = scenario.area, scenario.cell_size_m
-    return GridSpec(rows=round(area.height_m / cell), cols=round(area.width_m / cell), resolution_m=cell,
-                    origin_xy_m=(area.x_min_m, area.y_min_m))
+    return GridSpec(rows=math.ceil(area.height_m / cell - 1e-9), cols=math.ceil(area.width_m / cell - 1e-9),
+                    resolution_m=cell, origin_xy_m=(area.x_min_m, area.y_min_m))
 
 
 @dataclass
@@ -272,4 +277,4 @@ class TeamWatch:
 
 
 def _distance_m(a: tuple[float, float], b: tuple[float, float]) -> float:
-    return ((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2) ** 0.5
+    return math.dist(a, b)
