@@ -8,9 +8,9 @@ regions), ``decision_ms`` (a whole ``team_mapping.decide`` during exploration) a
 after every sweep, over a short headless exploration by ``--agents`` UAVs).
 
 The world is a seeded rooms world from ``maps.worldgen`` (5 m cells). The exploration flies each
-UAV along its waypoints at ``--speed`` m per sweep, simulating the range sweep by ray marching the
-ground truth; each UAV keeps its own evidence grid and tile store, and decides on the sum of all
-UAVs' log-odds (a perfect merge). ``--figures DIR`` also renders the cost-map pictures of
+UAV along its waypoints at ``--speed`` m per sweep, simulating the range sweep by casting beams on
+the ground truth (``TruthSweep``); each UAV keeps its own evidence grid and tile store, and decides
+on the sum of all UAVs' log-odds (a perfect merge). ``--figures DIR`` also renders the cost-map pictures of
 docs/planning.md. The numbers depend on the machine: run it alone for figures worth quoting.
 """
 
@@ -30,6 +30,7 @@ import numpy as np
 from maps import frontiers as frontier_mod
 from maps.costs import InflationParams, ThesisCostParams, inflation_cost, thesis_cost
 from maps.grid import CellState, GridSpec, OccupancyGrid, classify
+from maps.raycast import BeamCaster
 from maps.search import astar, cost_to_all
 from maps.sensor_model import SensorModel, integrate_sweep
 from maps.team_mapping import MappingParams, Status, decide
@@ -62,22 +63,21 @@ def median_ms(action: Callable[[], object], repeats: int) -> float:
     return statistics.median(samples)
 
 
-def sweep_ranges_m(occupied: np.ndarray, spec: GridSpec, xy_m: tuple[float, float], max_range_m: float):
-    """A simulated sweep: the range [m] to the first occupied cell in each of ``SECTORS`` bearings.
+class TruthSweep:
+    """A simulated ``SECTORS``-sector sweep against a boolean ground truth, edges of the grid as walls.
 
     Sector k looks along bearing ``k · 360/SECTORS`` degrees clockwise from north (−y), as
-    ``maps.sensor_model`` reads it; ``inf`` where nothing is hit within ``max_range_m``.
+    ``maps.sensor_model`` reads it; the traversal is ``maps.raycast``'s, the one the SITL's
+    rangefinder uses.
     """
-    bearings = np.radians(np.arange(SECTORS) * 360.0 / SECTORS)
-    steps_m = np.arange(0.0, max_range_m, 0.25 * spec.resolution_m)
-    x = xy_m[0] + np.outer(np.sin(bearings), steps_m)
-    y = xy_m[1] - np.outer(np.cos(bearings), steps_m)
-    cols = np.floor((x - spec.origin_xy_m[0]) / spec.resolution_m).astype(int)
-    rows = np.floor((y - spec.origin_xy_m[1]) / spec.resolution_m).astype(int)
-    outside = (rows < 0) | (rows >= spec.rows) | (cols < 0) | (cols >= spec.cols)
-    hit = outside | occupied[np.clip(rows, 0, spec.rows - 1), np.clip(cols, 0, spec.cols - 1)]
-    first = np.where(hit.any(axis=1), hit.argmax(axis=1), -1)
-    return np.where(first >= 0, steps_m[np.maximum(first, 0)], np.inf)
+
+    def __init__(self, occupied: np.ndarray, spec: GridSpec, max_range_m: float) -> None:
+        self._caster = BeamCaster(spec, SECTORS, max_range_m)
+        self._occupied = self._caster.padded(occupied, outside=np.inf)
+
+    def ranges_m(self, xy_m: tuple[float, float]) -> np.ndarray:
+        """Range [m] to the first occupied cell per sector, float64 ``(SECTORS,)``; ``inf``: none in range."""
+        return self._caster.cast(self._occupied, xy_m[0], xy_m[1], 0.5)
 
 
 def _advance(xy_m, waypoints, distance_m):
@@ -97,6 +97,7 @@ def _advance(xy_m, waypoints, distance_m):
 def explore(occupied, spec, base_xy_m, args, params) -> dict:
     """A short headless team exploration; returns decision times, tile traffic and the final belief."""
     model = SensorModel()
+    truth = TruthSweep(occupied, spec, model.max_range_m)
     grids = [OccupancyGrid(spec) for _ in range(args.agents)]
     stores = [TileStore(grid, source_id=i) for i, grid in enumerate(grids)]
     traffic = TileTraffic()
@@ -108,7 +109,7 @@ def explore(occupied, spec, base_xy_m, args, params) -> dict:
         now_ms = sweep * 1000
         for i, grid in enumerate(grids):
             positions[i], plans[i] = _advance(positions[i], plans[i], args.speed)
-            ranges = sweep_ranges_m(occupied, spec, positions[i], model.max_range_m)
+            ranges = truth.ranges_m(positions[i])
             stores[i].mark_changed(integrate_sweep(grid, model, positions[i], ranges))
             traffic.record_sweep(stores[i].publish(now_ms), stores[i].whole_grid_bytes())
         merged = np.sum([grid.log_odds for grid in grids], axis=0)
@@ -139,7 +140,7 @@ def run(args: argparse.Namespace) -> dict:
 
     model = SensorModel()
     grid = OccupancyGrid(spec)
-    ranges = sweep_ranges_m(occupied, spec, base_xy_m, model.max_range_m)
+    ranges = TruthSweep(occupied, spec, model.max_range_m).ranges_m(base_xy_m)
     tile = Tile(0, 1, 2, 1, 1000, quantize(np.random.default_rng(args.seed).normal(0, 1, (32, 32))))
 
     decide(known, None, spec, base_xy_m, 0, [], params, 0)  # load the compiled kernels before timing

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
-from maps.bench import sweep_ranges_m
+from maps.bench import TruthSweep
 from maps.grid import CellState, GridSpec, OccupancyGrid, classify
 from maps.paths import polyline_clear
 from maps.sensor_model import SensorModel, integrate_sweep
@@ -84,9 +84,10 @@ class LogOddsSensor:
     def __init__(self) -> None:
         self.grid = OccupancyGrid(GridSpec(SIZE, SIZE, 1.0))
         self.model = SensorModel(max_range_m=RANGE_M)
+        self.truth = TruthSweep(building(), self.grid.spec, RANGE_M)
 
     def sweep(self, belief: np.ndarray, world: np.ndarray, xy_m: tuple[float, float]) -> None:
-        ranges_m = sweep_ranges_m(world, self.grid.spec, xy_m, self.model.max_range_m)
+        ranges_m = self.truth.ranges_m(xy_m)
         integrate_sweep(self.grid, self.model, xy_m, ranges_m)
         belief[:] = classify(self.grid.log_odds)
 
