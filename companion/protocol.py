@@ -29,13 +29,15 @@ This module does no I/O and never imports zenoh.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any, Self
+from types import MappingProxyType
+from typing import Any, ClassVar, Self, TypeVar
 
 from maps.tiles import FORMAT_VERSION as TILE_FORMAT_VERSION
 from maps.tiles import MAGIC as TILE_MAGIC
@@ -159,18 +161,21 @@ def _parse_agent_id(part: str) -> int:
 
 
 def team_prefix(team: str) -> str:
+    """``skyscout/<team>``: the root of every key of one team (validated, so no wildcard slips in)."""
     return f"{KEY_ROOT}/{validate_team(team)}"
 
 
-def state_key(team: str, agent_id: str) -> str:
+def state_key(team: str, agent_id: int) -> str:
+    """``agent/<id>/state``: where :class:`AgentState` of ``agent_id`` is published."""
     return f"{team_prefix(team)}/agent/{validate_agent_id(agent_id)}/state"
 
 
-def intent_key(team: str, agent_id: str) -> str:
+def intent_key(team: str, agent_id: int) -> str:
+    """``agent/<id>/intent``: where :class:`Intent` of ``agent_id`` is published."""
     return f"{team_prefix(team)}/agent/{validate_agent_id(agent_id)}/intent"
 
 
-def tile_key(team: str, agent_id: str, tile_x: int, tile_y: int) -> str:
+def tile_key(team: str, agent_id: int, tile_x: int, tile_y: int) -> str:
     """``map/<id>/<tx>_<ty>``: tile column ``tx`` and row ``ty`` of ``agent_id``'s own evidence."""
     for name, index in (("tile_x", tile_x), ("tile_y", tile_y)):
         if not isinstance(index, int) or isinstance(index, bool) or not 0 <= index <= MAX_TILE_INDEX:
@@ -178,7 +183,7 @@ def tile_key(team: str, agent_id: str, tile_x: int, tile_y: int) -> str:
     return f"{team_prefix(team)}/map/{validate_agent_id(agent_id)}/{tile_x}_{tile_y}"
 
 
-def agent_tiles_selector(team: str, agent_id: str) -> str:
+def agent_tiles_selector(team: str, agent_id: int) -> str:
     """Every tile of one agent: what its queryable answers and a late joiner asks for."""
     return f"{team_prefix(team)}/map/{validate_agent_id(agent_id)}/**"
 
@@ -194,7 +199,8 @@ def msg_key(team: str, receiver: int | None) -> str:
     return f"{team_prefix(team)}/msg/{part}"
 
 
-def alive_key(team: str, agent_id: str) -> str:
+def alive_key(team: str, agent_id: int) -> str:
+    """``alive/<id>``: the liveliness token ``agent_id`` holds while its link is open."""
     return f"{team_prefix(team)}/alive/{validate_agent_id(agent_id)}"
 
 
@@ -367,25 +373,51 @@ def _load_json(payload: bytes, key_class: KeyClass) -> object:
         raise ProtocolError(DropReason.MALFORMED, "payload", f"not JSON: {error}") from None
 
 
-def _dump_json(obj: dict[str, Any]) -> bytes:
-    return json.dumps(obj, separators=(",", ":")).encode("utf-8")
+class _JsonMessage:
+    """What the JSON messages share on the wire: ``schema``, their constant fields, their dataclass fields.
+
+    The wire object is derived from the dataclass fields (tuples become JSON lists), so each field
+    is declared once, in its dataclass, and checked once, in its ``decode``; ``FIELDS``, the exact
+    key set a decoder accepts, is derived by :func:`_json_message`. The rejected alternative, a
+    hand-written dict per message and a literal field set beside it, kept three lists of the same
+    names in step by hand.
+    """
+
+    WIRE_CONSTANTS: ClassVar[Mapping[str, str]] = MappingProxyType({})
+    FIELDS: ClassVar[frozenset[str]] = frozenset()
+
+    def encode_unchecked(self) -> bytes:
+        """The JSON payload, without checking that teammates would accept it."""
+        wire: dict[str, Any] = {"schema": SCHEMA_VERSION, **self.WIRE_CONSTANTS}
+        wire.update((f.name, getattr(self, f.name)) for f in dataclasses.fields(self))  # type: ignore[arg-type]
+        return json.dumps(wire, separators=(",", ":")).encode("utf-8")
+
+    def encode(self) -> bytes:
+        """The JSON payload, run through ``decode`` first: we never publish what teammates would drop."""
+        try:
+            payload = self.encode_unchecked()
+        except (TypeError, ValueError) as error:
+            raise ProtocolError(DropReason.MALFORMED, "content", f"not JSON-encodable: {error}") from None
+        type(self).decode(payload)  # type: ignore[attr-defined]
+        return payload
 
 
-def _encode_checked(message: AgentState | Intent | FipaMessage) -> bytes:
-    """Encode and run the result through the decoder, so we never publish what teammates would drop."""
-    try:
-        payload = message.encode_unchecked()
-    except (TypeError, ValueError) as error:
-        raise ProtocolError(DropReason.MALFORMED, "content", f"not JSON-encodable: {error}") from None
-    type(message).decode(payload)
-    return payload
+_Message = TypeVar("_Message", bound=_JsonMessage)
+
+
+def _json_message(cls: type[_Message]) -> type[_Message]:
+    """Derive ``cls.FIELDS`` from its dataclass fields; stacked above ``@dataclass``."""
+    names = (f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
+    cls.FIELDS = frozenset({"schema", *cls.WIRE_CONSTANTS, *names})
+    return cls
 
 
 # ------------------------------------------------------------------------------------------ messages
 
 
+@_json_message
 @dataclass(frozen=True)
-class AgentState:
+class AgentState(_JsonMessage):
     """``agent/<id>/state``, ~2 Hz sim: where an agent is and how it is doing.
 
     Position both geodetic (``lat_deg``, ``lon_deg``, ``alt_m`` above the world origin's
@@ -423,27 +455,6 @@ class AgentState:
     status: str = "idle"
     takeoff_time_ms: int | None = None
 
-    FIELDS = frozenset(
-        {"schema", "sender", "sim_time_ms", "lat_deg", "lon_deg", "alt_m", "x_m", "y_m", "vel_ned_m_s",
-         "mode", "context", "fuel_frac", "battery_frac", "health_frac", "subcontext", "armed", "in_air",
-         "goal_xy_m", "path_xy_m", "distance_m", "status", "takeoff_time_ms"}
-    )
-
-    def encode_unchecked(self) -> bytes:
-        return _dump_json(
-            {"schema": SCHEMA_VERSION, "sender": self.sender, "sim_time_ms": self.sim_time_ms,
-             "lat_deg": self.lat_deg, "lon_deg": self.lon_deg, "alt_m": self.alt_m, "x_m": self.x_m,
-             "y_m": self.y_m, "vel_ned_m_s": list(self.vel_ned_m_s), "mode": self.mode,
-             "context": self.context, "fuel_frac": self.fuel_frac, "battery_frac": self.battery_frac,
-             "health_frac": self.health_frac, "subcontext": self.subcontext, "armed": self.armed,
-             "in_air": self.in_air, "goal_xy_m": None if self.goal_xy_m is None else list(self.goal_xy_m),
-             "path_xy_m": [list(point) for point in self.path_xy_m], "distance_m": self.distance_m,
-             "status": self.status, "takeoff_time_ms": self.takeoff_time_ms}
-        )
-
-    def encode(self) -> bytes:
-        return _encode_checked(self)
-
     @classmethod
     def decode(cls, payload: bytes) -> Self:
         f = _Fields(_load_json(payload, KeyClass.STATE), cls.FIELDS)
@@ -472,8 +483,9 @@ class AgentState:
         )
 
 
+@_json_message
 @dataclass(frozen=True)
-class Intent:
+class Intent(_JsonMessage):
     """``agent/<id>/intent``: a FIPA ``inform`` of the frontier goal an agent has allocated (thesis 4.2.2.1).
 
     ``goal_xy_m`` is the allocated frontier point in the world frame and ``radius_m`` the
@@ -492,22 +504,7 @@ class Intent:
     lease_expiry_ms: int
     path_cost_m: float
 
-    FIELDS = frozenset(
-        {"schema", "performative", "sender", "sim_time_ms", "goal_xy_m", "radius_m", "lease_expiry_ms",
-         "path_cost_m"}
-    )
-
-    def encode_unchecked(self) -> bytes:
-        return _dump_json(
-            {"schema": SCHEMA_VERSION, "performative": Performative.INFORM.value, "sender": self.sender,
-             "sim_time_ms": self.sim_time_ms,
-             "goal_xy_m": None if self.goal_xy_m is None else list(self.goal_xy_m),
-             "radius_m": self.radius_m, "lease_expiry_ms": self.lease_expiry_ms,
-             "path_cost_m": self.path_cost_m}
-        )
-
-    def encode(self) -> bytes:
-        return _encode_checked(self)
+    WIRE_CONSTANTS = MappingProxyType({"performative": Performative.INFORM.value})
 
     @classmethod
     def decode(cls, payload: bytes) -> Self:
@@ -533,8 +530,9 @@ def _content_size(content: object) -> int:
         raise ProtocolError(DropReason.MALFORMED, "content", "holds a non-finite number") from None
 
 
+@_json_message
 @dataclass(frozen=True)
-class FipaMessage:
+class FipaMessage(_JsonMessage):
     """``msg/<id>`` or ``msg/all``: a FIPA-ACL message (thesis 2.2.3.1, Figure 2.2).
 
     ``receivers`` empty means the whole team (published on ``msg/all``); otherwise one copy
@@ -553,26 +551,9 @@ class FipaMessage:
     reply_with: str | None = None
     in_reply_to: str | None = None
 
-    FIELDS = frozenset(
-        {"schema", "performative", "sender", "receivers", "conversation_id", "reply_with", "in_reply_to",
-         "content", "sim_time_ms"}
-    )
-
     def keys(self, team: str) -> list[str]:
         """The key(s) this message is published on."""
         return [msg_key(team, None)] if not self.receivers else [msg_key(team, r) for r in self.receivers]
-
-    def encode_unchecked(self) -> bytes:
-        return _dump_json(
-            {"schema": SCHEMA_VERSION, "performative": Performative(self.performative).value,
-             "sender": self.sender, "receivers": list(self.receivers),
-             "conversation_id": self.conversation_id,
-             "reply_with": self.reply_with, "in_reply_to": self.in_reply_to, "content": self.content,
-             "sim_time_ms": self.sim_time_ms}
-        )
-
-    def encode(self) -> bytes:
-        return _encode_checked(self)
 
     @classmethod
     def decode(cls, payload: bytes) -> Self:
@@ -604,6 +585,10 @@ class FipaMessage:
 
 # ------------------------------------------------------------------------------------- key + payload
 
+_JSON_DECODERS: Mapping[KeyClass, Callable[[bytes], AgentState | Intent | FipaMessage]] = MappingProxyType(
+    {KeyClass.STATE: AgentState.decode, KeyClass.INTENT: Intent.decode, KeyClass.MSG: FipaMessage.decode}
+)
+
 
 def decode_json_sample(key: ParsedKey, payload: bytes) -> AgentState | Intent | FipaMessage:
     """Decode the JSON payload of a state, intent or msg sample and check it against its key.
@@ -611,14 +596,10 @@ def decode_json_sample(key: ParsedKey, payload: bytes) -> AgentState | Intent | 
     Raises :class:`ProtocolError`: SPOOFED when a state/intent sender is not the key's id or a
     ``msg/<id>`` does not list ``<id>`` among its receivers (or a ``msg/all`` lists any).
     """
-    decoders: dict[KeyClass, Callable[[bytes], AgentState | Intent | FipaMessage]] = {
-        KeyClass.STATE: AgentState.decode,
-        KeyClass.INTENT: Intent.decode,
-        KeyClass.MSG: FipaMessage.decode,
-    }
-    if key.key_class not in decoders:
+    decode = _JSON_DECODERS.get(key.key_class)
+    if decode is None:
         raise ProtocolError(DropReason.BAD_KEY, "key", f"{key.key_class.value} keys carry no JSON")
-    message = decoders[key.key_class](payload)
+    message = decode(payload)
     if isinstance(message, FipaMessage):
         if (key.agent_id is None) != (not message.receivers) or (
             key.agent_id is not None and key.agent_id not in message.receivers

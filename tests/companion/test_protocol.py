@@ -37,6 +37,17 @@ def test_messages_round_trip(message):
     assert type(message).decode(message.encode()) == message
 
 
+@pytest.mark.parametrize("message", [STATE, INTENT, MESSAGE])
+def test_the_wire_object_is_exactly_the_field_set_the_decoder_accepts(message):
+    wire = json.loads(message.encode())
+    assert wire.keys() == type(message).FIELDS
+    assert wire["schema"] == p.SCHEMA_VERSION
+
+
+def test_an_intent_goes_out_as_a_fipa_inform():
+    assert json.loads(INTENT.encode())["performative"] == "inform"
+
+
 def test_keys_are_built_and_parsed_back():
     assert p.state_key("alpha", 1) == "skyscout/alpha/agent/1/state"
     assert p.parse_key(p.intent_key("alpha", 1)) == p.ParsedKey("alpha", p.KeyClass.INTENT, 1)
