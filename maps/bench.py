@@ -80,7 +80,10 @@ class TruthSweep:
         return self._caster.cast(self._occupied, xy_m[0], xy_m[1], 0.5)
 
 
-def _advance(xy_m, waypoints, distance_m):
+def advance_along(
+    xy_m: tuple[float, float], waypoints, distance_m: float
+) -> tuple[tuple[float, float], list[tuple[float, float]]]:
+    """Move ``distance_m`` along ``waypoints`` (world xy [m]); the new position and the waypoints left."""
     x, y = xy_m
     remaining = list(waypoints)
     while remaining and distance_m > 0:
@@ -108,7 +111,7 @@ def explore(occupied, spec, base_xy_m, args, params) -> dict:
     for sweep in range(args.sweeps):
         now_ms = sweep * 1000
         for i, grid in enumerate(grids):
-            positions[i], plans[i] = _advance(positions[i], plans[i], args.speed)
+            positions[i], plans[i] = advance_along(positions[i], plans[i], args.speed)
             ranges = truth.ranges_m(positions[i])
             stores[i].mark_changed(integrate_sweep(grid, model, positions[i], ranges))
             traffic.record_sweep(stores[i].publish(now_ms), stores[i].whole_grid_bytes())
@@ -144,8 +147,8 @@ def run(args: argparse.Namespace) -> dict:
     tile = Tile(0, 1, 2, 1, 1000, quantize(np.random.default_rng(args.seed).normal(0, 1, (32, 32))))
 
     decide(known, None, spec, base_xy_m, 0, [], params, 0)  # load the compiled kernels before timing
-    run_ = explore(occupied, spec, base_xy_m, args, params)
-    states = run_["states"]
+    exploration = explore(occupied, spec, base_xy_m, args, params)
+    states = exploration["states"]
     base_rc = (world.base_px[1], world.base_px[0])
     field = cost_to_all(inflation_cost(states, spec, params.inflation), spec, base_rc)
     range_m = params.sensor_range_m
@@ -164,11 +167,11 @@ def run(args: argparse.Namespace) -> dict:
             lambda: frontier_mod.detect_frontiers(states, spec, field, range_m, range_m),
             args.repeats,
         ),
-        "decision_ms": statistics.median(run_["decision_ms"]),
-        "decision_max_ms": max(run_["decision_ms"]),
-        "decisions": len(run_["decision_ms"]),
-        "tile_traffic_ratio": run_["traffic"].ratio,
-        "tile_messages": run_["traffic"].messages,
+        "decision_ms": statistics.median(exploration["decision_ms"]),
+        "decision_max_ms": max(exploration["decision_ms"]),
+        "decisions": len(exploration["decision_ms"]),
+        "tile_traffic_ratio": exploration["traffic"].ratio,
+        "tile_messages": exploration["traffic"].messages,
         "explored_share": float(np.mean(states != CellState.UNKNOWN)),
         "grid": [spec.rows, spec.cols],
         "agents": args.agents,

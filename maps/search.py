@@ -69,16 +69,22 @@ class CostField:
         return _walk_back(self.parent.ravel(), goal_rc[0] * cols + goal_rc[1], cols)
 
 
+@numba.njit(cache=True, inline="always")
+def _swap(keys, items, pos, i, j):
+    """Exchange heap slots ``i`` and ``j``, keeping the position table in step."""
+    keys[i], keys[j] = keys[j], keys[i]
+    items[i], items[j] = items[j], items[i]
+    pos[items[i]] = i
+    pos[items[j]] = j
+
+
 @numba.njit(cache=True)
 def _sift_up(keys, items, pos, i):
     while i > 0:
         up = (i - 1) >> 1
         if keys[up] <= keys[i]:
             break
-        keys[up], keys[i] = keys[i], keys[up]
-        items[up], items[i] = items[i], items[up]
-        pos[items[i]] = i
-        pos[items[up]] = up
+        _swap(keys, items, pos, up, i)
         i = up
 
 
@@ -117,10 +123,7 @@ def _heap_pop(keys, items, pos, size):
             child = left + 1
         if keys[i] <= keys[child]:
             break
-        keys[child], keys[i] = keys[i], keys[child]
-        items[child], items[i] = items[i], items[child]
-        pos[items[i]] = i
-        pos[items[child]] = child
+        _swap(keys, items, pos, i, child)
         i = child
     return item, size
 

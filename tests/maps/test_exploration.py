@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
-from maps.bench import TruthSweep
+from maps.bench import TruthSweep, advance_along
 from maps.grid import CellState, GridSpec, OccupancyGrid, classify
 from maps.paths import polyline_clear
 from maps.sensor_model import SensorModel, integrate_sweep
@@ -92,24 +92,6 @@ class LogOddsSensor:
         belief[:] = classify(self.grid.log_odds)
 
 
-def advance(xy_m, waypoints, distance):
-    """Move along ``waypoints`` by ``distance`` cells; returns the new position and remaining waypoints."""
-    x, y = xy_m
-    remaining = list(waypoints)
-    while remaining and distance > 0:
-        wx, wy = remaining[0]
-        gap = math.hypot(wx - x, wy - y)
-        if gap <= distance:
-            x, y = wx, wy
-            distance -= gap
-            remaining.pop(0)
-        else:
-            x += (wx - x) * distance / gap
-            y += (wy - y) * distance / gap
-            distance = 0
-    return (x, y), remaining
-
-
 def explore(
     agents: int, params: MappingParams, max_ticks: int = 1500, sense=sweep
 ) -> tuple[int, float, np.ndarray]:
@@ -126,7 +108,7 @@ def explore(
     for tick in range(max_ticks):
         now_ms = tick * TICK_MS
         for i in range(agents):
-            positions[i], plans[i] = advance(positions[i], plans[i], SPEED_CELLS_PER_TICK)
+            positions[i], plans[i] = advance_along(positions[i], plans[i], SPEED_CELLS_PER_TICK)
             sense(belief, world, positions[i])
             assert not world[int(positions[i][1]), int(positions[i][0])], f"agent {i} flew into a wall"
         blocked = belief == CellState.OCCUPIED
