@@ -50,6 +50,7 @@ class Step:
 
 
 RUNNING = Step()
+"""The step of a context that keeps going and asks for nothing this tick (the default ``step``)."""
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,10 @@ class ExpressionError(CxbrError):
         self.reason = reason
 
 
+class FactError(CxbrError, ValueError):
+    """A fact name or value the fact base cannot hold, or a write to a fact another owner keeps."""
+
+
 class MissingFact(CxbrError):
     """A sentinel or rule needs a fact that the fact base does not hold."""
 

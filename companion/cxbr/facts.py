@@ -18,6 +18,8 @@ import re
 from collections.abc import Iterable, Mapping
 from types import MappingProxyType
 
+from companion.cxbr.errors import FactError
+
 Scalar = bool | int | float | str
 Value = Scalar | tuple["Value", ...]
 Facts = Mapping[str, Value]
@@ -44,10 +46,6 @@ RESERVED_FACTS: Mapping[str, Value] = MappingProxyType(
     }
 )
 """Facts the agent keeps itself, so that sentinels can read the agent's own situation."""
-
-
-class FactError(ValueError):
-    """A fact name or value that the fact base cannot hold."""
 
 
 def check_fact_name(name: str) -> str:

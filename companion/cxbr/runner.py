@@ -152,8 +152,7 @@ class AgentRunner:
                 self._handle_requests()
                 if self.agent.state in FINAL_STATES:
                     break
-                while not self._inputs.empty():
-                    self.agent.update_facts(self._inputs.get())
+                self._apply_inputs()
                 self._emit(self.agent.tick())
                 next_s = max(next_s + self.period_s, self._clock.now_s())
                 self._clock.wait_until(next_s, self._wake)
@@ -177,9 +176,13 @@ class AgentRunner:
         elif request is Request.RESUME:
             self.agent.resume()
         elif request is Request.STEP:
-            while not self._inputs.empty():
-                self.agent.update_facts(self._inputs.get())
+            self._apply_inputs()
             self._emit(self.agent.step())
+
+    def _apply_inputs(self) -> None:
+        """Hand the agent every posted fact batch, in the order posted."""
+        while not self._inputs.empty():
+            self.agent.update_facts(self._inputs.get())
 
     def _emit(self, commands: tuple[Command, ...]) -> None:
         if commands:

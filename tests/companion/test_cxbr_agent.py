@@ -9,7 +9,7 @@ import pytest
 from companion.cxbr.agent import Agent, AgentState
 from companion.cxbr.commands import Command
 from companion.cxbr.context import Context, ContextSet, Status, Step, View
-from companion.cxbr.errors import ControlError, MissingFact, MissionError
+from companion.cxbr.errors import ControlError, CxbrError, MissingFact, MissionError
 from companion.cxbr.facts import FactError
 from companion.cxbr.mission import Mission, Objective, Outcome
 from companion.cxbr.sentinel import Sentinel
@@ -158,6 +158,8 @@ def test_reserved_facts_report_status_and_elapsed_time():
     assert agent.facts["now_s"] == 2.5
     with pytest.raises(FactError, match="reserved"):
         agent.update_facts({"now_s": 1.0})
+    with pytest.raises(CxbrError, match="not an input fact"):  # one hierarchy for a loop to catch
+        agent.retract_facts(["context_status"])
 
 
 def test_suspend_freezes_reasoning_and_resume_continues_in_the_same_context():
