@@ -285,17 +285,50 @@ def build_registry() -> CommandRegistry:
         TeamAction.LAND: "land where it is: companions asked, autopilots commanded (NAV_LAND)",
         TeamAction.HOLD: "hold position: companions asked, autopilots switched to AUTO_LOITER",
     }
-    registry.register(Command("vehicle", "vehicle N|none", "focus UAV N: default target, log filter, track",
-                              cmd_vehicle, _complete_one_or("none")))
+    registry.register(
+        Command(
+            "vehicle",
+            "vehicle N|none",
+            "focus UAV N: default target, log filter, track",
+            cmd_vehicle,
+            _complete_one_or("none"),
+        )
+    )
     for action in TeamAction:
-        registry.register(Command(action.value, f"{action.value} [N ...|all]",
-                                  f"{flight_help[action]}; FIPA request on msg/<id> or msg/all",
-                                  _flight_command(action), _complete_targets))
-    registry.register(Command("map", "map save FILE | map zoom Z|fit | map centre X Y|reset",
-                              "save the merged map (.pgm/.yaml: ROS map_server, .png: picture); pan and zoom",
-                              cmd_map, _complete_map))
-    registry.register(Command("log", "log N|all", "show only UAV N's events (and team-wide ones), or all",
-                              cmd_log, _complete_one_or("all")))
-    registry.register(Command("help", "help [COMMAND]", "list the commands, or explain one", cmd_help,
-                              lambda s, done: [] if done else [c.name for c in registry.commands]))
+        registry.register(
+            Command(
+                action.value,
+                f"{action.value} [N ...|all]",
+                f"{flight_help[action]}; FIPA request on msg/<id> or msg/all",
+                _flight_command(action),
+                _complete_targets,
+            )
+        )
+    registry.register(
+        Command(
+            "map",
+            "map save FILE | map zoom Z|fit | map centre X Y|reset",
+            "save the merged map (.pgm/.yaml: ROS map_server, .png: picture); pan and zoom",
+            cmd_map,
+            _complete_map,
+        )
+    )
+    registry.register(
+        Command(
+            "log",
+            "log N|all",
+            "show only UAV N's events (and team-wide ones), or all",
+            cmd_log,
+            _complete_one_or("all"),
+        )
+    )
+    registry.register(
+        Command(
+            "help",
+            "help [COMMAND]",
+            "list the commands, or explain one",
+            cmd_help,
+            lambda s, done: [] if done else [c.name for c in registry.commands],
+        )
+    )
     return registry

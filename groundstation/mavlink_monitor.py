@@ -41,21 +41,36 @@ PX4_MAIN_AUTO = 4
 PX4_SUB_LOITER, PX4_SUB_MISSION = 3, 4
 
 PX4_MODES = {  # (main, sub) of PX4's custom_mode -> the name PX4's ground stations show
-    (1, 0): "MANUAL", (2, 0): "ALTCTL", (3, 0): "POSCTL", (5, 0): "ACRO", (6, 0): "OFFBOARD",
-    (7, 0): "STABILIZED", (4, 1): "AUTO_READY", (4, 2): "AUTO_TAKEOFF", (4, 3): "AUTO_LOITER",
-    (4, 4): "AUTO_MISSION", (4, 5): "AUTO_RTL", (4, 6): "AUTO_LAND",
+    (1, 0): "MANUAL",
+    (2, 0): "ALTCTL",
+    (3, 0): "POSCTL",
+    (5, 0): "ACRO",
+    (6, 0): "OFFBOARD",
+    (7, 0): "STABILIZED",
+    (4, 1): "AUTO_READY",
+    (4, 2): "AUTO_TAKEOFF",
+    (4, 3): "AUTO_LOITER",
+    (4, 4): "AUTO_MISSION",
+    (4, 5): "AUTO_RTL",
+    (4, 6): "AUTO_LAND",
 }
 
 NAN = math.nan
 OVERRIDES: dict[TeamAction, tuple[int, tuple[float, ...]]] = {  # action -> MAV_CMD and its 7 params
     TeamAction.RTL: (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, (0, 0, 0, 0, 0, 0, 0)),
     TeamAction.LAND: (mavlink.MAV_CMD_NAV_LAND, (0, 0, 0, NAN, NAN, NAN, NAN)),
-    TeamAction.HOLD: (mavlink.MAV_CMD_DO_SET_MODE,
-                      (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_AUTO, PX4_SUB_LOITER, 0, 0, 0, 0)),
-    TeamAction.PAUSE: (mavlink.MAV_CMD_DO_SET_MODE,
-                       (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_AUTO, PX4_SUB_LOITER, 0, 0, 0, 0)),
-    TeamAction.RESUME: (mavlink.MAV_CMD_DO_SET_MODE,
-                        (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_AUTO, PX4_SUB_MISSION, 0, 0, 0, 0)),
+    TeamAction.HOLD: (
+        mavlink.MAV_CMD_DO_SET_MODE,
+        (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_AUTO, PX4_SUB_LOITER, 0, 0, 0, 0),
+    ),
+    TeamAction.PAUSE: (
+        mavlink.MAV_CMD_DO_SET_MODE,
+        (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_AUTO, PX4_SUB_LOITER, 0, 0, 0, 0),
+    ),
+    TeamAction.RESUME: (
+        mavlink.MAV_CMD_DO_SET_MODE,
+        (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_AUTO, PX4_SUB_MISSION, 0, 0, 0, 0),
+    ),
 }
 
 
@@ -96,8 +111,12 @@ class _Pending:
 class MavlinkMonitor:
     """Listens on the ground-station port; see the module docstring."""
 
-    def __init__(self, url: str, on_packet: Callable[[int, bytes], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        url: str,
+        on_packet: Callable[[int, bytes], None] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.address = parse_udpin(url)
         self.on_packet = on_packet
         self.clock = clock
@@ -166,13 +185,19 @@ class MavlinkMonitor:
         held = self.telemetry.get(sysid) or Telemetry(sysid, now_s)
         update: dict = {"received_s": now_s}
         if kind == "HEARTBEAT":
-            update |= {"vehicle_type": _enum_name("MAV_TYPE", message.type, "MAV_TYPE_"),
-                       "mode": mode_name(message.custom_mode),
-                       "armed": bool(message.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)}
+            update |= {
+                "vehicle_type": _enum_name("MAV_TYPE", message.type, "MAV_TYPE_"),
+                "mode": mode_name(message.custom_mode),
+                "armed": bool(message.base_mode & MAV_MODE_FLAG_SAFETY_ARMED),
+            }
         elif kind == "GLOBAL_POSITION_INT":
-            update |= {"alt_m": message.relative_alt / 1000.0, "lat_deg": message.lat / 1e7,
-                       "lon_deg": message.lon / 1e7, "time_boot_ms": int(message.time_boot_ms),
-                       "ground_speed_m_s": math.hypot(message.vx, message.vy) / 100.0}
+            update |= {
+                "alt_m": message.relative_alt / 1000.0,
+                "lat_deg": message.lat / 1e7,
+                "lon_deg": message.lon / 1e7,
+                "time_boot_ms": int(message.time_boot_ms),
+                "ground_speed_m_s": math.hypot(message.vx, message.vy) / 100.0,
+            }
             if message.hdg != 65535:
                 update["heading_deg"] = message.hdg / 100.0
         elif kind == "VFR_HUD":
@@ -181,8 +206,10 @@ class MavlinkMonitor:
             update["battery_frac"] = message.battery_remaining / 100.0
         elif kind == "GPS_RAW_INT":
             satellites = None if message.satellites_visible == 255 else message.satellites_visible
-            update |= {"gps_fix": _enum_name("GPS_FIX_TYPE", message.fix_type, "GPS_FIX_TYPE_"),
-                       "satellites": satellites}
+            update |= {
+                "gps_fix": _enum_name("GPS_FIX_TYPE", message.fix_type, "GPS_FIX_TYPE_"),
+                "satellites": satellites,
+            }
         elif kind == "STATUSTEXT":
             severity = _enum_name("MAV_SEVERITY", message.severity, "MAV_SEVERITY_")
             picture.apply_statustext(now_s, sysid, severity, message.text)
@@ -243,8 +270,11 @@ class MavlinkMonitor:
             name = _enum_name("MAV_CMD", pending.command, "MAV_CMD_")
             if pending.tries >= COMMAND_TRIES:
                 self.pending.remove(pending)
-                picture.warn(now_s, f"UAV {pending.sysid}: {name} got no ACK after {pending.tries} tries",
-                             pending.sysid)
+                picture.warn(
+                    now_s,
+                    f"UAV {pending.sysid}: {name} got no ACK after {pending.tries} tries",
+                    pending.sysid,
+                )
                 continue
             self._send_command(pending.sysid, pending.command, pending.params, pending.tries)
             pending.tries += 1

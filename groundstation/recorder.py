@@ -54,15 +54,25 @@ class RecordKind:
 
 
 def spec_to_json(spec: GridSpec) -> dict:
-    return {"rows": spec.rows, "cols": spec.cols, "resolution_m": spec.resolution_m,
-            "origin_xy_m": list(spec.origin_xy_m)}
+    return {
+        "rows": spec.rows,
+        "cols": spec.cols,
+        "resolution_m": spec.resolution_m,
+        "origin_xy_m": list(spec.origin_xy_m),
+    }
 
 
 class Recorder:
     """Writes one mission directory; ``open()`` / ``close()`` or a context manager."""
 
-    def __init__(self, directory: Path, team: str, spec: GridSpec, zenoh_settings: ZenohSettings | None,
-                 snapshot_period_s: float = 10.0) -> None:
+    def __init__(
+        self,
+        directory: Path,
+        team: str,
+        spec: GridSpec,
+        zenoh_settings: ZenohSettings | None,
+        snapshot_period_s: float = 10.0,
+    ) -> None:
         self.directory = Path(directory)
         self.team = protocol.validate_team(team)
         self.spec = spec
@@ -80,8 +90,12 @@ class Recorder:
 
     def open(self) -> Recorder:
         (self.directory / MAPS_DIR).mkdir(parents=True, exist_ok=True)
-        meta = {"format": FORMAT_VERSION, "team": self.team, "grid": spec_to_json(self.spec),
-                "started_unix_s": time.time()}
+        meta = {
+            "format": FORMAT_VERSION,
+            "team": self.team,
+            "grid": spec_to_json(self.spec),
+            "started_unix_s": time.time(),
+        }
         (self.directory / META_FILE).write_text(json.dumps(meta, indent=2) + "\n")
         self._team = (self.directory / TEAM_FILE).open("a", encoding="utf-8")
         self._tlog = (self.directory / TLOG_FILE).open("ab")
@@ -90,8 +104,11 @@ class Recorder:
             self._session = session
             prefix = protocol.team_prefix(self.team)
             self._declared.append(session.declare_subscriber(f"{prefix}/**", self._handle_sample))
-            self._declared.append(session.liveliness().declare_subscriber(
-                f"{prefix}/alive/*", self._handle_liveliness, history=True))
+            self._declared.append(
+                session.liveliness().declare_subscriber(
+                    f"{prefix}/alive/*", self._handle_liveliness, history=True
+                )
+            )
         return self
 
     def close(self) -> None:
@@ -118,8 +135,14 @@ class Recorder:
     # ------------------------------------------------------------------------------------ writing
 
     def write_team(self, kind: str, key: str, payload: bytes, stamp_us: int | None = None) -> None:
-        line = json.dumps({"t_us": int(time.time() * 1e6) if stamp_us is None else stamp_us, "kind": kind,
-                           "key": key, "payload": base64.b64encode(payload).decode("ascii")})
+        line = json.dumps(
+            {
+                "t_us": int(time.time() * 1e6) if stamp_us is None else stamp_us,
+                "kind": kind,
+                "key": key,
+                "payload": base64.b64encode(payload).decode("ascii"),
+            }
+        )
         with self._lock:
             if self._team is not None:
                 self._team.write(line + "\n")

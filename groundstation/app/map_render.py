@@ -16,6 +16,7 @@ world's height map is drawn.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -28,13 +29,18 @@ from maps.grid import CellState, GridSpec
 
 OUTSIDE = 3  # pixel class beyond the grid's edge
 HALF_BLOCK = "▀"
-CLASS_COLOURS = {CellState.UNKNOWN: "#3c3c3c", CellState.FREE: "#a8c8a0", CellState.OCCUPIED: "#d04a2c",
-                 OUTSIDE: "#000000"}
+CLASS_COLOURS = {
+    CellState.UNKNOWN: "#3c3c3c",
+    CellState.FREE: "#a8c8a0",
+    CellState.OCCUPIED: "#d04a2c",
+    OUTSIDE: "#000000",
+}
 UAV_COLOURS = ("#00e5ff", "#ff4df0", "#ffe600", "#5c7cff", "#ffffff", "#ff9900", "#00ff7f", "#ff5f5f")
 HEADING_GLYPHS = "↑↗→↘↓↙←↖"
 GOAL_GLYPH = "✚"
 RING_GLYPH = "·"
 TRACK_GLYPH = "•"
+PATH_GLYPH = "∘"
 MAX_ZOOM = 64
 
 
@@ -79,10 +85,11 @@ class GoalMark:
 
 @dataclass(frozen=True)
 class TrackMark:
-    """A polyline in world xy [m], flown or planned, drawn as dots."""
+    """A polyline in world xy [m], flown (``•``) or planned (``∘``), drawn as dots one pixel apart."""
 
     points_xy_m: tuple[tuple[float, float], ...]
     colour_index: int
+    planned: bool = False
 
 
 @dataclass(frozen=True)
@@ -120,8 +127,14 @@ def _overlay_style(colour_index: int, under_class: int) -> int:
     return _OVERLAY_BASE + 4 * (colour_index % len(UAV_COLOURS)) + under_class
 
 
-def render_map(cells: np.ndarray, spec: GridSpec, view: MapView, uavs: Sequence[UavMark] = (),
-               goals: Sequence[GoalMark] = (), tracks: Sequence[TrackMark] = ()) -> MapFrame:
+def render_map(
+    cells: np.ndarray,
+    spec: GridSpec,
+    view: MapView,
+    uavs: Sequence[UavMark] = (),
+    goals: Sequence[GoalMark] = (),
+    tracks: Sequence[TrackMark] = (),
+) -> MapFrame:
     """Render ``cells`` (uint8 CellState, ``spec``'s shape) into ``view``; pure and side-effect free."""
     zoom = view.effective_zoom(spec)
     width, height = max(1, view.width_chars), max(1, view.height_chars)
@@ -134,7 +147,7 @@ def render_map(cells: np.ndarray, spec: GridSpec, view: MapView, uavs: Sequence[
     row0 = round(centre_row - pixel_rows * zoom / 2.0)
     col0 = round(centre_col - width * zoom / 2.0)
     pixels = _reduce(cells, row0, col0, pixel_rows, width, zoom)
-    style = pixels[0::2] * 4 + pixels[1::2]          # (height, width) style indices
+    style = pixels[0::2] * 4 + pixels[1::2]  # (height, width) style indices
     chars = np.full((height, width), HALF_BLOCK, dtype="<U1")
 
     def to_char(xy_m: tuple[float, float]) -> tuple[int, int]:
@@ -149,8 +162,8 @@ def render_map(cells: np.ndarray, spec: GridSpec, view: MapView, uavs: Sequence[
             style[line, column] = _overlay_style(colour_index, under)
 
     for track in tracks:
-        for xy in track.points_xy_m:
-            put(*to_char(xy), TRACK_GLYPH, track.colour_index)
+        for xy in _densify(track.points_xy_m, zoom * res):
+            put(*to_char(xy), PATH_GLYPH if track.planned else TRACK_GLYPH, track.colour_index)
     for goal in goals:
         line, column = to_char(goal.xy_m)
         radius_cols = goal.radius_m / res / zoom
@@ -170,22 +183,40 @@ def render_map(cells: np.ndarray, spec: GridSpec, view: MapView, uavs: Sequence[
     return MapFrame(lines, zoom, (row0, col0))
 
 
-def _reduce(cells: np.ndarray, row0: int, col0: int, pixel_rows: int, pixel_cols: int,
-            zoom: int) -> np.ndarray:
+def _densify(points_xy_m: Sequence[tuple[float, float]], step_m: float) -> list[tuple[float, float]]:
+    """The polyline's vertices plus points every ``step_m`` along its segments."""
+    points = np.asarray(points_xy_m, dtype=np.float64).reshape(-1, 2)
+    if len(points) < 2:
+        return [tuple(p) for p in points]
+    dense = [points[:1]]
+    for a, b in itertools.pairwise(points):
+        count = max(1, int(np.hypot(*(b - a)) / step_m))
+        dense.append(a + (b - a) * (np.arange(1, count + 1)[:, None] / count))
+    return [tuple(p) for p in np.concatenate(dense)]
+
+
+# classes <-> reduction priority: the max over a block picks OCCUPIED > FREE > UNKNOWN > OUTSIDE
+_PRIORITY_OF_CLASS = np.array([1, 2, 3, 0], dtype=np.uint8)  # by class UNKNOWN, FREE, OCCUPIED, OUTSIDE
+_CLASS_OF_PRIORITY = np.array(
+    [OUTSIDE, CellState.UNKNOWN, CellState.FREE, CellState.OCCUPIED], dtype=np.uint8
+)
+
+
+def _reduce(
+    cells: np.ndarray, row0: int, col0: int, pixel_rows: int, pixel_cols: int, zoom: int
+) -> np.ndarray:
     """The (pixel_rows, pixel_cols) classes of the window from cell (row0, col0); OUTSIDE off the grid."""
-    window = np.full((pixel_rows * zoom, pixel_cols * zoom), OUTSIDE, dtype=np.uint8)
+    window = np.zeros((pixel_rows * zoom, pixel_cols * zoom), dtype=np.uint8)  # priority 0: outside
     rows, cols = cells.shape
     r0, r1 = max(row0, 0), min(row0 + pixel_rows * zoom, rows)
     c0, c1 = max(col0, 0), min(col0 + pixel_cols * zoom, cols)
     if r1 > r0 and c1 > c0:
-        window[r0 - row0:r1 - row0, c0 - col0:c1 - col0] = cells[r0:r1, c0:c1]
-    if zoom == 1:
-        return window
-    blocks = window.reshape(pixel_rows, zoom, pixel_cols, zoom)
-    inside = blocks != OUTSIDE
-    # the most informative class inside the block; OUTSIDE only where the whole block lies outside
-    best = np.where(inside, blocks, 0).max(axis=(1, 3))
-    return np.where(inside.any(axis=(1, 3)), best, OUTSIDE).astype(np.uint8)
+        window[r0 - row0 : r1 - row0, c0 - col0 : c1 - col0] = _PRIORITY_OF_CLASS[cells[r0:r1, c0:c1]]
+    if zoom > 1:
+        # two one-axis reductions over contiguous memory are several times faster than one over (1, 3)
+        window = window.reshape(pixel_rows, zoom, pixel_cols * zoom).max(axis=1)
+        window = window.reshape(pixel_rows, pixel_cols, zoom).max(axis=2)
+    return _CLASS_OF_PRIORITY[window]
 
 
 def _line_text(chars: np.ndarray, style: np.ndarray) -> Text:

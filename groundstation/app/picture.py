@@ -107,6 +107,12 @@ class AgentReport:
     fuel_frac: float
     battery_frac: float
     health_frac: float
+    subcontext: str | None = None
+    armed: bool | None = None
+    goal_xy_m: tuple[float, float] | None = None
+    path_xy_m: tuple[tuple[float, float], ...] = ()
+    distance_m: float | None = None  # flown since take-off, as the companion counts it
+    status: str = ""
 
 
 @dataclass(frozen=True)
@@ -141,6 +147,8 @@ class TeamRow:
     distance_m: float
     heading_deg: float | None
     xy_m: tuple[float, float] | None
+    status: str = ""
+    path_xy_m: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -243,21 +251,30 @@ class TeamPicture:
                 text = f"UAV {sysid_of_agent(agent)}: allocated ({x:.0f}, {y:.0f}) m, r {goal.radius_m:.0f} m"
                 self.log(now_s, EventKind.ALLOCATION, text, sysid_of_agent(agent))
         for agent in self.goals.keys() - goals.keys():
-            self.log(now_s, EventKind.RELEASE, f"UAV {sysid_of_agent(agent)}: released its goal",
-                     sysid_of_agent(agent))
+            self.log(
+                now_s,
+                EventKind.RELEASE,
+                f"UAV {sysid_of_agent(agent)}: released its goal",
+                sysid_of_agent(agent),
+            )
         self.goals = dict(goals)
 
     def apply_members(self, members: set[int], now_s: float) -> None:
         for agent in members - self.members:
-            self.log(now_s, EventKind.MEMBERSHIP, f"UAV {sysid_of_agent(agent)}: joined the team",
-                     sysid_of_agent(agent))
+            self.log(
+                now_s,
+                EventKind.MEMBERSHIP,
+                f"UAV {sysid_of_agent(agent)}: joined the team",
+                sysid_of_agent(agent),
+            )
         for agent in self.members - members:
             sysid = sysid_of_agent(agent)
             self.warn(now_s, f"UAV {sysid}: left the team (liveliness lost)", sysid)
         self.members = set(members)
 
-    def apply_message(self, now_s: float, performative: str, sender: int | None, receivers: tuple[int, ...],
-                      content: Any) -> None:
+    def apply_message(
+        self, now_s: float, performative: str, sender: int | None, receivers: tuple[int, ...], content: Any
+    ) -> None:
         """A FIPA message seen on the team's ``msg`` keys; ``sender`` None is the ground station itself."""
         to = "all" if not receivers else ",".join(str(sysid_of_agent(r)) for r in receivers)
         source = "GCS" if sender is None else f"UAV {sysid_of_agent(sender)}"
@@ -268,11 +285,16 @@ class TeamPicture:
         held = self.telemetry.get(telemetry.sysid)
         if held is not None and held.armed != telemetry.armed:
             word = "armed" if telemetry.armed else "disarmed"
-            self.log(telemetry.received_s, EventKind.STATUSTEXT, f"UAV {telemetry.sysid}: {word}",
-                     telemetry.sysid)
+            self.log(
+                telemetry.received_s, EventKind.STATUSTEXT, f"UAV {telemetry.sysid}: {word}", telemetry.sysid
+            )
         if held is not None and held.mode != telemetry.mode:
-            self.log(telemetry.received_s, EventKind.STATUSTEXT,
-                     f"UAV {telemetry.sysid}: mode {held.mode} → {telemetry.mode}", telemetry.sysid)
+            self.log(
+                telemetry.received_s,
+                EventKind.STATUSTEXT,
+                f"UAV {telemetry.sysid}: mode {held.mode} → {telemetry.mode}",
+                telemetry.sysid,
+            )
         if telemetry.time_boot_ms is not None and not self.reports:
             self.sim_time_ms = max(self.sim_time_ms, telemetry.time_boot_ms)
         if telemetry.battery_frac is not None:
@@ -280,8 +302,11 @@ class TeamPicture:
         self.telemetry[telemetry.sysid] = telemetry
 
     def apply_statustext(self, now_s: float, sysid: int, severity: str, text: str) -> None:
-        kind = EventKind.WARNING if severity in ("EMERGENCY", "ALERT", "CRITICAL", "ERROR") else \
-            EventKind.STATUSTEXT
+        kind = (
+            EventKind.WARNING
+            if severity in ("EMERGENCY", "ALERT", "CRITICAL", "ERROR")
+            else EventKind.STATUSTEXT
+        )
         self.log(now_s, kind, f"UAV {sysid} [{severity.lower()}]: {text}", sysid)
 
     def apply_cells(self, cells: np.ndarray) -> None:
@@ -305,8 +330,9 @@ class TeamPicture:
         for agent, received_s in self.report_received_s.items():
             self._watch(self._zenoh_watch, sysid_of_agent(agent), now_s - received_s, now_s, "Zenoh")
 
-    def _watch(self, watches: dict[int, _LinkWatch], sysid: int, age_s: float, now_s: float,
-               name: str) -> None:
+    def _watch(
+        self, watches: dict[int, _LinkWatch], sysid: int, age_s: float, now_s: float, name: str
+    ) -> None:
         watch = watches.setdefault(sysid, _LinkWatch())
         lost = age_s > LINK_LOST_AFTER_S
         if lost and not watch.lost:
@@ -333,8 +359,11 @@ class TeamPicture:
 
     def sysids(self) -> list[int]:
         """Every UAV any source has spoken for, by system id."""
-        ids = set(self.telemetry) | {sysid_of_agent(a) for a in self.reports} | \
-            {sysid_of_agent(a) for a in self.members}
+        ids = (
+            set(self.telemetry)
+            | {sysid_of_agent(a) for a in self.reports}
+            | {sysid_of_agent(a) for a in self.members}
+        )
         return sorted(ids)
 
     def rows(self, now_s: float) -> list[TeamRow]:
@@ -345,36 +374,54 @@ class TeamPicture:
         t = self.telemetry.get(sysid)
         r = self.reports.get(agent)
         major, sub = split_context(r.context) if r else ("", "")
-        speed = t.ground_speed_m_s if t and t.ground_speed_m_s is not None else (
-            math.hypot(r.vel_ned_m_s[0], r.vel_ned_m_s[1]) if r else None)
-        heading = t.heading_deg if t and t.heading_deg is not None else (
-            math.degrees(math.atan2(r.vel_ned_m_s[1], r.vel_ned_m_s[0])) % 360.0 if r else None)
+        if r is not None and r.subcontext:
+            sub = r.subcontext
+        distance_m = (
+            r.distance_m if r is not None and r.distance_m is not None else self.distance_m.get(agent, 0.0)
+        )
+        speed = (
+            t.ground_speed_m_s
+            if t and t.ground_speed_m_s is not None
+            else (math.hypot(r.vel_ned_m_s[0], r.vel_ned_m_s[1]) if r else None)
+        )
+        heading = (
+            t.heading_deg
+            if t and t.heading_deg is not None
+            else (math.degrees(math.atan2(r.vel_ned_m_s[1], r.vel_ned_m_s[0])) % 360.0 if r else None)
+        )
         gps = "?" if t is None else (t.gps_fix if t.satellites is None else f"{t.gps_fix} {t.satellites}")
         return TeamRow(
-            sysid=sysid, agent_id=agent,
+            sysid=sysid,
+            agent_id=agent,
             vehicle_type=t.vehicle_type if t else "?",
             mode=t.mode if t else (r.mode if r else "?"),
-            armed=t.armed if t else None,
+            armed=t.armed if t else (r.armed if r else None),
             alt_m=t.alt_m if t and t.alt_m is not None else (r.alt_m if r else None),
             ground_speed_m_s=speed,
-            battery_frac=t.battery_frac if t and t.battery_frac is not None else (
-                r.battery_frac if r else None),
+            battery_frac=t.battery_frac
+            if t and t.battery_frac is not None
+            else (r.battery_frac if r else None),
             damage_frac=None if r is None else 1.0 - r.health_frac,
             gps=gps,
             mavlink_age_s=None if t is None else max(0.0, now_s - t.received_s),
-            zenoh_age_s=None if agent not in self.report_received_s else
-            max(0.0, now_s - self.report_received_s[agent]),
-            context=major, sub_context=sub,
+            zenoh_age_s=None
+            if agent not in self.report_received_s
+            else max(0.0, now_s - self.report_received_s[agent]),
+            context=major,
+            sub_context=sub,
             goal=self.goals.get(agent),
-            distance_m=self.distance_m.get(agent, 0.0),
+            distance_m=distance_m,
             heading_deg=heading,
             xy_m=None if r is None else (r.x_m, r.y_m),
+            status=r.status if r else "",
+            path_xy_m=r.path_xy_m if r else (),
         )
 
     def progress(self, now_s: float) -> Progress:
         coverage = coverage_of(self.cells) if self._cells is not None else 0.0
-        return Progress(coverage, self.sim_time_ms / 1000.0, self._eta_s(coverage), *self._rates(now_s),
-                        self.dropped)
+        return Progress(
+            coverage, self.sim_time_ms / 1000.0, self._eta_s(coverage), *self._rates(now_s), self.dropped
+        )
 
     def _eta_s(self, coverage: float) -> float | None:
         """Sim seconds to full coverage at the rate of the last ``ETA_WINDOW_S``; None when not growing."""
@@ -405,28 +452,46 @@ class TeamPicture:
 
         vehicles = []
         for row in self.rows(now_s):
-            vehicles.append({
-                "sysid": row.sysid, "agent_id": row.agent_id, "type": row.vehicle_type, "mode": row.mode,
-                "armed": row.armed, "alt_m": number(row.alt_m),
-                "ground_speed_m_s": number(row.ground_speed_m_s),
-                "battery_frac": number(row.battery_frac, 3), "damage_frac": number(row.damage_frac, 3),
-                "gps": row.gps, "mavlink_age_s": number(row.mavlink_age_s),
-                "zenoh_age_s": number(row.zenoh_age_s), "context": row.context,
-                "sub_context": row.sub_context,
-                "goal_xy_m": None if row.goal is None else [number(v) for v in row.goal.goal_xy_m],
-                "goal_radius_m": None if row.goal is None else number(row.goal.radius_m),
-                "distance_m": number(row.distance_m), "xy_m": None if row.xy_m is None else
-                [number(v) for v in row.xy_m], "member": row.agent_id in self.members,
-            })
+            vehicles.append(
+                {
+                    "sysid": row.sysid,
+                    "agent_id": row.agent_id,
+                    "type": row.vehicle_type,
+                    "mode": row.mode,
+                    "armed": row.armed,
+                    "alt_m": number(row.alt_m),
+                    "ground_speed_m_s": number(row.ground_speed_m_s),
+                    "battery_frac": number(row.battery_frac, 3),
+                    "damage_frac": number(row.damage_frac, 3),
+                    "gps": row.gps,
+                    "mavlink_age_s": number(row.mavlink_age_s),
+                    "zenoh_age_s": number(row.zenoh_age_s),
+                    "context": row.context,
+                    "sub_context": row.sub_context,
+                    "goal_xy_m": None if row.goal is None else [number(v) for v in row.goal.goal_xy_m],
+                    "goal_radius_m": None if row.goal is None else number(row.goal.radius_m),
+                    "distance_m": number(row.distance_m),
+                    "xy_m": None if row.xy_m is None else [number(v) for v in row.xy_m],
+                    "member": row.agent_id in self.members,
+                    "status": row.status,
+                    "path_points": len(row.path_xy_m),
+                }
+            )
         return {
             "sim_time_s": number(progress.sim_time_s, 3),
             "coverage": number(progress.coverage_frac, 4),
             "eta_s": number(progress.eta_s, 1),
-            "map": {"rows": self.spec.rows, "cols": self.spec.cols, "resolution_m": self.spec.resolution_m,
-                    "origin_xy_m": list(self.spec.origin_xy_m)},
+            "map": {
+                "rows": self.spec.rows,
+                "cols": self.spec.cols,
+                "resolution_m": self.spec.resolution_m,
+                "origin_xy_m": list(self.spec.origin_xy_m),
+            },
             "vehicles": vehicles,
             "traffic_bytes_s": {k: number(v, 1) for k, v in progress.traffic_bytes_s.items()},
             "dropped": progress.dropped,
-            "events": [{"sim_time_ms": e.sim_time_ms, "kind": e.kind.value, "sysid": e.sysid, "text": e.text}
-                       for e in list(self.events)[-50:]],
+            "events": [
+                {"sim_time_ms": e.sim_time_ms, "kind": e.kind.value, "sysid": e.sysid, "text": e.text}
+                for e in list(self.events)[-50:]
+            ],
         }

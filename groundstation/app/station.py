@@ -27,9 +27,15 @@ from maps import export
 class Station:
     """See the module docstring; ``clock`` is the wall clock link ages are measured on."""
 
-    def __init__(self, picture: TeamPicture, feed=None, monitor: MavlinkMonitor | None = None,
-                 recorder: Recorder | None = None, replay: bool = False,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        picture: TeamPicture,
+        feed=None,
+        monitor: MavlinkMonitor | None = None,
+        recorder: Recorder | None = None,
+        replay: bool = False,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.picture = picture
         self.feed = feed
         self.monitor = monitor
@@ -75,13 +81,24 @@ class Station:
         if path.suffix.lower() == ".png":
             rows = self.picture.rows(self.clock())
             vehicles = [export.VehicleMark(r.agent_id, r.xy_m, r.heading_deg or 0.0) for r in rows if r.xy_m]
-            allocations = [export.AllocationMark(g.agent_id, g.goal_xy_m, g.radius_m)
-                           for g in self.picture.goals.values()]
-            tracks = [export.Track(agent, np.asarray(list(points)))
-                      for agent, points in self.picture.tracks.items() if len(points) >= 2]
+            allocations = [
+                export.AllocationMark(g.agent_id, g.goal_xy_m, g.radius_m)
+                for g in self.picture.goals.values()
+            ]
+            tracks = [
+                export.Track(agent, np.asarray(list(points)))
+                for agent, points in self.picture.tracks.items()
+                if len(points) >= 2
+            ]
+            tracks += [
+                export.Track(r.agent_id, np.asarray([r.xy_m, *r.path_xy_m]), planned=True)
+                for r in rows
+                if r.path_xy_m and r.xy_m
+            ]
             path.parent.mkdir(parents=True, exist_ok=True)
-            export.write_png(path, export.render_map(grid, tracks=tracks, vehicles=vehicles,
-                                                     allocations=allocations))
+            export.write_png(
+                path, export.render_map(grid, tracks=tracks, vehicles=vehicles, allocations=allocations)
+            )
             return [path]
         path.parent.mkdir(parents=True, exist_ok=True)
         pgm = export.write_ros_map(grid, path.with_suffix(".yaml"))
@@ -101,9 +118,19 @@ class Station:
         rows = picture.rows(self.clock())
         order = {row.sysid: i for i, row in enumerate(rows)}
         uavs = [UavMark(str(r.sysid), r.xy_m, r.heading_deg, order[r.sysid]) for r in rows if r.xy_m]
-        goals = [GoalMark(g.goal_xy_m, g.radius_m, order.get(sysid_of_agent(g.agent_id), 0))
-                 for g in picture.goals.values()]
-        tracks = [TrackMark(tuple(points), order.get(sysid_of_agent(agent), 0))
-                  for agent, points in picture.tracks.items() if sysid_of_agent(agent) == self.focus]
+        goals = [
+            GoalMark(g.goal_xy_m, g.radius_m, order.get(sysid_of_agent(g.agent_id), 0))
+            for g in picture.goals.values()
+        ]
+        tracks = [
+            TrackMark(tuple(points), order.get(sysid_of_agent(agent), 0))
+            for agent, points in picture.tracks.items()
+            if sysid_of_agent(agent) == self.focus
+        ]
+        tracks += [
+            TrackMark(((r.xy_m, *r.path_xy_m)), order[r.sysid], planned=True)
+            for r in rows
+            if r.path_xy_m and r.xy_m
+        ]
         view = MapView(width_chars, height_chars, self.centre_xy_m, self.zoom)
         return render_map(picture.cells, picture.spec, view, uavs, goals, tracks)

@@ -52,8 +52,25 @@ class _WarningTap(logging.Handler):
 
 
 def report_of(state: protocol.AgentState) -> AgentReport:
-    return AgentReport(state.sender, state.sim_time_ms, state.x_m, state.y_m, state.alt_m, state.vel_ned_m_s,
-                       state.mode, state.context, state.fuel_frac, state.battery_frac, state.health_frac)
+    return AgentReport(
+        state.sender,
+        state.sim_time_ms,
+        state.x_m,
+        state.y_m,
+        state.alt_m,
+        state.vel_ned_m_s,
+        state.mode,
+        state.context,
+        state.fuel_frac,
+        state.battery_frac,
+        state.health_frac,
+        subcontext=state.subcontext,
+        armed=state.armed,
+        goal_xy_m=state.goal_xy_m,
+        path_xy_m=tuple(state.path_xy_m),
+        distance_m=state.distance_m,
+        status=state.status,
+    )
 
 
 class TeamFeed:
@@ -95,16 +112,19 @@ class TeamFeed:
             if self._reported.get(agent) != state.sim_time_ms:
                 self._reported[agent] = state.sim_time_ms
                 picture.apply_report(report_of(state), now_s)
-        goals = {a: Goal(a, alloc.goal_xy_m, alloc.radius_m, alloc.lease_expiry_ms)
-                 for a, alloc in self.link.allocations.items()}
+        goals = {
+            a: Goal(a, alloc.goal_xy_m, alloc.radius_m, alloc.lease_expiry_ms)
+            for a, alloc in self.link.allocations.items()
+        }
         if goals != picture.goals:
             picture.apply_goals(goals, now_s)
         if self.link.members != picture.members:
             picture.apply_members(set(self.link.members), now_s)
         for message in self.link.take_messages():
             sender = None if message.sender == GCS_SENDER_ID else message.sender
-            picture.apply_message(now_s, message.performative.value, sender, message.receivers,
-                                  message.content)
+            picture.apply_message(
+                now_s, message.performative.value, sender, message.receivers, message.content
+            )
         traffic = self.link.traffic()
         map_rx = traffic["map"]["rx_msgs"]
         if map_rx != self._map_rx:
@@ -119,8 +139,14 @@ class TeamFeed:
         """Send ``action`` as a FIPA ``request`` to the given UAVs' companions (None: ``msg/all``)."""
         receivers = () if sysids is None else tuple(agent_of_sysid(s) for s in sysids)
         conversation = f"gcs-{next(self._conversations)}"
-        message = FipaMessage(Performative.REQUEST, GCS_SENDER_ID, receivers, conversation,
-                              {"action": action.value}, sim_time_ms)
+        message = FipaMessage(
+            Performative.REQUEST,
+            GCS_SENDER_ID,
+            receivers,
+            conversation,
+            {"action": action.value},
+            sim_time_ms,
+        )
         payload = message.encode()
         keys = message.keys(self.team)
         for key in keys:
