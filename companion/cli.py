@@ -1,0 +1,110 @@
+"""`skyscout companion`: one UAV's CxBR mapping agent, between its autopilot and its team.
+
+``main(argv)`` parses the flags (DESIGN.md: ``--id I``, ``--mavlink URL`` defaulting to
+``udpin://0.0.0.0:14540+I``, ``--zenoh ENDPOINT``, ``--scenario FILE``, ``--log-level``) into a
+:class:`~companion.runtime.CompanionConfig` and hands it to :func:`run`, which tests call
+directly. Exit codes: 0 the mission ended done (or the companion was stopped by SIGINT/SIGTERM),
+1 the vehicle or the team link could not be reached, 2 bad arguments or a bad scenario, 3 the
+mission failed (vehicle link lost). Every failure prints one line naming what is wrong.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import signal
+import sys
+
+import zenoh
+
+from companion import zenoh_config
+from companion.cxbr.agent import AgentState
+from companion.runtime import Companion, CompanionConfig, CompanionError
+from companion.scenario import ScenarioError, load_scenario
+from companion.vehicle_link import VehicleLinkError
+
+COMPANION_PORT_BASE = 14540
+EXIT_OK, EXIT_LINK, EXIT_USAGE, EXIT_FAILED = 0, 1, 2, 3
+
+log = logging.getLogger("skyscout.companion")
+
+
+def default_mavlink_url(agent_id: int) -> str:
+    """PX4's SITL convention: vehicle I sends to the companion at UDP 14540 + I."""
+    return f"udpin://0.0.0.0:{COMPANION_PORT_BASE + agent_id}"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="skyscout companion",
+                                     description="one UAV's CxBR mapping agent against its autopilot")
+    parser.add_argument("--id", type=int, required=True, dest="agent_id",
+                        help="agent id (0-based; its autopilot is MAVLink system id + 1)")
+    parser.add_argument("--mavlink", metavar="URL", default=None,
+                        help="MAVSDK connection URL (default udpin://0.0.0.0:14540+ID; a real vehicle: "
+                             "serial:///dev/ttyACM0:921600 or udpin://0.0.0.0:14540)")
+    parser.add_argument("--scenario", metavar="FILE", required=True, help="scenario YAML file")
+    parser.add_argument("--connect-timeout", type=float, default=15.0, metavar="S",
+                        help="wall seconds to wait for the autopilot (default 15)")
+    parser.add_argument("--log-level", default="INFO", help="logging level (default INFO)")
+    zenoh_config.add_zenoh_arguments(parser)
+    return parser
+
+
+def run(config: CompanionConfig) -> int:
+    """Fly ``config``'s mission until it ends; returns the exit code."""
+    companion = Companion(config)
+
+    async def fly() -> AgentState:
+        loop = asyncio.get_running_loop()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(signum, companion.stop)
+        return await companion.run()
+
+    try:
+        final = asyncio.run(fly())
+    except VehicleLinkError as error:
+        log.error("vehicle link: %s", error)
+        return EXIT_LINK
+    except zenoh.ZError as error:
+        log.error("team link: cannot open Zenoh session (%s): %s", config.zenoh.connect, error)
+        return EXIT_LINK
+    except CompanionError as error:
+        log.error("%s", error)
+        return EXIT_FAILED
+    if final is AgentState.FAILED:
+        log.error("mission failed: %s", companion.status.value)
+        return EXIT_FAILED
+    log.info("companion %d ends: agent %s, status %s, %d sweeps mapped, %d decisions", config.agent_id,
+             final.value, companion.status.value, companion.sweeps_used, companion.planner.decisions)
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    try:
+        scenario = load_scenario(args.scenario)
+        scenario.agent(args.agent_id)
+        zenoh_settings = zenoh_config.settings_from_args(args)
+    except (ScenarioError, zenoh_config.ZenohConfigError) as error:
+        print(f"skyscout companion: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    if args.connect_timeout <= 0:
+        print(f"skyscout companion: --connect-timeout must be positive, got {args.connect_timeout}",
+              file=sys.stderr)
+        return EXIT_USAGE
+    config = CompanionConfig(
+        agent_id=args.agent_id,
+        mavlink_url=args.mavlink or default_mavlink_url(args.agent_id),
+        zenoh=zenoh_settings,
+        scenario=scenario,
+        connect_timeout_s=args.connect_timeout,
+    )
+    return run(config)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,228 @@
+"""Commands as data -> vehicle link calls and team announcements, in one place (STYLE.md, habit 6).
+
+The CxBR agent returns commands; this module is the only one that turns them into MAVLink
+(through ``VehicleLink``) and into the team's allocation traffic (intents). Paths become
+missions here: world-frame waypoints [m] -> geodetic at the cruise altitude above home, with
+the scenario's speed and an acceptance radius of one cell (a larger one cuts corners past the
+planner's safety margin).
+
+A command the autopilot refuses or does not acknowledge is logged, counted and retried every
+``retry_period_ms`` of sim time, up to ``max_tries``, unless a later vehicle command succeeded
+meanwhile (it would be overridden by the stale retry). The rejected alternative, raising into
+the loop, would end the mission on one lost acknowledgement of a radio link.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from companion.cxbr.commands import Command
+from companion.mapping_behaviours import Reposition
+from companion.mapping_planner import MappingPlanner, ReplanReason
+from companion.missions.mapping import (
+    Arm,
+    FlyToGoal,
+    HoldPosition,
+    Land,
+    ReleaseFrontier,
+    ReturnToBase,
+    ScanArea,
+    SelectFrontier,
+    Takeoff,
+)
+from companion.protocol import Intent
+from companion.vehicle_link import VehicleCommandError, VehicleLink, Waypoint
+from maps.allocation import Allocation
+from maps.geo import GeoFrame, ned_from_world_xy
+from maps.paths import OutsideGridError
+from maps.search import NoPathError
+from maps.team_mapping import Status
+
+log = logging.getLogger("skyscout.companion.executor")
+
+
+@dataclass(frozen=True)
+class Situation:
+    """What the executor needs to know at the moment a command runs (sim ms, world frame m)."""
+
+    now_ms: int
+    own_xy_m: tuple[float, float]
+    log_odds: object  # the merged map's float32 log-odds (rows, cols)
+    claims: list[Allocation]
+
+
+@dataclass(frozen=True)
+class Flight:
+    """The fixed numbers of flying: the area's frame, cruise altitude above home, speed, radii."""
+
+    geo: GeoFrame
+    cruise_alt_m: float
+    speed_m_s: float
+    acceptance_radius_m: float
+    base_xy_m: tuple[float, float]
+    base_acceptance_m: float
+
+
+@dataclass
+class ExecutorState:
+    """What executed commands left behind, for the facts of the next tick."""
+
+    scan_done: bool = False
+    flown_plan_id: int = 0
+    path_xy_m: tuple[tuple[float, float], ...] = ()
+    failures: int = 0
+    executed: dict[str, int] = field(default_factory=dict)
+
+
+class Executor:
+    """Runs the mapping mission's commands against one vehicle link and one team publisher."""
+
+    def __init__(self, link: VehicleLink, planner: MappingPlanner, flight: Flight,
+                 announce: Callable[[Intent], None], own_id: int,
+                 retry_period_ms: int = 1_000, max_tries: int = 5) -> None:
+        self.link = link
+        self.planner = planner
+        self.flight = flight
+        self.announce = announce
+        self.own_id = own_id
+        self.retry_period_ms = retry_period_ms
+        self.max_tries = max_tries
+        self.state = ExecutorState()
+        self._retry: tuple[Command, int, int] | None = None  # command, tries so far, due at sim ms
+        self._handlers = {
+            Arm: self._arm, Takeoff: self._takeoff, SelectFrontier: self._select,
+            FlyToGoal: self._fly_to_goal, ScanArea: self._scan, ReleaseFrontier: self._release,
+            HoldPosition: self._hold, ReturnToBase: self._return, Land: self._land,
+            Reposition: self._reposition,
+        }
+
+    async def execute(self, commands: tuple[Command, ...], situation: Situation) -> None:
+        """Run ``commands`` in order, then a due retry of an earlier refused one."""
+        for command in commands:
+            await self._run(command, situation, tries=0)
+        if self._retry is not None and situation.now_ms >= self._retry[2]:
+            command, tries, _ = self._retry
+            self._retry = None
+            await self._run(command, situation, tries)
+
+    async def _run(self, command: Command, situation: Situation, tries: int) -> None:
+        handler = self._handlers[type(command)]
+        try:
+            vehicle_call = await handler(command, situation)
+        except VehicleCommandError as error:
+            self.state.failures += 1
+            if tries + 1 < self.max_tries:
+                self._retry = (command, tries + 1, situation.now_ms + self.retry_period_ms)
+                log.warning("%s failed (%s); retry %d of %d", command.describe(), error, tries + 1,
+                            self.max_tries - 1)
+            else:
+                log.error("%s failed %d times, giving up: %s", command.describe(), self.max_tries, error)
+            return
+        if vehicle_call:
+            self._retry = None  # a later vehicle command supersedes a pending retry
+        self.state.executed[command.kind] = self.state.executed.get(command.kind, 0) + 1
+
+    # --- handlers: each returns True when it sent something to the vehicle --------------------
+
+    async def _arm(self, command: Arm, situation: Situation) -> bool:
+        if not self.link.status.armed:
+            await self.link.arm()
+        return True
+
+    async def _takeoff(self, command: Takeoff, situation: Situation) -> bool:
+        await self.link.takeoff(self.flight.cruise_alt_m)
+        return True
+
+    async def _select(self, command: SelectFrontier, situation: Situation) -> bool:
+        decision = self.planner.select(situation.log_odds, situation.own_xy_m, situation.claims,
+                                       situation.now_ms, fresh_ms=self.planner.await_period_ms)
+        self.state.scan_done = False
+        log.info("t=%.1f decision %s: %s", situation.now_ms / 1000, decision.status.value, decision.reason)
+        if decision.status is Status.GO:
+            self._announce_claim(situation.now_ms)
+        return False
+
+    def replan(self, situation: Situation, reason: ReplanReason) -> None:
+        """Decide again for a held plan that failed a check; announce the new claim or its loss."""
+        decision = self.planner.select(situation.log_odds, situation.own_xy_m, situation.claims,
+                                       situation.now_ms, keep_route=reason is not ReplanReason.BLOCKED)
+        log.info("t=%.1f re-plan (%s) -> %s: %s", situation.now_ms / 1000, reason.value,
+                 decision.status.value, decision.reason)
+        if decision.status is Status.GO:
+            self._announce_claim(situation.now_ms)
+        else:
+            self.announce(Intent(self.own_id, situation.now_ms, None, 0.0, situation.now_ms, 0.0))
+
+    def renew_claim(self, now_ms: int) -> None:
+        """Re-announce the held claim (its lease runs on)."""
+        self._announce_claim(now_ms)
+
+    async def _fly_to_goal(self, command: FlyToGoal, situation: Situation) -> bool:
+        plan = self.planner.plan
+        if plan is None:
+            return False
+        await self._fly(plan.waypoints_xy_m, self.flight.acceptance_radius_m)
+        self.state.flown_plan_id = plan.plan_id
+        self._announce_claim(situation.now_ms)
+        return True
+
+    async def _scan(self, command: ScanArea, situation: Situation) -> bool:
+        # the range sweep covers 360 degrees in every message: being at the goal is the scan
+        self.state.scan_done = True
+        return False
+
+    async def _release(self, command: ReleaseFrontier, situation: Situation) -> bool:
+        self.planner.release()
+        self.state.path_xy_m = ()
+        self.announce(Intent(self.own_id, situation.now_ms, None, 0.0, situation.now_ms, 0.0))
+        return False
+
+    async def _hold(self, command: HoldPosition, situation: Situation) -> bool:
+        self.state.path_xy_m = ()
+        await self.link.hold()
+        return True
+
+    async def _reposition(self, command: Reposition, situation: Situation) -> bool:
+        route = self.planner.reposition
+        if route is None or not route.waypoints_xy_m:
+            return False
+        await self._fly(route.waypoints_xy_m, self.flight.acceptance_radius_m)
+        return True
+
+    async def _return(self, command: ReturnToBase, situation: Situation) -> bool:
+        try:
+            route = self.planner.route_to(situation.log_odds, situation.own_xy_m, self.flight.base_xy_m)
+        except (NoPathError, OutsideGridError) as error:
+            log.warning("no route home on the map (%s): the autopilot's RTL flies it", error)
+            self.state.path_xy_m = ()
+            await self.link.return_to_launch()
+            return True
+        await self._fly(route, self.flight.base_acceptance_m)
+        return True
+
+    async def _land(self, command: Land, situation: Situation) -> bool:
+        self.state.path_xy_m = ()
+        await self.link.land()
+        return True
+
+    # --- helpers ---------------------------------------------------------------------------
+
+    async def _fly(self, waypoints_xy_m: tuple[tuple[float, float], ...], acceptance_m: float) -> None:
+        points = [self._waypoint(xy) for xy in waypoints_xy_m]
+        await self.link.fly_waypoints(points, self.flight.speed_m_s, acceptance_m)
+        self.state.path_xy_m = tuple(waypoints_xy_m)
+
+    def _waypoint(self, xy_m: tuple[float, float]) -> Waypoint:
+        north_m, east_m, _ = ned_from_world_xy(xy_m[0], xy_m[1])
+        lat_deg, lon_deg, _ = self.flight.geo.geodetic_from_ned(north_m, east_m, 0.0)
+        return Waypoint(lat_deg, lon_deg, self.flight.cruise_alt_m)
+
+    def _announce_claim(self, now_ms: int) -> None:
+        plan = self.planner.plan
+        if plan is None:
+            return
+        claim = plan.allocation
+        self.announce(Intent(self.own_id, now_ms, claim.goal_xy_m, claim.radius_m,
+                             max(claim.lease_expiry_ms, now_ms + 1), claim.path_cost_m))

@@ -1,0 +1,263 @@
+"""The companion's planner: when to run the team decision (thesis 4.3) and what it leaves standing.
+
+``maps.team_mapping.decide`` is one pure pass of the team algorithm and costs tens of
+milliseconds, so this module decides *when* to call it, and keeps its result between calls:
+
+* on request (the SelectFrontier context, or the starvation wait every ``await_period_ms``);
+* while a goal is held, each agent tick runs cheap checks and re-decides only when one fails —
+  the goal was *seen* (its cell is no longer a frontier cell), the remaining route is *blocked*
+  (``maps.paths.polyline_clear`` on the merged map), the goal was *taken* (a teammate's claim
+  overlaps it and beats ours), or the plan is older than ``replan_period_ms`` (a better frontier
+  may have appeared). The rejected alternative, deciding every agent tick, costs 5–10 % of a core
+  per agent at speed-up 10 for nothing: most ticks change nothing that matters.
+
+Starvation (4.3.1): when every useful frontier is claimed by teammates, the planner reports
+STARVED and offers a *reposition* route toward the best frontier as if nobody claimed it, without
+claiming it. A starved agent that waits there is close to the area where teammates' sweeps split
+frontiers into new unclaimed pieces, so it maps sooner than one holding where it starved (which
+may be far from any work) or one returning (which takes it out of the team). Announcing the route
+as a claim is rejected: it would take the area from the teammate that holds it.
+
+Teammates' claims arrive with the path cost they announced, so a conflict between overlapping
+claims is resolved the same way on every agent (lower cost, then lower id: ``maps.allocation``).
+
+Pure: arrays and dataclasses in, dataclasses out; no I/O, no clock of its own (``now_ms`` is the
+autopilot's, handed in).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from enum import Enum
+
+import numpy as np
+
+from companion.scenario import Allocation as AllocationOption
+from companion.scenario import Scenario
+from companion.scenario import Selection as SelectionOption
+from maps.allocation import Allocation, AllocationMode
+from maps.costs import InflationParams, ThesisCostParams, release_start
+from maps.frontiers import frontier_mask
+from maps.grid import CellState, GridSpec, classify
+from maps.paths import (
+    OutsideGridError,
+    blocked_cells,
+    cell_centres_xy_m,
+    cell_of_xy,
+    polyline_clear,
+    simplify_path,
+)
+from maps.search import NoPathError, cost_to_all
+from maps.team_mapping import Decision, MappingParams, Selection, Status, cost_map, decide
+
+
+class ReplanReason(Enum):
+    """Why a held goal is given up and the decision run again."""
+
+    SEEN = "seen"
+    BLOCKED = "blocked"
+    TAKEN = "taken"
+    STALE = "stale"
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A goal being flown to: the decision that chose it, its id and when it was made (sim ms)."""
+
+    plan_id: int
+    decision: Decision
+    made_ms: int
+
+    @property
+    def goal_xy_m(self) -> tuple[float, float]:
+        return self.decision.goal_xy_m
+
+    @property
+    def waypoints_xy_m(self) -> tuple[tuple[float, float], ...]:
+        return self.decision.waypoints_xy_m
+
+    @property
+    def allocation(self) -> Allocation:
+        return self.decision.allocation
+
+
+def mapping_params(scenario: Scenario) -> MappingParams:
+    """The decision's parameters from the scenario's planner options."""
+    options = scenario.planner
+    selection = {
+        SelectionOption.GREEDY: Selection.GREEDY,
+        SelectionOption.LOWEST_COST: Selection.LOWEST_COST,
+        SelectionOption.UTILITY: Selection.UTILITY,
+    }[options.selection]
+    thesis = options.allocation is AllocationOption.THESIS
+    allocation = AllocationMode.THESIS if thesis else AllocationMode.OURS
+    return MappingParams(
+        selection=selection,
+        allocation=allocation,
+        inflation=InflationParams(safety_radius_m=options.safety_radius_m),
+        thesis_costs=ThesisCostParams(sensitivity=options.sensitivity, convolve=options.convolve),
+        sensor_range_m=scenario.sensor_range_m,
+        utility_lambda_m2_per_m=options.utility_lambda,
+        estimation_factor=options.vicinity_factor,
+        lease_ms=round(options.lease_s * 1000),
+    )
+
+
+class MappingPlanner:
+    """Holds one agent's plan and runs ``decide`` when it is needed (see the module docstring)."""
+
+    def __init__(self, spec: GridSpec, own_id: int, params: MappingParams,
+                 replan_period_ms: int = 5_000, await_period_ms: int = 2_000) -> None:
+        self.spec = spec
+        self.own_id = own_id
+        self.params = params
+        self.replan_period_ms = replan_period_ms
+        self.await_period_ms = await_period_ms
+        self.plan: Plan | None = None
+        self.last: Decision | None = None
+        self.last_ms: int | None = None
+        self.reposition: Decision | None = None
+        self.reposition_id = 0
+        self.decisions = 0
+        self._next_plan_id = 1
+
+    # --- facts the contexts read -----------------------------------------------------------
+
+    @property
+    def frontier_available(self) -> bool:
+        """False once the latest decision said STARVED or DONE (True before the first)."""
+        return self.last is None or self.last.status is Status.GO
+
+    @property
+    def own_done(self) -> bool:
+        """The latest decision found no reachable frontier with a useful gain: our map is complete."""
+        return self.last is not None and self.last.status is Status.DONE
+
+    @property
+    def starved(self) -> bool:
+        return self.last is not None and self.last.status is Status.STARVED
+
+    # --- deciding --------------------------------------------------------------------------
+
+    def select(self, log_odds: np.ndarray, own_xy_m: tuple[float, float], claims: list[Allocation],
+               now_ms: int, fresh_ms: int = 0, keep_route: bool = False) -> Decision:
+        """Choose (and hold) a frontier; a GO decision younger than ``fresh_ms`` is reused.
+
+        With ``keep_route``, a decision for the goal already held keeps the plan's id and route, so
+        that nothing is uploaded again; only the claim (and its lease) is renewed.
+        """
+        if (fresh_ms and self.last is not None and self.last.status is Status.GO and self.last_ms is not None
+                and now_ms - self.last_ms <= fresh_ms and self.plan is None):
+            decision = self.last
+        else:
+            decision = self.decide(log_odds, own_xy_m, claims, now_ms)
+        held = self.plan
+        same_goal = held is not None and decision.goal_xy_m == held.goal_xy_m
+        if decision.status is Status.GO and keep_route and same_goal:
+            kept = replace(decision, waypoints_xy_m=held.waypoints_xy_m)
+            self.plan = Plan(held.plan_id, kept, now_ms)
+        elif decision.status is Status.GO:
+            self.plan = Plan(self._next_plan_id, decision, now_ms)
+            self._next_plan_id += 1
+        else:
+            self.plan = None
+        return decision
+
+    def decide(self, log_odds: np.ndarray, own_xy_m: tuple[float, float], claims: list[Allocation],
+               now_ms: int) -> Decision:
+        """One pass of ``team_mapping.decide`` on the merged map, with our standing claim passed back."""
+        states = classify(log_odds)
+        allocations = self._allocations(claims)
+        decision = decide(states, None, self.spec, own_xy_m, self.own_id, allocations, self.params, now_ms)
+        self.decisions += 1
+        self.last, self.last_ms = decision, now_ms
+        if decision.status is Status.STARVED:
+            unclaimed = decide(states, None, self.spec, own_xy_m, self.own_id, [], self.params, now_ms)
+            self.decisions += 1
+            if unclaimed.status is Status.GO and unclaimed.waypoints_xy_m:
+                self.reposition = unclaimed
+                self.reposition_id += 1
+        return decision
+
+    def due_in_wait(self, now_ms: int) -> bool:
+        """While starved or done, is it time to look again?"""
+        return self.last_ms is None or now_ms - self.last_ms >= self.await_period_ms
+
+    def replan_reason(self, log_odds: np.ndarray, own_xy_m: tuple[float, float], claims: list[Allocation],
+                      now_ms: int) -> ReplanReason | None:
+        """Why the held plan should be decided again now, or None to keep flying it."""
+        plan = self.plan
+        if plan is None:
+            return None
+        states = classify(log_odds)
+        goal_rc = cell_of_xy(plan.goal_xy_m, self.spec)
+        if not frontier_mask(states)[goal_rc]:
+            return ReplanReason.SEEN
+        if self._taken(plan, claims, now_ms):
+            return ReplanReason.TAKEN
+        cost = cost_map(states, None, self.spec, self.params)
+        route = [own_xy_m, *self._remaining(plan, own_xy_m)]
+        try:
+            clear = polyline_clear(blocked_cells(cost, states), self.spec, route)
+        except OutsideGridError:
+            clear = False
+        if not clear and not _inside_margin(cost, states, own_xy_m, self.spec):
+            return ReplanReason.BLOCKED
+        if now_ms - plan.made_ms >= self.replan_period_ms:
+            return ReplanReason.STALE
+        return None
+
+    def release(self) -> None:
+        """Give up the held plan (the claim is withdrawn by the caller)."""
+        self.plan = None
+
+    def route_to(self, log_odds: np.ndarray, own_xy_m: tuple[float, float],
+                 goal_xy_m: tuple[float, float]) -> tuple[tuple[float, float], ...]:
+        """A safe route to ``goal_xy_m`` on the merged map (waypoints after the start, ending at the goal).
+
+        Raises ``NoPathError`` when the goal cannot be reached on what is known.
+        """
+        states = classify(log_odds)
+        start_rc = cell_of_xy(own_xy_m, self.spec)
+        goal_rc = cell_of_xy(goal_xy_m, self.spec)
+        cost = release_start(cost_map(states, None, self.spec, self.params), states, start_rc,
+                             self.params.escape_cost)
+        cost[goal_rc] = cost[goal_rc] if np.isfinite(cost[goal_rc]) else self.params.escape_cost
+        field = cost_to_all(cost, self.spec, start_rc)
+        path_rc = field.path_to(goal_rc)
+        simple = simplify_path(path_rc, cost, states, self.spec, self.params.path_tolerance)
+        inner = cell_centres_xy_m(simple[1:-1], self.spec) if len(simple) > 2 else np.zeros((0, 2))
+        return (*((float(x), float(y)) for x, y in inner), (float(goal_xy_m[0]), float(goal_xy_m[1])))
+
+    # --- helpers ---------------------------------------------------------------------------
+
+    def _allocations(self, claims: list[Allocation]) -> list[Allocation]:
+        allocations = [claim for claim in claims if claim.agent_id != self.own_id]
+        if self.plan is not None:
+            allocations.append(self.plan.allocation)
+        return allocations
+
+    def _taken(self, plan: Plan, claims: list[Allocation], now_ms: int) -> bool:
+        own = plan.allocation
+        return any(claim.agent_id != self.own_id and claim.active(now_ms) and own.overlaps(claim)
+                   and not own.beats(claim) for claim in claims)
+
+    @staticmethod
+    def _remaining(plan: Plan, own_xy_m: tuple[float, float]) -> list[tuple[float, float]]:
+        """The waypoints still ahead: from the one nearest to the vehicle on."""
+        points = list(plan.waypoints_xy_m)
+        nearest = min(range(len(points)), key=lambda i: math.dist(points[i], own_xy_m))
+        return points[nearest:]
+
+
+def _inside_margin(cost: np.ndarray, states: np.ndarray, xy_m: tuple[float, float], spec: GridSpec) -> bool:
+    """True when the vehicle itself stands in a forbidden margin (the route's first leg is then allowed)."""
+    try:
+        row, col = cell_of_xy(xy_m, spec)
+    except OutsideGridError:
+        return False
+    return not np.isfinite(cost[row, col]) and states[row, col] != CellState.OCCUPIED
+
+
+__all__ = ["MappingPlanner", "NoPathError", "Plan", "ReplanReason", "Status", "mapping_params"]

@@ -1,0 +1,414 @@
+"""The companion's loop: sweeps into the map, the team picture, the CxBR agent, commands out.
+
+One asyncio task runs everything in a fixed order, on the autopilot's clock (``now_ms`` from
+GLOBAL_POSITION_INT): nothing here assumes how fast sim time runs against wall time, so the
+same code flies at speed-up 1 and 20. Each cycle wakes on the next range sweep (10 Hz sim from
+the autopilot; at most ``Rates.wake_timeout_s`` wall without one, which only bounds latency):
+
+1. drain the sweeps; each one taken at cruise altitude (± the mission's tolerance: a sweep on
+   the climb would see terrain below the flight level as walls) is turned from lat/lon into the
+   world frame and integrated into the agent's OWN evidence grid; the touched tiles are marked;
+2. poll the team link (teammates' tiles merged, claims, states; bad samples are dropped there);
+3. every ``1 / tile_hz`` sim s publish the changed tiles, each at most once per
+   ``tile_min_interval_ms`` (``TileStore``'s rate limit);
+4. every ``1 / agent_hz`` sim s: the planner's checks for the active context (re-plan a held goal
+   that was seen, blocked, taken or is stale; look again while starved), then the facts, then
+   ``Agent.tick()`` — repeated at the same instant while a tick emits commands, so a chain of
+   switches (SelectFrontier → Transit) does not wait one period per step — and the executor;
+5. every ``1 / state_hz`` sim s publish ``AgentState``; the intent goes out when the claim
+   changes, and again at half its lease.
+
+Decide() is never run on a timer of its own: only through the planner's triggers (module
+``mapping_planner``), which keeps the companion cheap enough for six of them, a router and the
+SITL on two cores at speed-up 10.
+
+Team done: an agent whose decision is DONE reports status ``done`` (and holds); when it and every
+teammate alive on the link report ``done``, ``team_done`` is latched and the mission's
+ReturnToBase context takes everyone home. ``done`` stays the status from then on (through the
+return and the landing), so a watcher sees the whole team done at once.
+
+Lost vehicle link: positions missing for ``LINK_LOST_AFTER_S`` wall → status ``vehicle_lost``
+and a warning (the autopilot's own failsafes fly the vehicle, the mission upload already on it
+keeps flying); missing for ``vehicle_lost_after_s`` → the fact ``vehicle_lost`` fails the
+mission (objective ``failed``), the state says ``failed`` and :meth:`Companion.run` returns.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+from companion.cxbr.agent import Agent, AgentState
+from companion.cxbr.trace import EventKind, Trace, TraceEvent, log_sink
+from companion.executor import Executor, Flight, Situation
+from companion.mapping_behaviours import EXTRA_FACTS, PLAN_ID, REPOSITION_ID, load_live_mission
+from companion.mapping_planner import MappingPlanner, mapping_params
+from companion.mavlink_convert import Pose, Sweep
+from companion.protocol import MAX_PATH_POINTS, Intent, ProtocolError
+from companion.protocol import AgentState as StateMessage
+from companion.scenario import Scenario
+from companion.team import TeamLink, TeamLinkConfig
+from companion.vehicle_link import VehicleLink
+from companion.zenoh_config import ZenohSettings
+from maps.geo import GeoFrame, world_xy_from_ned
+from maps.grid import GridSpec, OccupancyGrid
+from maps.sensor_model import SensorModel, integrate_sweep
+
+log = logging.getLogger("skyscout.companion")
+
+
+class CompanionError(RuntimeError):
+    """The companion cannot fly this mission (bad start situation); the message says why."""
+
+
+class MissionStatus(StrEnum):
+    """``AgentState.status``: the mission's progress word, as the launcher and ground station read it."""
+
+    CONNECTING = "connecting"
+    LAUNCHING = "launching"
+    EXPLORING = "exploring"
+    STARVED = "starved"
+    DONE = "done"
+    RETURNING = "returning"
+    LANDED = "landed"
+    LINK_LOST = "link_lost"
+    VEHICLE_LOST = "vehicle_lost"
+    FAILED = "failed"
+
+
+_CONTEXT_STATUS = {
+    "Launch": MissionStatus.LAUNCHING,
+    "Explore": MissionStatus.EXPLORING,
+    "AwaitFrontier": MissionStatus.STARVED,
+    "LostLink": MissionStatus.LINK_LOST,
+    "ReturnToBase": MissionStatus.RETURNING,
+    "LowBattery": MissionStatus.RETURNING,
+    "Land": MissionStatus.RETURNING,
+    "Done": MissionStatus.LANDED,
+}
+
+
+@dataclass(frozen=True)
+class Rates:
+    """The loop's declared rates (sim time unless the name says wall)."""
+
+    agent_hz: float = 2.0
+    state_hz: float = 2.0
+    tile_hz: float = 5.0
+    tile_min_interval_ms: int = 1_000
+    wake_timeout_s: float = 0.2            # wall: latency bound when no sweep arrives
+    vehicle_lost_after_s: float = 10.0     # wall: a link is a real-time thing
+    max_ticks_per_cycle: int = 4
+
+
+@dataclass(frozen=True)
+class CompanionConfig:
+    """Everything one companion needs; ``run(config)`` in ``cli`` builds a :class:`Companion` from it."""
+
+    agent_id: int
+    mavlink_url: str
+    zenoh: ZenohSettings
+    scenario: Scenario
+    connect_timeout_s: float = 15.0
+    rates: Rates = field(default_factory=Rates)
+
+
+def grid_spec(scenario: Scenario) -> GridSpec:
+    """The team's grid over the scenario's area: whole cells, the top-left corner at the area's."""
+    area, cell = scenario.area, scenario.cell_size_m
+    return GridSpec(rows=math.ceil(area.height_m / cell - 1e-9), cols=math.ceil(area.width_m / cell - 1e-9),
+                    resolution_m=cell, origin_xy_m=(area.x_min_m, area.y_min_m))
+
+
+@dataclass
+class Odometry:
+    """Distance flown and the first take-off, from consecutive in-air positions (world frame)."""
+
+    distance_m: float = 0.0
+    takeoff_time_ms: int | None = None
+    _last_xy_m: tuple[float, float] | None = None
+
+    def update(self, xy_m: tuple[float, float], in_air: bool, now_ms: int) -> None:
+        if in_air and self.takeoff_time_ms is None:
+            self.takeoff_time_ms = now_ms
+        if in_air and self._last_xy_m is not None:
+            self.distance_m += math.dist(self._last_xy_m, xy_m)
+        self._last_xy_m = xy_m if in_air else None
+
+
+class Companion:
+    """One UAV's mapping agent on a live vehicle link. ``__init__`` configures; :meth:`run` flies."""
+
+    def __init__(self, config: CompanionConfig) -> None:
+        self.config = config
+        scenario = config.scenario
+        self.spec = grid_spec(scenario)
+        self.geo: GeoFrame = scenario.area.origin
+        self.link = VehicleLink(config.mavlink_url, config.connect_timeout_s)
+        self.grid = OccupancyGrid(self.spec)
+        team_config = TeamLinkConfig(scenario.team, config.agent_id, self.spec, config.zenoh)
+        self.team = TeamLink(team_config, self.grid)
+        self.planner = MappingPlanner(self.spec, config.agent_id, mapping_params(scenario))
+        self.trace = Trace(sink=log_sink(logging.getLogger("skyscout.companion.cxbr")))
+        self.odometry = Odometry()
+        self.sweeps_used = 0
+        self.sweeps_skipped = 0
+        self.team_done = False
+        self.status = MissionStatus.CONNECTING
+        self.agent: Agent | None = None
+        self.executor: Executor | None = None
+        self._stop = asyncio.Event()
+        self._base_xy_m = (0.0, 0.0)
+        self._cruise_alt_m = 0.0
+        self._alt_tolerance_m = 3.0
+        self._lost_since_s: float | None = None
+        self._vehicle_lost = False
+        self._claim_renew_ms: int | None = None
+        self._sensor = SensorModel(max_range_m=scenario.sensor_range_m)
+
+    def stop(self) -> None:
+        """Ask the loop to end after the current cycle (signal handlers call this)."""
+        self._stop.set()
+
+    # --- life cycle ------------------------------------------------------------------------
+
+    async def run(self) -> AgentState:
+        """Connect, fly the mission until it ends or :meth:`stop`; returns the agent's final state."""
+        await self.link.open()
+        try:
+            home = await self._wait_for_home()
+            self._prepare(home)
+            self.team.open()
+            try:
+                return await self._loop()
+            finally:
+                self.team.close()
+        finally:
+            await self.link.close()
+
+    async def _wait_for_home(self) -> Pose:
+        deadline = time.monotonic() + self.config.connect_timeout_s
+        while self.link.status.pose is None:
+            if time.monotonic() > deadline:
+                raise CompanionError(f"{self.config.mavlink_url}: the autopilot sends no GLOBAL_POSITION_INT")
+            await asyncio.sleep(0.05)
+        return self.link.status.pose
+
+    def _prepare(self, home: Pose) -> None:
+        """Base, cruise altitude above home, the agent and the executor, from the first position."""
+        scenario = self.config.scenario
+        self._base_xy_m = self._xy(home)
+        cruise_amsl_m = self.geo.alt0_m + scenario.flight_altitude_m
+        self._cruise_alt_m = cruise_amsl_m - home.alt_amsl_m
+        spec = load_live_mission({"cruise_alt_m": self._cruise_alt_m, "speed_m_s": scenario.speed_m_s})
+        self._alt_tolerance_m = float(spec.parameters["alt_tolerance_m"])
+        if self._cruise_alt_m < 2 * self._alt_tolerance_m:
+            raise CompanionError(
+                f"flight altitude {scenario.flight_altitude_m:g} m above the origin is "
+                f"{self._cruise_alt_m:.1f} m above home (home at {home.alt_amsl_m:.1f} m AMSL): "
+                "too low to fly")
+        base_radius_m = float(spec.parameters["base_radius_m"])
+        flight = Flight(self.geo, self._cruise_alt_m, scenario.speed_m_s, scenario.cell_size_m,
+                        self._base_xy_m, min(2.0, base_radius_m / 2))
+        self.executor = Executor(self.link, self.planner, flight, self._announce, self.config.agent_id)
+        self.agent = Agent(f"uav{self.config.agent_id}", spec.build(), self._now_s, trace=self.trace)
+        self.agent.update_facts(EXTRA_FACTS)
+        log.info("agent %d: base (%.1f, %.1f) m, cruise %.1f m above home, grid %d x %d cells of %g m",
+                 self.config.agent_id, *self._base_xy_m, self._cruise_alt_m, self.spec.rows, self.spec.cols,
+                 self.spec.resolution_m)
+
+    async def _loop(self) -> AgentState:
+        rates, agent = self.config.rates, self.agent
+        agent.setup()
+        agent.start()
+        next_tick_ms = next_state_ms = next_tiles_ms = 0
+        while not self._stop.is_set():
+            with contextlib.suppress(TimeoutError):
+                first = await self.link.next_sweep(rates.wake_timeout_s)
+                self._integrate([first, *self.link.drain_sweeps()])
+            now_ms = self.link.now_ms
+            lost_changed = self._watch_vehicle_link()
+            self.team.poll(now_ms)
+            if now_ms >= next_tiles_ms:
+                self.team.publish_tiles(now_ms, rates.tile_min_interval_ms)
+                next_tiles_ms = now_ms + round(1000 / rates.tile_hz)
+            if now_ms >= next_tick_ms or lost_changed:
+                await self._think(now_ms)
+                next_tick_ms = now_ms + round(1000 / rates.agent_hz)
+            if now_ms >= next_state_ms or agent.state in (AgentState.DONE, AgentState.FAILED):
+                self._publish_state(now_ms)
+                next_state_ms = now_ms + round(1000 / rates.state_hz)
+            if agent.state in (AgentState.DONE, AgentState.FAILED):
+                break
+        return agent.state
+
+    # --- the cycle's parts -----------------------------------------------------------------
+
+    def _integrate(self, sweeps: list[tuple[Sweep, Pose]]) -> None:
+        for sweep, pose in sweeps:
+            if abs(pose.relative_alt_m - self._cruise_alt_m) > self._alt_tolerance_m:
+                self.sweeps_skipped += 1
+                continue
+            bounds = integrate_sweep(self.grid, self._sensor, self._xy(pose), sweep.distances_m,
+                                     sweep.angle_offset_deg)
+            if not bounds.empty:
+                self.team.mark_changed(bounds)
+            self.sweeps_used += 1
+
+    def _watch_vehicle_link(self) -> bool:
+        """Track a lost vehicle link (wall time); True when ``vehicle_lost`` just changed."""
+        if self.link.link_ok:
+            if self._lost_since_s is not None:
+                log.warning("vehicle link back after %.1f s", time.monotonic() - self._lost_since_s)
+            self._lost_since_s = None
+            changed, self._vehicle_lost = self._vehicle_lost, False
+            return changed
+        now_s = time.monotonic()
+        if self._lost_since_s is None:
+            self._lost_since_s = now_s
+            log.warning("vehicle link lost (%s): no position for a while; the autopilot's failsafe flies "
+                        "the vehicle", self.config.mavlink_url)
+        lost = now_s - self._lost_since_s >= self.config.rates.vehicle_lost_after_s
+        changed, self._vehicle_lost = lost != self._vehicle_lost, lost
+        if changed:
+            log.error("vehicle link lost for %.0f s: the mission fails",
+                      self.config.rates.vehicle_lost_after_s)
+        return changed
+
+    async def _think(self, now_ms: int) -> None:
+        """Planner checks, facts, ticks and commands at one instant."""
+        agent, situation = self.agent, self._situation(now_ms)
+        self._planner_checks(situation)
+        for _ in range(self.config.rates.max_ticks_per_cycle):
+            agent.update_facts(self._facts(situation))
+            commands = agent.tick()
+            if not commands:
+                break
+            await self.executor.execute(commands, situation)
+        else:
+            await self.executor.execute((), situation)
+        self.status = self._status()
+
+    def _planner_checks(self, situation: Situation) -> None:
+        active, planner = self.agent.active, self.planner
+        if self._vehicle_lost or not active:
+            return
+        if "Transit" in active and planner.plan is not None:
+            reason = planner.replan_reason(situation.log_odds, situation.own_xy_m, situation.claims,
+                                           situation.now_ms)
+            if reason is not None:
+                self.executor.replan(situation, reason)
+                self._note(situation.now_ms, f"re-plan ({reason.value})")
+            elif self._claim_renew_ms is not None and situation.now_ms >= self._claim_renew_ms:
+                self.executor.renew_claim(situation.now_ms)
+        elif active[0] == "AwaitFrontier" and planner.due_in_wait(situation.now_ms):
+            decision = planner.decide(situation.log_odds, situation.own_xy_m, situation.claims,
+                                      situation.now_ms)
+            self._note(situation.now_ms, f"{decision.status.value}: {decision.reason}")
+        if planner.own_done and not self.team_done and self._teammates_done():
+            self.team_done = True
+            self._note(situation.now_ms, "team done: every alive teammate reports done")
+
+    def _teammates_done(self) -> bool:
+        states = self.team.states
+        return all(member in states and states[member].status == MissionStatus.DONE
+                   for member in self.team.members)
+
+    def _facts(self, situation: Situation) -> dict:
+        status, pose = self.link.status, self.link.status.pose
+        plan, done = self.planner.plan, self.executor.state
+        battery = status.battery_remaining if math.isfinite(status.battery_remaining) else 1.0
+        goal_reached = plan is not None and done.flown_plan_id == plan.plan_id and (
+            self.link.mission_finished
+            or math.dist(situation.own_xy_m, plan.goal_xy_m) <= self.config.scenario.cell_size_m)
+        return {
+            "armed": status.armed,
+            "in_air": status.in_air,
+            "altitude_m": pose.relative_alt_m,
+            "battery": float(battery),
+            "distance_to_base_m": math.dist(situation.own_xy_m, self._base_xy_m),
+            "vehicle_lost": self._vehicle_lost,
+            "link_ok": self.team.is_open,
+            "link_lost_s": 0.0,
+            "team_done": self.team_done,
+            "frontier_available": self.planner.frontier_available,
+            "goal_selected": plan is not None,
+            "goal_reached": bool(goal_reached),
+            "scan_done": done.scan_done,
+            PLAN_ID: plan.plan_id if plan is not None else 0,
+            REPOSITION_ID: self.planner.reposition_id,
+        }
+
+    def _status(self) -> MissionStatus:
+        agent = self.agent
+        if agent.state is AgentState.FAILED:
+            return MissionStatus.FAILED
+        if self._lost_since_s is not None:
+            return MissionStatus.VEHICLE_LOST
+        if self.team_done:
+            return MissionStatus.DONE
+        active = agent.active
+        if not active:
+            return MissionStatus.LANDED if agent.state is AgentState.DONE else MissionStatus.LAUNCHING
+        if active[0] == "AwaitFrontier" and self.planner.own_done:
+            return MissionStatus.DONE
+        return _CONTEXT_STATUS.get(active[0], MissionStatus.EXPLORING)
+
+    def _publish_state(self, now_ms: int) -> None:
+        status, pose = self.link.status, self.link.status.pose
+        xy_m = self._xy(pose)
+        self.odometry.update(xy_m, status.in_air, now_ms)
+        active = self.agent.active
+        plan = self.planner.plan
+        battery = status.battery_remaining if math.isfinite(status.battery_remaining) else 1.0
+        path = self.executor.state.path_xy_m[:MAX_PATH_POINTS]
+        message = StateMessage(
+            sender=self.config.agent_id, sim_time_ms=now_ms, lat_deg=pose.lat_deg, lon_deg=pose.lon_deg,
+            alt_m=pose.alt_amsl_m - self.geo.alt0_m, x_m=xy_m[0], y_m=xy_m[1],
+            vel_ned_m_s=pose.velocity_ned_m_s, mode=status.flight_mode, context=active[0] if active else "",
+            fuel_frac=battery, battery_frac=battery, health_frac=1.0,
+            subcontext=active[1] if len(active) > 1 else None, armed=status.armed, in_air=status.in_air,
+            goal_xy_m=plan.goal_xy_m if plan is not None else None, path_xy_m=path,
+            distance_m=self.odometry.distance_m, status=self.status.value,
+            takeoff_time_ms=self.odometry.takeoff_time_ms,
+        )
+        try:
+            self.team.publish_state(message)
+        except ProtocolError as error:
+            log.warning("state not published: %s", error)
+
+    # --- helpers ---------------------------------------------------------------------------
+
+    def _announce(self, intent: Intent) -> None:
+        try:
+            self.team.publish_intent(intent)
+        except ProtocolError as error:
+            log.warning("intent not published: %s", error)
+            return
+        if intent.goal_xy_m is None:
+            self._claim_renew_ms = None
+        else:
+            self._claim_renew_ms = (intent.sim_time_ms + intent.lease_expiry_ms) // 2
+
+    def _situation(self, now_ms: int) -> Situation:
+        claims = [allocation.as_claim() for allocation in self.team.allocations.values()]
+        return Situation(now_ms, self._xy(self.link.status.pose), self.team.merged.log_odds, claims)
+
+    def _xy(self, pose: Pose) -> tuple[float, float]:
+        north_m, east_m, _ = self.geo.ned_from_geodetic(pose.lat_deg, pose.lon_deg, pose.alt_amsl_m)
+        x_m, y_m, _ = world_xy_from_ned(north_m, east_m)
+        return float(x_m), float(y_m)
+
+    def _now_s(self) -> float:
+        now_ms = self.link.now_ms
+        return (now_ms or 0) / 1000.0
+
+    def _note(self, now_ms: int, text: str) -> None:
+        """Put a planner decision in the CxBR trace beside the agent's own events."""
+        self.trace.record(TraceEvent(now_ms / 1000.0, self.agent.name, EventKind.FACT_INFERRED,
+                                     {"fact": "decision", "value": text}))
