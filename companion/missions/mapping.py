@@ -122,15 +122,8 @@ class Exploring(Context):
         return (ReleaseFrontier(),)
 
 
-class Selecting(Context):
-    """Ask the planner and the team for the next frontier."""
-
-    def on_enter(self, view: View) -> Sequence[Command]:
-        return (SelectFrontier(),)
-
-
-class Transiting(Context):
-    """Fly to the claimed frontier."""
+class Cruising(Context):
+    """Base of the behaviours that fly somewhere at the cruise altitude and speed the file gives them."""
 
     def __init__(
         self,
@@ -143,6 +136,17 @@ class Transiting(Context):
         super().__init__(name, sentinels, sub_contexts)
         self.alt_m = alt_m
         self.speed_m_s = speed_m_s
+
+
+class Selecting(Context):
+    """Ask the planner and the team for the next frontier."""
+
+    def on_enter(self, view: View) -> Sequence[Command]:
+        return (SelectFrontier(),)
+
+
+class Transiting(Cruising):
+    """Fly to the claimed frontier."""
 
     def on_enter(self, view: View) -> Sequence[Command]:
         return (FlyToGoal(self.alt_m, self.speed_m_s),)
@@ -174,20 +178,8 @@ class Holding(Context):
         return (HoldPosition(),)
 
 
-class Returning(Context):
+class Returning(Cruising):
     """Fly home (the map is done, the battery is low, or the team link stayed down)."""
-
-    def __init__(
-        self,
-        name: str,
-        sentinels: Sequence[Sentinel],
-        sub_contexts: ContextSet | None,
-        alt_m: float,
-        speed_m_s: float,
-    ) -> None:
-        super().__init__(name, sentinels, sub_contexts)
-        self.alt_m = alt_m
-        self.speed_m_s = speed_m_s
 
     def on_enter(self, view: View) -> Sequence[Command]:
         return (ReturnToBase(self.alt_m, self.speed_m_s),)
