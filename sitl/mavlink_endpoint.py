@@ -32,7 +32,7 @@ from typing import Protocol
 import numpy as np
 
 from sitl import mavlink_convert as convert
-from sitl.autopilot import Armed, Disarmed, HomeChanged, ModeChanged, StatusText
+from sitl.autopilot import Armed, Autopilot, Disarmed, HomeChanged, ModeChanged, StatusText
 from sitl.energy import BatteryState
 from sitl.mav_enums import FlightMode, MavState
 from sitl.mavlink_convert import GeoScale, WireValueError, mavlink
@@ -110,8 +110,7 @@ def decode_datagram(
 class UdpLink:
     """One MAVLink link: our own UDP socket, a default peer, and the peers that talked to us."""
 
-    def __init__(self, name: str, host: str, default_peer: Address, local_port: int = 0) -> None:
-        self.name = name
+    def __init__(self, host: str, default_peer: Address, local_port: int = 0) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.bind((host, local_port))
@@ -203,7 +202,7 @@ class VehicleEndpoint:
         self,
         system_id: int,
         links: list[tuple[UdpLink, TelemetrySchedule]],
-        autopilot,
+        autopilot: Autopilot,
         params: ParamSet,
         geo: GeoScale,
         origin_ned_m: Vec3,

@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from sitl.autopilot import Autopilot
 from sitl.mav_enums import MavMissionResult, MavMissionType
 from sitl.mavlink_convert import WireValueError, mavlink, mission_item_from_wire, mission_item_int
 from sitl.mission import MissionItem
@@ -46,7 +47,9 @@ class _Upload:
 class MissionProtocol:
     """Answers MISSION_* messages for one vehicle's autopilot."""
 
-    def __init__(self, mav: mavlink.MAVLink, autopilot, statustext: Callable[[int, str], None]) -> None:
+    def __init__(
+        self, mav: mavlink.MAVLink, autopilot: Autopilot, statustext: Callable[[int, str], None]
+    ) -> None:
         self._mav = mav
         self._autopilot = autopilot
         self._statustext = statustext

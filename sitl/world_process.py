@@ -30,7 +30,7 @@ import selectors
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -196,13 +196,11 @@ class WorldProcess:
         origin_ned_m = vehicle.state.position_ned_m
         autopilot = Autopilot(params, self.world.origin, origin_ned_m, self._fence())
         companion = UdpLink(
-            "companion",
             config.host,
             ("127.0.0.1", config.companion_port_base + index),
             config.companion_local_port_base + index if config.companion_local_port_base else 0,
         )
         gcs = UdpLink(
-            "gcs",
             config.host,
             ("127.0.0.1", config.gcs_port),
             config.gcs_local_port_base + index if config.gcs_local_port_base else 0,
@@ -319,6 +317,9 @@ class WorldProcess:
             slot = slots[crash.vehicle]
             slot.crashed = True
             slot.vehicle.freeze()
+            slot.state = replace(
+                slot.state, velocity_ned_m_s=(0.0, 0.0, 0.0), angular_rate_frd_rad_s=(0.0, 0.0, 0.0)
+            )
             slot.autopilot.crashed(crash.text, now_s)
             slot.setpoint = Setpoint(idle=True)
             log.warning("vehicle %d crashed at %.1f s: %s", slot.system_id, now_s, crash.text)

@@ -34,6 +34,7 @@ class Gcs:
 
     def __init__(self, port: int, sysid: int = GCS_SYSID) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)  # 20x telemetry on a busy machine
         self.sock.bind(("127.0.0.1", port))
         self.sock.settimeout(0.05)
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=GCS_COMPID)
@@ -81,12 +82,17 @@ class Gcs:
     def send_raw(self, sysid: int, data: bytes) -> None:
         self.sock.sendto(data, self.addresses[sysid])
 
-    def command(self, sysid: int, command: int, *params: float, timeout_s: float = 3.0) -> int:
-        """COMMAND_LONG; the COMMAND_ACK result."""
+    def command(self, sysid: int, command: int, *params: float, attempts: int = 3) -> int:
+        """COMMAND_LONG, resent after 1 s without an answer (as MAVSDK does); the COMMAND_ACK result."""
         p = [*params, *([0.0] * (7 - len(params)))]
-        self.send(sysid, self.mav.command_long_encode(sysid, 1, command, 0, *p))
-        ack = self.wait_type(sysid, "COMMAND_ACK", timeout_s, where=lambda m: m.command == command)
-        return ack.result
+        for confirmation in range(attempts):
+            self.send(sysid, self.mav.command_long_encode(sysid, 1, command, confirmation, *p))
+            try:
+                ack = self.wait_type(sysid, "COMMAND_ACK", 1.0, where=lambda m: m.command == command)
+            except AssertionError:
+                continue
+            return ack.result
+        raise AssertionError(f"no COMMAND_ACK for command {command} after {attempts} attempts")
 
 
 @contextmanager
@@ -379,35 +385,40 @@ def test_obstacle_distance_on_the_companion_link_matches_the_walls(port_block):
 
 
 def test_offboard_position_setpoints_move_the_vehicle(port_block):
-    with sitl_and_gcs(port_block, params=(("MIS_TAKEOFF_ALT", 8.0),)) as (process, gcs, _):
+    """PX4's rule (setpoints streaming before the switch) is in sim time: at 10x a companion must
+    stream faster than 20 Hz wall, so the setpoints go out from a thread every 5 ms."""
+    with sitl_and_gcs(port_block, speedup=10.0, params=(("MIS_TAKEOFF_ALT", 8.0),)) as (process, gcs, _):
         gcs.wait_type(1, "HEARTBEAT")
         take_off(gcs, 1, 8.0)
-        mask = 0b0000_1101_1111_1000  # position only (velocity, acceleration, yaw rate ignored)
+        mask = 0b0000_1101_1111_1000  # position only (velocity, acceleration, yaw, yaw rate ignored)
         target = (10.0, 5.0, -8.0)  # local NED: 10 m north, 5 m east of home, 8 m up
-        for _ in range(10):
-            gcs.send(
-                1,
-                gcs.mav.set_position_target_local_ned_encode(
-                    0, 1, 1, 1, mask, *target, 0, 0, 0, 0, 0, 0, 0, 0
-                ),
+        companion = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)  # its own encoder
+        setpoint = companion.set_position_target_local_ned_encode(
+            0, 1, 1, 1, mask, *target, 0, 0, 0, 0, 0, 0, 0, 0
+        )
+        data = setpoint.pack(companion)
+        streaming = threading.Event()
+        streaming.set()
+
+        def stream() -> None:
+            while streaming.is_set():
+                gcs.send_raw(1, data)
+                time.sleep(0.005)
+
+        streamer = threading.Thread(target=stream, daemon=True)
+        streamer.start()
+        try:
+            time.sleep(0.1)
+            assert (
+                gcs.command(1, mavlink.MAV_CMD_DO_SET_MODE, 1, 6, 0) == mavlink.MAV_RESULT_ACCEPTED
+            )  # OFFBOARD
+            local = gcs.wait_type(
+                1, "LOCAL_POSITION_NED", 8, where=lambda m: math.dist((m.x, m.y, m.z), target) < 1.0
             )
-            time.sleep(0.02)
-        result = gcs.command(1, mavlink.MAV_CMD_DO_SET_MODE, 1, 6, 0)  # PX4 OFFBOARD
-        assert result == mavlink.MAV_RESULT_ACCEPTED
-        deadline = time.monotonic() + 8
-        local = None
-        while time.monotonic() < deadline:
-            gcs.send(
-                1,
-                gcs.mav.set_position_target_local_ned_encode(
-                    0, 1, 1, 1, mask, *target, 0, 0, 0, 0, 0, 0, 0, 0
-                ),
-            )
-            local = gcs.latest.get((1, "LOCAL_POSITION_NED"))
-            if local and math.dist((local.x, local.y, local.z), target) < 1.0:
-                break
-            gcs.poll(0.02)
-        assert local is not None and math.dist((local.x, local.y, local.z), target) < 1.0
+        finally:
+            streaming.clear()
+            streamer.join(timeout=2)
+        assert math.dist((local.x, local.y, local.z), target) < 1.0
         assert process.slots[0].autopilot.mode.name == "OFFBOARD"
 
 
@@ -484,6 +495,8 @@ def test_a_vehicle_flown_into_a_wall_crashes_alone(port_block):
         assert landed.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
         wreck = process.truth()[0].position_ned_m
         assert 117.0 < wreck[1] < 125.5  # stopped at the wall, not through it
+        still = gcs.wait_type(1, "GLOBAL_POSITION_INT", 3)
+        assert (still.vx, still.vy, still.vz) == (0, 0, 0)  # a wreck does not move
         assert process.slots[0].crashed and not process.slots[1].crashed
         assert process.slots[1].autopilot.armed and process.truth()[1].position_ned_m[2] < -8.0  # flies on
         result = gcs.command(1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, nan)
