@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numba
@@ -48,6 +49,15 @@ class Frontier:
     distance_m: float
     gain_cells: float
     unclaimed_gain_cells: float
+
+
+class FrontierPiece(NamedTuple):
+    """A piece of a frontier region before gains are counted: ``size_cells`` cells around ``centroid_rc``."""
+
+    region: int
+    size_cells: int
+    centroid_rc: tuple[float, float]
+    goal_rc: tuple[int, int]
 
 
 def frontier_mask(states: np.ndarray) -> np.ndarray:
@@ -130,11 +140,11 @@ def frontier_pieces(
     spec: GridSpec,
     field: CostField,
     piece_width_m: float | None,
-) -> list[tuple[int, int, tuple[float, float], tuple[int, int]]]:
-    """Group frontier cells into pieces and pick each piece's goal.
+) -> list[FrontierPiece]:
+    """Group frontier cells into pieces and pick each piece's goal (its reachable cell nearest the centroid).
 
-    Returns ``(region, size_cells, centroid_rc, goal_rc)`` per piece that has a reachable cell,
-    in piece order. ``piece_width_m=None`` keeps regions whole.
+    One ``FrontierPiece`` per piece that has a reachable cell, in piece order. ``piece_width_m``
+    [m] is the side of the square bins regions are cut by; ``None`` keeps regions whole.
     """
     mask = frontier_mask(states)
     count, labels, _, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
@@ -163,7 +173,7 @@ def frontier_pieces(
             continue
         p = piece[cell]
         pieces.append(
-            (
+            FrontierPiece(
                 int(region[cell]),
                 int(sizes[p]),
                 (float(centroid_r[p]), float(centroid_c[p])),
@@ -191,22 +201,23 @@ def detect_frontiers(
     pieces = frontier_pieces(states, spec, field, piece_width_m)
     if not pieces:
         return []
-    goals = np.array([goal for _, _, _, goal in pieces], dtype=np.int64)
+    goals = np.array([piece.goal_rc for piece in pieces], dtype=np.int64)
     gains, unclaimed = expected_gain(states, goals, spec, sensor_range_m, weight, line_of_sight)
     start_r, start_c = field.start_rc
     frontiers = []
-    for (region, size, centroid, goal), gain, free_gain in zip(pieces, gains, unclaimed, strict=True):
+    for piece, gain, unclaimed_gain in zip(pieces, gains, unclaimed, strict=True):
+        goal = piece.goal_rc
         frontiers.append(
             Frontier(
-                region=region,
-                size_cells=size,
-                centroid_rc=centroid,
+                region=piece.region,
+                size_cells=piece.size_cells,
+                centroid_rc=piece.centroid_rc,
                 goal_rc=goal,
                 goal_xy_m=tuple(float(v) for v in spec.xy_of_cell(*goal)),
                 path_cost_m=float(field.cost_m[goal]),
                 distance_m=math.hypot(goal[0] - start_r, goal[1] - start_c) * spec.resolution_m,
                 gain_cells=float(gain),
-                unclaimed_gain_cells=float(free_gain),
+                unclaimed_gain_cells=float(unclaimed_gain),
             )
         )
     return frontiers

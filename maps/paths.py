@@ -22,10 +22,16 @@ import numpy as np
 
 from maps.grid import CellState, GridSpec
 
+_NO_COST = np.zeros((0, 0))  # ``_segment`` without cost factors: a clearance check only
+
 
 @numba.njit(cache=True)
 def _segment(blocked, cost, r0, c0, r1, c1):
-    """Walk the segment's supercover: ``(clear, mean cost factor)`` over the cells after the first."""
+    """Walk the segment's supercover: ``(clear, mean cost factor)`` over the cells after the first.
+
+    ``cost`` may be an empty ``(0, 0)`` array when only ``clear`` is wanted (the mean is then 0).
+    """
+    with_cost = cost.size > 0
     nr = abs(r1 - r0)
     nc = abs(c1 - c0)
     sr = 1 if r1 > r0 else -1
@@ -41,7 +47,8 @@ def _segment(blocked, cost, r0, c0, r1, c1):
         if decision == 0:
             if blocked[r + sr, c] or blocked[r, c + sc]:
                 return False, 0.0
-            total += 0.5 * (cost[r + sr, c] + cost[r, c + sc])
+            if with_cost:
+                total += 0.5 * (cost[r + sr, c] + cost[r, c + sc])
             count += 1
             r += sr
             c += sc
@@ -55,7 +62,8 @@ def _segment(blocked, cost, r0, c0, r1, c1):
             ir += 1
         if blocked[r, c]:
             return False, 0.0
-        total += cost[r, c]
+        if with_cost:
+            total += cost[r, c]
         count += 1
     if count == 0:
         return True, 0.0
@@ -102,8 +110,7 @@ def blocked_cells(cost: np.ndarray, states: np.ndarray) -> np.ndarray:
 
 def line_of_sight(blocked: np.ndarray, a_rc: tuple[int, int], b_rc: tuple[int, int]) -> bool:
     """True when the centre-to-centre segment ``a_rc`` → ``b_rc`` touches no blocked cell past ``a_rc``."""
-    ones = np.ones(blocked.shape)
-    clear, _ = _segment(np.ascontiguousarray(blocked), ones, a_rc[0], a_rc[1], b_rc[0], b_rc[1])
+    clear, _ = _segment(np.ascontiguousarray(blocked), _NO_COST, a_rc[0], a_rc[1], b_rc[0], b_rc[1])
     return bool(clear)
 
 

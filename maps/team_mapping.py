@@ -70,7 +70,8 @@ class MappingParams:
     ``estimation_factor``: the thesis' over/under-estimation of the claim radius (thesis filter).
     ``piece_width_m``: frontier piece width, ``None`` = the sensor range; ``whole_regions`` keeps
     regions unsplit as the thesis does. ``escape_cost``: cost factor to leave a safety margin the
-    vehicle is already in.
+    vehicle is already in. ``path_tolerance``: the share of extra path cost a waypoint shortcut may
+    add (``maps.paths.simplify_path``). ``lease_ms``: how long an announced claim holds [sim ms].
     """
 
     selection: Selection = Selection.UTILITY

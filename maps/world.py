@@ -181,7 +181,15 @@ class World:
         grey = _read_only(grey.copy())
         terrain = _read_only(TERRAIN_OF_GREY[grey])
         ground, top = _heights(grey, terrain, float(height_per_level_m), float(building_height_m))
-        world = cls(
+        col, row = base
+        if top[row, col] >= flight_altitude_m:
+            raise WorldError(
+                f"{source}: key 'base': {list(base)} lies inside an obstacle "
+                f"(top {float(top[row, col]):.1f} m >= flight_altitude_m {float(flight_altitude_m):g})"
+            )
+        spec = GridSpec(rows, cols, float(cell_size_m))
+        listed = tuple(_enemy_at(spec, c, r, from_heightmap=False) for c, r in enemies_px)
+        return cls(
             name=name,
             path=path if path is not None else Path("<arrays>"),
             cell_size_m=float(cell_size_m),
@@ -194,20 +202,8 @@ class World:
             terrain=terrain,
             ground_height_m=ground,
             top_height_m=top,
-            enemies=(),
+            enemies=_sam_sites_of(terrain, spec) + listed,
         )
-        col, row = base
-        if world.ground_truth_occupied[row, col]:
-            raise WorldError(
-                f"{source}: key 'base': {list(base)} lies inside an obstacle "
-                f"(top {float(top[row, col]):.1f} m >= flight_altitude_m {world.flight_altitude_m:g})"
-            )
-        enemies = _sam_sites_of(world) + tuple(
-            Enemy(EnemyKind.SAM_SITE, c, r, *world.xy_of_pixel(c, r), from_heightmap=False)
-            for c, r in enemies_px
-        )
-        object.__setattr__(world, "enemies", enemies)
-        return world
 
     @property
     def rows(self) -> int:
@@ -479,17 +475,21 @@ def _heights(
     return _read_only(ground), _read_only(top.astype(np.float32))
 
 
-def _sam_sites_of(world: World) -> tuple[Enemy, ...]:
+def _enemy_at(spec: GridSpec, col: int, row: int, from_heightmap: bool) -> Enemy:
+    x_m, y_m = spec.xy_of_cell(row, col)
+    return Enemy(EnemyKind.SAM_SITE, col, row, float(x_m), float(y_m), from_heightmap=from_heightmap)
+
+
+def _sam_sites_of(terrain: np.ndarray, spec: GridSpec) -> tuple[Enemy, ...]:
     """One SAM site per 8-connected blob of grey 0-10, at the blob's pixel nearest its centroid."""
-    mask = (world.terrain == TerrainType.SAM_SITE).astype(np.uint8)
+    mask = (terrain == TerrainType.SAM_SITE).astype(np.uint8)
     count, labels, _, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
     sites = []
     for label in range(1, count):
         rows, cols = np.nonzero(labels == label)
         cx, cy = centroids[label]
         nearest = int(np.argmin((cols - cx) ** 2 + (rows - cy) ** 2))
-        col, row = int(cols[nearest]), int(rows[nearest])
-        sites.append(Enemy(EnemyKind.SAM_SITE, col, row, *world.xy_of_pixel(col, row), from_heightmap=True))
+        sites.append(_enemy_at(spec, int(cols[nearest]), int(rows[nearest]), from_heightmap=True))
     return tuple(sites)
 
 
