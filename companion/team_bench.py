@@ -10,8 +10,10 @@ echo process (agent 2, this module with ``--echo``). Both agents use the real
 - ``tiles_per_s`` / ``tiles_lost``: agent 1 puts ``--tiles`` tiles of ``--tile-bytes`` of
   incompressible content (so the codec writes them raw at that size), agent 2 applies them;
   throughput is tiles ÷ (last applied − first put), on the shared monotonic clock of the
-  machine; lost = put − received. Tiles go reliable with ``CongestionControl.BLOCK``: the
-  publisher waits for room in its queue instead of dropping, so none may be lost.
+  machine; lost = put − received. Agent 2 counts every tile it ever received: agent 1 serves
+  none before the tile phase, so the count needs no hand-over between the phases. Tiles go
+  reliable with ``CongestionControl.BLOCK``: the publisher waits for room in its queue instead
+  of dropping, so none may be lost.
 
 Prints one JSON object. Figures on a loaded machine are pessimistic.
 """
@@ -40,7 +42,8 @@ TILES_PER_SIDE = 20
 SPEC = GridSpec(rows=TILE_CELLS * TILES_PER_SIDE, cols=TILE_CELLS * TILES_PER_SIDE, resolution_m=5.0)
 SENDER, ECHO = 1, 2
 LONG_LEASE_MS = 10**12
-ECHO_TIMEOUT_S = 5.0
+ECHO_TIMEOUT_S = 5.0  # longest wait for one round trip
+ECHO_IDLE_S = 3.0  # the echo reports once no tile arrived for this long
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -87,13 +90,16 @@ def run_echo(endpoint: str, tile_cells: int, expect_tiles: int) -> None:
                 if allocation.goal_xy_m == (0.0, 0.0):
                     break  # the round-trip phase is over
                 link.publish_state(_state(ECHO, answered))
-        first = link.traffic()["map"]["rx_msgs"]
-        last_at, idle_since = time.monotonic(), time.monotonic()
-        while link.traffic()["map"]["rx_msgs"] - first < expect_tiles and time.monotonic() - idle_since < 3.0:
+        last_at = idle_since = time.monotonic()
+        while _tiles_received(link) < expect_tiles and time.monotonic() - idle_since < ECHO_IDLE_S:
             if link.poll(0, timeout_s=0.2).handled:
                 last_at = idle_since = time.monotonic()
-        received = link.traffic()["map"]["rx_msgs"] - first
+        received = _tiles_received(link)
         print(json.dumps({"received": received, "last_at": last_at, "drops": link.drops()}), flush=True)
+
+
+def _tiles_received(link: TeamLink) -> int:
+    return link.traffic()["map"]["rx_msgs"]
 
 
 def _free_tcp_port() -> int:
@@ -102,14 +108,17 @@ def _free_tcp_port() -> int:
         return sock.getsockname()[1]
 
 
-def run_bench(roundtrips: int, tiles: int, tile_bytes: int) -> dict:
+def run_bench(roundtrips: int, tiles: int, tile_bytes: int) -> dict[str, object]:
+    """Start the router and the echo, time the round trips, then the tiles; returns the figures."""
     tile_cells = math.isqrt(tile_bytes)
     endpoint = f"tcp/127.0.0.1:{_free_tcp_port()}"
     router = subprocess.Popen([sys.executable, "-m", "companion.router", "--listen", endpoint],
                               stdout=subprocess.PIPE, text=True)
     echo = None
     try:
-        router.stdout.readline()
+        ready = router.stdout.readline()
+        if not ready.startswith("skyscout router listening"):
+            raise RuntimeError(f"the router did not start on {endpoint}: {ready!r}")
         echo = subprocess.Popen(
             [sys.executable, "-m", "companion.team_bench", "--echo", endpoint, "--expect", str(tiles),
              "--tile-bytes", str(tile_bytes)], stdout=subprocess.PIPE, text=True,
@@ -132,7 +141,6 @@ def run_bench(roundtrips: int, tiles: int, tile_bytes: int) -> dict:
             link.publish_intent(
                 protocol.Intent(SENDER, roundtrips + 1, (0.0, 0.0), 10.0, LONG_LEASE_MS, 100.0)
             )
-            time.sleep(0.2)  # let the echo leave its round-trip loop
             first_at = time.monotonic()
             link.put_tiles(publications)
             put_s = time.monotonic() - first_at
