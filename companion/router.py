@@ -14,6 +14,7 @@ import argparse
 import signal
 import sys
 import threading
+from collections.abc import Callable
 
 import zenoh
 
@@ -30,7 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def run(settings: zenoh_config.ZenohSettings, stop: threading.Event, announce=print) -> None:
+def run(
+    settings: zenoh_config.ZenohSettings, stop: threading.Event, announce: Callable[[str], None] = print
+) -> None:
     """Host a router with ``settings`` until ``stop`` is set; ``announce`` gets the ready line."""
     with zenoh.open(settings.to_config()) as session:
         announce(f"skyscout router listening on {' '.join(settings.listen)} (zid {session.info.zid()})")

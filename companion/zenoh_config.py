@@ -37,6 +37,8 @@ class ZenohConfigError(ValueError):
 
 
 class ZenohMode(StrEnum):
+    """Zenoh's session modes: a router relays, a peer meshes with others, a client needs a router."""
+
     ROUTER = "router"
     PEER = "peer"
     CLIENT = "client"
@@ -83,7 +85,7 @@ class ZenohSettings:
         if not isinstance(self.lease_ms, int) or not 100 <= self.lease_ms <= 600_000:
             raise ZenohConfigError(f"lease_ms: {self.lease_ms!r} outside [100, 600000]")
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, object]:
         """JSON-able fields, to hand the settings to a child process; ``ZenohSettings(**d)`` inverts it."""
         return {"mode": self.mode.value, "connect": list(self.connect), "listen": list(self.listen),
                 "multicast_scouting": self.multicast_scouting, "lease_ms": self.lease_ms}
