@@ -54,6 +54,7 @@ log = logging.getLogger(__name__)
 SPAWN_SPACING_M = 5.0  # vehicles start on a grid this far apart around the base
 FENCE_CEILING_ABOVE_FLIGHT_M = 100.0  # geofence ceiling = flight altitude + this
 SLOW_REPORT_WALL_S = 30.0  # STATUSTEXT about running slow at most this often
+OFFBOARD_LOSS_WALL_S = 0.25  # COM_OF_LOSS_T default: at least this much wall time (see _speedup_defaults)
 
 
 @dataclass(frozen=True)
@@ -177,6 +178,18 @@ class WorldProcess:
                 return points
         raise ValueError(f"world {self.world.name}: no room for {count} vehicles around the base")
 
+    def _speedup_defaults(self) -> dict[str, float]:
+        """Parameter defaults that depend on the speed-up (an explicit ``--param`` wins).
+
+        The offboard-loss timeout COM_OF_LOSS_T is sim seconds, but clients stream setpoints on
+        wall time (MAVSDK's Offboard plugin at 20 Hz): at 20x its setpoints arrive 1 s of sim time
+        apart and PX4's 1 s default would fire the failsafe while the client is fine. So the
+        timeout is at least ``OFFBOARD_LOSS_WALL_S`` of wall time.
+        """
+        if not math.isfinite(self.config.speedup):
+            return {}
+        return {"COM_OF_LOSS_T": min(max(1.0, OFFBOARD_LOSS_WALL_S * self.config.speedup), 60.0)}
+
     def _fence(self) -> FenceBox:
         world = self.world
         return FenceBox(
@@ -189,7 +202,7 @@ class WorldProcess:
 
     def _make_slot(self, index: int, start_ned_m: Vec3) -> VehicleSlot:
         config = self.config
-        params = ParamSet(dict(config.params))
+        params = ParamSet({**self._speedup_defaults(), **dict(config.params)})
         vehicle = SimVehicle(
             self.world.origin, start_ned_m, 0.0, -start_ned_m[2], config.physics_hz, config.control_hz
         )

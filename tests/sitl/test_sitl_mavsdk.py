@@ -18,8 +18,11 @@ import pytest
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission import MissionAsync
+from mavsdk.asyncio.plugins.offboard import OffboardAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.plugins.mission import MissionItem, MissionPlan
+from mavsdk.plugins.offboard import PositionNedYaw
+from mavsdk.plugins.telemetry import FlightMode
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(120)]
 
@@ -170,3 +173,44 @@ def test_mavsdk_flies_a_mission_end_to_end(port_block):
     north_m = (end.latitude_deg - home.latitude_deg) * 111_000.0
     east_m = (end.longitude_deg - home.longitude_deg) * 111_000.0 * math.cos(math.radians(home.latitude_deg))
     assert math.hypot(north_m, east_m) < 3.0, "RTL should land near home"
+
+
+async def fly_offboard(port: int) -> tuple[object, object]:
+    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        await mavsdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        system = await mavsdk.first_autopilot(timeout_s=15.0)
+        assert system is not None
+        telemetry, action, offboard = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
+        await wait_for(_healthy(telemetry), 10, "health all ok")
+        await action.set_takeoff_altitude(8.0)
+        await action.arm()
+        await action.takeoff()
+        await wait_for(lambda: _above(telemetry, 7.0), 20, "takeoff")
+        await offboard.set_position_ned(
+            PositionNedYaw(10.0, 5.0, -8.0, 0.0)
+        )  # MAVSDK streams it at 20 Hz wall
+        await offboard.start()
+
+        async def arrived():
+            ned = (await telemetry.position_velocity_ned()).position
+            return math.dist((ned.north_m, ned.east_m, ned.down_m), (10.0, 5.0, -8.0)) < 1.0
+
+        await wait_for(arrived, 15, "the offboard target")
+        await asyncio.sleep(1.0)  # 20 s of sim time on a wall-time stream: no loss failsafe
+        mode = await telemetry.flight_mode()
+        await offboard.stop()
+        return mode, await telemetry.in_air()
+    finally:
+        mavsdk.destroy()
+
+
+def test_mavsdk_offboard_position_control_at_speedup(port_block):
+    companion_port, gcs_port = port_block(1), port_block(1)
+    process = start_sitl(companion_port, gcs_port)
+    try:
+        mode, in_air = asyncio.run(fly_offboard(companion_port))
+    finally:
+        code, stderr = stop_sitl(process)
+    assert code == 0, stderr
+    assert mode == FlightMode.OFFBOARD and in_air
