@@ -41,6 +41,7 @@ from companion.cxbr.facts import (
     Value,
 )
 from companion.cxbr.mission import Mission, Outcome
+from companion.cxbr.sentinel import Sentinel
 from companion.cxbr.trace import EventKind, Trace, TraceEvent
 
 Clock = Callable[[], float]
@@ -188,7 +189,7 @@ class Agent:
         else:
             if not self._chain:
                 top = self.mission.contexts
-                self._enter(top.contexts[top.default], "", "default", view, emitted)
+                self._enter(top.contexts[top.default], "", None, view, emitted)
             else:
                 self._switch(view, emitted)
             self._step(view, emitted)
@@ -218,31 +219,39 @@ class Agent:
             if found is not None:
                 target, sentinel = found
                 self._exit_from(level, view, emitted)
-                self._enter(target, active.name, sentinel.name, view, emitted)
+                self._enter(target, active.name, sentinel, view, emitted)
                 return
             if active.sub_contexts is None:
                 return
             level_set = active.sub_contexts
 
     def _enter(
-        self, context: Context, source: str, sentinel: str, view: View, emitted: list[Emitted]
+        self,
+        context: Context,
+        origin: str,
+        cause: Sentinel | None,
+        view: View,
+        emitted: list[Emitted],
     ) -> None:
-        """Make ``context`` active at the next level, then its default sub-contexts, all the way down."""
+        """Make ``context`` active at the next level, then its default sub-contexts, all the way down.
+
+        ``origin`` is the context switched away from ("" on entry) and ``cause`` the sentinel that
+        fired (None when ``context`` is entered as its level's default).
+        """
         while True:
-            level = len(self._chain)
             self._chain.append(context)
             self._entered_s.append(view.now_s)
             self._record(
-                EventKind.SWITCH, level=level, **{"from": source, "to": context.name}, sentinel=sentinel
+                EventKind.SWITCH,
+                level=len(self._chain) - 1,
+                **{"from": origin, "to": context.name},
+                sentinel=cause.name if cause is not None else "default",
+                condition=cause.source if cause is not None else "",
             )
             emitted.extend((context.name, command) for command in context.on_enter(view))
             if context.sub_contexts is None:
                 break
-            context, source, sentinel = (
-                context.sub_contexts.contexts[context.sub_contexts.default],
-                "",
-                "default",
-            )
+            context, origin, cause = context.sub_contexts.contexts[context.sub_contexts.default], "", None
         self._publish_chain()
 
     def _exit_from(self, level: int, view: View, emitted: list[Emitted]) -> None:

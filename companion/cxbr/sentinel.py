@@ -26,7 +26,10 @@ Predicate = Callable[[Facts], object]
 
 @dataclass(frozen=True)
 class Sentinel:
-    """A named activation rule; ``source`` is what the trace shows (the expression or the rule's fact)."""
+    """A named activation rule; ``source`` is its condition as text (the expression, or the inferred fact).
+
+    The trace shows ``source`` as a switch's ``condition``, so a log says why, not only which rule.
+    """
 
     name: str
     predicate: Predicate

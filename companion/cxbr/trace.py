@@ -23,7 +23,7 @@ from typing import Any
 class EventKind(enum.Enum):
     """What happened."""
 
-    SWITCH = "switch"  # a context became active at some level (detail: level, from, to, sentinel)
+    SWITCH = "switch"  # a context became active (detail: level, from, to, sentinel, condition)
     RULE_FIRED = "rule"  # the inference engine fired a rule (detail: rule)
     FACT_INFERRED = "fact"  # a conclusion appeared, changed or was withdrawn (detail: fact, value)
     COMMAND = "command"  # a context emitted a command (detail: context, command, fields)

@@ -90,7 +90,7 @@ def test_a_firing_sentinel_switches_exits_enters_and_steps_in_one_tick():
     agent.update_facts({"go_b": True})
     assert words(agent.tick()) == ["exit:A", "enter:B", "B"]
     switch = [e for e in agent.trace.events() if e.kind is EventKind.SWITCH][-1]
-    assert switch.detail == {"level": 0, "from": "A", "to": "B", "sentinel": "go_b_set"}
+    assert switch.detail == {"level": 0, "from": "A", "to": "B", "sentinel": "go_b_set", "condition": ""}
     assert switch.time_s == 1.0
 
 

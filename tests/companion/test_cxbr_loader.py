@@ -12,6 +12,7 @@ from companion.cxbr.commands import Command
 from companion.cxbr.context import Context, View
 from companion.cxbr.errors import MissionFileError
 from companion.cxbr.loader import Registry, load_mission
+from companion.cxbr.trace import EventKind
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,8 @@ def test_a_mission_file_loads_and_runs_without_code_changes(tmp_path):
     agent.update_facts({"battery": 0.5})
     assert agent.tick() == (Beep(880.0),)  # the sub-context's parameter came from $high_hz
     assert agent.active == ("Patrol", "Right")
+    switch = [e for e in agent.trace.events() if e.kind is EventKind.SWITCH][-1]
+    assert (switch.detail["sentinel"], switch.detail["condition"]) == ("far", "battery < 0.9")
     agent.update_facts({"battery": 0.1})
     agent.tick()
     agent.tick()
