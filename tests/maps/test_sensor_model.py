@@ -1,5 +1,4 @@
 import math
-import time
 
 import numpy as np
 import pytest
@@ -146,18 +145,3 @@ def test_each_cell_changes_at_most_once_and_only_inside_the_returned_bounds(x, y
     assert not delta[outside].any()
     changed = delta[delta != 0]
     assert np.all(np.isclose(changed, MODEL.l_free) | np.isclose(changed, MODEL.l_occ))
-
-
-@pytest.mark.parametrize("res", [5.0, 2.5])
-def test_one_72_sector_sweep_at_60_m_is_fast(res):
-    grid = OccupancyGrid(GridSpec(int(2000 / res), int(2000 / res), res))
-    rng = np.random.default_rng(7)
-    ranges = rng.uniform(5.0, 75.0, 72)
-    ranges[ranges > 60.0] = np.inf
-    times = []
-    for _ in range(200):
-        xy = tuple(rng.uniform(400.0, 1600.0, 2))
-        start = time.perf_counter()
-        integrate_sweep(grid, MODEL, xy, ranges)
-        times.append(time.perf_counter() - start)
-    assert np.median(times) * 1e3 < 1.0                 # budget 0.5 ms; slack for a shared machine

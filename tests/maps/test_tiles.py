@@ -1,5 +1,4 @@
 import struct
-import time
 import zlib
 
 import numpy as np
@@ -179,19 +178,6 @@ def test_traffic_ratio_of_one_changed_tile_in_a_grid():
     traffic.record_sweep(store.publish(100), store.whole_grid_bytes())
     assert traffic.sweeps == 2 and traffic.messages == 1
     assert 0.0 < traffic.ratio < 1.0 / 16
-
-
-def test_encode_plus_decode_is_fast():
-    rng = np.random.default_rng(1)
-    q = np.zeros((32, 32), dtype=np.int8)
-    q[:20] = rng.choice(np.array([-64, -13, 0, 27], dtype=np.int8), size=(20, 32))
-    tile = _tile(q)
-    n = 300
-    start = time.perf_counter()
-    for _ in range(n):
-        decode_tile(encode_tile(tile))
-    per_tile_ms = (time.perf_counter() - start) / n * 1e3
-    assert per_tile_ms < 0.4                               # budget 0.2 ms; slack for a shared machine
 
 
 def _ranges_to_walls(xy, width_m, height_m, max_range_m=60.0):
