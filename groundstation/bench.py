@@ -186,6 +186,12 @@ class SyntheticTeam:
             takeoff_time_ms=0,
         )
 
+    def inbox(self, index: int, sim_time_ms: int) -> list:
+        """The FIPA messages agent ``index`` received since the last call (polls its link)."""
+        link = self._agents[index].link
+        link.poll(sim_time_ms)
+        return link.take_messages()
+
     def publish_state(self, index: int, state: AgentState) -> None:
         self._agents[index].link.publish_state(state)
 

@@ -138,8 +138,9 @@ def _source_label(config: GcsConfig, recording: Recording | None) -> str:
     )
 
 
-def run(config: GcsConfig, out=sys.stdout) -> int:
-    """Run the ground station as ``config`` says; returns the exit code."""
+def run(config: GcsConfig, out=None) -> int:
+    """Run the ground station as ``config`` says (``--once`` prints to ``out``, stdout by default)."""
+    out = out or sys.stdout
     with open_station(config) as (station, replayer):
         if config.once:
             deadline = time.monotonic() + config.wait_s

@@ -85,6 +85,10 @@ class StripPane(Widget):
         self._strips = [Strip(list(line.render(console, end=""))) for line in text.split("\n")]
         self.refresh()
 
+    def plain(self) -> str:
+        """What the pane shows now, as plain text (tests, screenshots)."""
+        return "\n".join(strip.text for strip in self._strips)
+
     def render_line(self, y: int) -> Strip:
         return self._strips[y] if y < len(self._strips) else Strip.blank(self.size.width)
 

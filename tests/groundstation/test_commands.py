@@ -14,8 +14,12 @@ from maps.grid import GridSpec
 def station_with(agents: int = 3, replay: bool = False) -> Station:
     picture = TeamPicture(GridSpec(20, 30, 2.0))
     for agent in range(agents):
-        picture.apply_report(AgentReport(agent, 1000, 5.0 * agent, 4.0, 20.0, (1.0, 0.0, 0.0), "AUTO_MISSION",
-                                         "Explore", 1.0, 0.9, 1.0), 0.0)
+        picture.apply_report(
+            AgentReport(
+                agent, 1000, 5.0 * agent, 4.0, 20.0, (1.0, 0.0, 0.0), "AUTO_MISSION", "Explore", 1.0, 0.9, 1.0
+            ),
+            0.0,
+        )
     return Station(picture, replay=replay)
 
 

@@ -23,11 +23,18 @@ from maps.grid import CellState, GridSpec
 SPEC = GridSpec(40, 60, 5.0)
 
 
-def report(agent: int, t_ms: int, x: float, y: float, context: str = "Explore",
-           health: float = 1.0,
-           battery: float = 0.9) -> AgentReport:
-    return AgentReport(agent, t_ms, x, y, 30.0, (3.0, 4.0, 0.0), "AUTO_MISSION", context, 1.0, battery,
-                       health)
+def report(
+    agent: int,
+    t_ms: int,
+    x: float,
+    y: float,
+    context: str = "Explore",
+    health: float = 1.0,
+    battery: float = 0.9,
+) -> AgentReport:
+    return AgentReport(
+        agent, t_ms, x, y, 30.0, (3.0, 4.0, 0.0), "AUTO_MISSION", context, 1.0, battery, health
+    )
 
 
 def kinds(picture: TeamPicture) -> list[EventKind]:
@@ -38,8 +45,9 @@ def test_reports_and_telemetry_join_by_system_id():
     picture = TeamPicture(SPEC)
     picture.apply_report(report(0, 1000, 10.0, 10.0, "Mapping.GoToFrontier"), now_s=1.0)
     picture.apply_report(report(0, 1500, 13.0, 14.0, "Mapping.GoToFrontier"), now_s=1.5)
-    picture.apply_telemetry(Telemetry(1, 1.2, "QUADROTOR", "AUTO_MISSION", True, 31.0, 5.0, 90.0, 0.8,
-                                      "3D_FIX", 10))
+    picture.apply_telemetry(
+        Telemetry(1, 1.2, "QUADROTOR", "AUTO_MISSION", True, 31.0, 5.0, 90.0, 0.8, "3D_FIX", 10)
+    )
     picture.apply_goals({0: Goal(0, (100.0, 50.0), 30.0, 9000)}, now_s=1.5)
     (row,) = picture.rows(now_s=2.0)
     assert (row.sysid, row.agent_id, row.vehicle_type, row.armed) == (1, 0, "QUADROTOR", True)
