@@ -38,9 +38,19 @@ class Outbox:
         return False
 
 
+class CountingAgent(Agent):
+    """The mapping agent, counting its ticks (the mission emits nothing on most of them)."""
+
+    ticks = 0
+
+    def tick(self):
+        self.ticks += 1
+        return super().tick()
+
+
 def make(clock) -> tuple[AgentRunner, Outbox]:
     outbox = Outbox()
-    agent = Agent("uav7", load_mapping_mission().build(), clock.now_s)
+    agent = CountingAgent("uav7", load_mapping_mission().build(), clock.now_s)
     return AgentRunner(agent, clock, period_s=0.5, on_commands=outbox), outbox
 
 
@@ -113,9 +123,9 @@ def test_the_wall_clock_runner_keeps_its_period():
     runner, outbox = make(clock)
     runner.start()
     outbox.next()
-    threading.Event().wait(0.6)
+    threading.Event().wait(1.2)
     runner.stop()
-    assert 0.4 < runner.agent.facts["now_s"] < 1.5  # ticked at about 0.5 s and 1.0 s, not in a busy loop
+    assert 2 <= runner.agent.ticks <= 4  # at 0, 0.5 and 1.0 s (one may be late under load), not busy
 
 
 def test_bench_prints_json_with_tick_ms(capsys):

@@ -33,7 +33,7 @@ def test_router_process_relays_between_clients_and_stops_on_signal(tcp_port, sig
             received = []
             sub_session.declare_subscriber("skyscout/t/x", lambda s: (received.append(s.payload.to_bytes()),
                                                                      got.set()))
-            for _ in range(50):
+            for _ in range(250):  # up to 5 s for the subscription to reach the publisher
                 pub_session.put("skyscout/t/x", b"hello")
                 if got.wait(0.02):
                     break
