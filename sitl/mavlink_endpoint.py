@@ -369,8 +369,8 @@ class VehicleEndpoint:
                 self._dispatch(message, entry, address, wall_s)
 
     def _dispatch(self, msg: mavlink.MAVLink_message, entry: _Link, address: Address, wall_s: float) -> None:
-        if msg.get_srcSystem() == self.system_id:
-            self.counters.unhandled += 1  # our own packets looped back
+        if msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1:
+            self.counters.unhandled += 1  # our own packets looped back (a companion shares our system id)
             return
         entry.link.learn_peer(address)
         target_system = getattr(msg, "target_system", 0)

@@ -32,12 +32,12 @@ GCS_SYSID, GCS_COMPID = 255, 190
 class Gcs:
     """A bare pymavlink ground station on one UDP port: remembers where each system speaks from."""
 
-    def __init__(self, port: int, sysid: int = GCS_SYSID) -> None:
+    def __init__(self, port: int, sysid: int = GCS_SYSID, compid: int = GCS_COMPID) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)  # 20x telemetry on a busy machine
         self.sock.bind(("127.0.0.1", port))
         self.sock.settimeout(0.05)
-        self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=GCS_COMPID)
+        self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
         self.addresses: dict[int, tuple[str, int]] = {}
         self.latest: dict[tuple[int, str], object] = {}
@@ -364,7 +364,8 @@ def test_obstacle_distance_on_the_companion_link_matches_the_walls(port_block):
         gcs,
         companion_port,
     ):
-        companion = Gcs(companion_port, sysid=245)
+        # a companion computer shares its autopilot's system id (MAVSDK's COMPANION_COMPUTER does)
+        companion = Gcs(companion_port, sysid=1, compid=mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
         try:
             companion.wait_type(1, "HEARTBEAT")
             take_off(companion, 1, 10.0)
