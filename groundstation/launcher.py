@@ -341,7 +341,7 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
             group.start(name, _module_argv(
                 config, "companion", "--id", spec.id, "--mavlink", f"udpin://127.0.0.1:{port_base + spec.id}",
                 "--zenoh", endpoint, "--scenario", mission.scenario_path.resolve()))
-        gcs_attached = _start_gcs(config, group, endpoint, progress.stream)
+        gcs_attached = _start_gcs(config, mission, group, sitl, endpoint, progress.stream)
         progress.enabled = not gcs_attached
         _write_pids(mission.out, group)
         progress.note(f"skyscout run: {agents} agent(s) on {world.name} at {config.speedup:g}x, "
@@ -411,13 +411,22 @@ def _progress_line(sitl: SitlWatch, team: TeamWatch, world: World) -> str:
             f"crashes {len(sitl.crashes)}  {team.contexts()}")
 
 
-def _start_gcs(config: RunConfig, group: ProcessGroup, endpoint: str, stream: TextIO) -> bool:
-    """The ground station, attached to the terminal, when wanted, possible and installed."""
+def _start_gcs(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWatch, endpoint: str,
+               stream: TextIO) -> bool:
+    """The ground station, attached to the terminal, when wanted, possible and installed.
+
+    It watches the team on Zenoh and the autopilots on MAVLink through the SITL watch's relay.
+    """
     if not config.gcs or not (stream.isatty() and sys.stdin.isatty()):
         return False
     if importlib.util.find_spec("groundstation.gcs") is None:
         return False
-    group.start("gcs", _module_argv(config, "gcs", "--zenoh", endpoint), expected_exit=True, attached=True)
+    mavlink_port = free_udp_port_block(1)
+    sitl.relay_to = ("127.0.0.1", mavlink_port)
+    group.start("gcs", _module_argv(
+        config, "gcs", "--zenoh", endpoint, "--team", mission.scenario.team, "--scenario",
+        mission.scenario_path.resolve(), "--mavlink", f"udpin:127.0.0.1:{mavlink_port}"),
+        expected_exit=True, attached=True)
     return True
 
 

@@ -10,6 +10,13 @@ all would cost the launcher a noticeable share of a core. Rejected: reading the 
 crash lines (a log format is not an interface) and a new SITL "truth file" option (another
 package's command line, and no live clock).
 
+The SITL sends to one ground-station port, and the watch holds it. When the ground station runs
+too, the watch relays (``relay_to``): every datagram from a vehicle's address goes on to the
+ground station from a relay socket of that address's own, and what the ground station sends to
+that relay socket goes back to the vehicle from the watched port, so to the ground station each
+vehicle has its own address, as with a direct link, and to the vehicle the ground station is
+where it sends.
+
 ``TeamWatch`` is a read-only observer ``TeamLink``: it merges every agent's tiles into the team
 map the referee scores, records each agent's track from its states, and notes each agent's first
 take-off and first ``done`` in sim time, which define ``mapping_time_s``.
@@ -19,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import selectors
 import socket
 import threading
 import time
@@ -60,15 +68,19 @@ class ClockSample:
 
 
 class SitlWatch:
-    """A thread reading the SITL's ground-station port; see the module docstring.
+    """A thread reading the SITL's ground-station port (and relaying it); see the module docstring.
 
     ``open()`` binds ``127.0.0.1:0`` (``port`` then tells the SITL where to send), so the port
-    is ours before the SITL starts and nothing it says is lost.
+    is ours before the SITL starts and nothing it says is lost. ``relay_to`` may be set later,
+    once the ground station's port is known.
     """
 
-    def __init__(self, host: str = "127.0.0.1"):
+    def __init__(self, host: str = "127.0.0.1", relay_to: tuple[str, int] | None = None):
         self._host = host
+        self.relay_to = relay_to
         self._sock: socket.socket | None = None
+        self._relays: dict[tuple[str, int], socket.socket] = {}  # vehicle address -> its relay socket
+        self._selector = selectors.DefaultSelector()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._lock = threading.Lock()
@@ -81,7 +93,7 @@ class SitlWatch:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         self._sock.bind((self._host, 0))
-        self._sock.settimeout(RECEIVE_TIMEOUT_S)
+        self._selector.register(self._sock, selectors.EVENT_READ, None)
         self._thread = threading.Thread(target=self._receive_loop, name="sitl-watch", daemon=True)
         self._thread.start()
         return self
@@ -90,8 +102,10 @@ class SitlWatch:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
-        if self._sock is not None:
-            self._sock.close()
+        self._selector.close()
+        for sock in [*self._relays.values(), self._sock]:
+            if sock is not None:
+                sock.close()
 
     def __enter__(self) -> SitlWatch:
         return self.open()
@@ -139,19 +153,40 @@ class SitlWatch:
         parser = mavlink.MAVLink(None)
         while not self._stop.is_set():
             try:
-                data = self._sock.recv(2048)
-            except TimeoutError:
-                continue
-            except OSError:
+                ready = self._selector.select(RECEIVE_TIMEOUT_S)
+            except (OSError, ValueError):
                 return
-            if len(data) < 10 or data[0] != MAVLINK2_MAGIC:
-                continue
-            msg_id = data[7] | data[8] << 8 | data[9] << 16
-            if msg_id not in (MSG_ID_SYSTEM_TIME, MSG_ID_STATUSTEXT):
-                continue
-            with contextlib.suppress(mavlink.MAVError):
-                for message in parser.parse_buffer(data) or ():
-                    self._handle(message)
+            for key, _ in ready:
+                try:
+                    data, address = key.fileobj.recvfrom(2048)
+                except OSError:
+                    continue
+                if key.data is not None:  # the ground station, through a vehicle's relay socket
+                    self._sock.sendto(data, key.data)
+                    continue
+                self._relay(data, address)
+                self._inspect(parser, data)
+
+    def _relay(self, data: bytes, vehicle: tuple[str, int]) -> None:
+        if self.relay_to is None:
+            return
+        relay = self._relays.get(vehicle)
+        if relay is None:
+            relay = self._relays[vehicle] = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            relay.bind((self._host, 0))
+            self._selector.register(relay, selectors.EVENT_READ, vehicle)
+        with contextlib.suppress(OSError):  # the ground station is not listening (yet, or any more)
+            relay.sendto(data, self.relay_to)
+
+    def _inspect(self, parser, data: bytes) -> None:
+        if len(data) < 10 or data[0] != MAVLINK2_MAGIC:
+            return
+        msg_id = data[7] | data[8] << 8 | data[9] << 16
+        if msg_id not in (MSG_ID_SYSTEM_TIME, MSG_ID_STATUSTEXT):
+            return
+        with contextlib.suppress(mavlink.MAVError):
+            for message in parser.parse_buffer(data) or ():
+                self._handle(message)
 
     def _handle(self, message) -> None:
         sysid = message.get_srcSystem()

@@ -197,3 +197,34 @@ def test_sitl_watch_counts_each_crashed_vehicle_once():
             sock.sendto(packet, ("127.0.0.1", watch.port))
         wait_for(lambda: len(watch._texts) == 4, 5.0, "four STATUSTEXTs")
     assert watch.crashes == {3: "Crash detected: crashed into obstacle"}
+
+
+def test_sitl_watch_relays_a_ground_station_both_ways(tmp_path, port_block):
+    """A ground station behind the watch hears each vehicle and is answered by it (PARAM_REQUEST_READ)."""
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(0.5)
+    mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    with gcs, SitlWatch(relay_to=gcs.getsockname()) as watch, ProcessGroup(tmp_path) as group:
+        group.start("sitl", [PYTHON, "-m", "groundstation", "sitl", "--world", "small", "--vehicles", "2",
+                             "--speedup", "5", "--companion-port-base", str(port_block(2)),
+                             "--gcs-port", str(watch.port)])
+        vehicles: dict[int, tuple] = {}
+        answer = None
+        deadline = time.monotonic() + 60.0
+        while answer is None and time.monotonic() < deadline:
+            group.poll()
+            try:
+                data, address = gcs.recvfrom(2048)
+            except TimeoutError:
+                continue
+            for message in mav.parse_buffer(data) or ():
+                sysid = message.get_srcSystem()
+                vehicles.setdefault(sysid, address)
+                if message.get_type() == "PARAM_VALUE" and sysid == 2:
+                    answer = message
+            if 2 in vehicles:
+                gcs.sendto(mav.param_request_read_encode(2, 1, b"SIM_RANGE_M", -1).pack(mav), vehicles[2])
+    assert set(vehicles) == {1, 2} and vehicles[1] != vehicles[2]
+    assert answer is not None and answer.param_id == "SIM_RANGE_M" and answer.param_value == 60.0
+    assert watch.sim_s is not None
