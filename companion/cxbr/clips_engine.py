@@ -47,7 +47,6 @@ class ClipsEngine:
         self._chainer = BackwardChainer(self._rules)
         self._mirrored: dict[str, int] = {}  # input fact name -> index of its CLIPS fact
         self._inputs: frozenset[str] = frozenset()
-        self._snapshot = ""
         self._last_marker = 0  # index of the newest marker fact already reported
         self._conclusions: Mapping[str, Value] = {}
         if rules:
@@ -73,9 +72,8 @@ class ClipsEngine:
         self._rules = rules
         self._chainer = BackwardChainer(rules)
         self._inputs = rules.reads - rules.concludes
-        self._snapshot = _snapshot_function(sorted(rules.concludes)) if rules.rules else ""
-        if self._snapshot:
-            self._env.build(self._snapshot)
+        if rules.rules:  # (re)define the read-back function over every concluded name
+            self._env.build(_snapshot_function(sorted(rules.concludes)))
 
     def infer(self, facts: Facts, changed: Collection[str]) -> Inference:
         """Mirror the changed facts the rules read, run to quiescence, return the conclusions.

@@ -170,3 +170,13 @@ def test_string_and_symbol_values_match_the_same_way_in_both_directions():
     facts["light"] = "green"
     assert engine.infer(facts, ["light"]).conclusions == {}
     assert not engine.ask("(halt TRUE)", facts)
+
+
+def test_rules_loaded_in_two_parts_work_as_one_rule_base():
+    engine = ClipsEngine("(defrule hot (temp ?t) (test (> ?t 30)) => (assert (hot TRUE)))")
+    engine.load("(defrule alarm (hot TRUE) => (assert (alarm TRUE)))")
+    facts = {"temp": 35.0}
+    assert engine.infer(facts, facts.keys()).conclusions == {"hot": True, "alarm": True}
+    assert engine.ask("(alarm TRUE)", facts)
+    with pytest.raises(RuleSyntaxError, match="already loaded"):
+        engine.load("(defrule hot (temp ?t) => (assert (warm TRUE)))")
