@@ -206,17 +206,18 @@ def _check_inside(shape, cell_rc, start_rc, goal_rc) -> None:
         raise NoPathError(start_rc, goal_rc, f"cell {cell_rc} is outside the {shape[0]} × {shape[1]} grid")
 
 
-def _prepare(cost: np.ndarray) -> np.ndarray:
+def _prepare(cost: np.ndarray) -> tuple[np.ndarray, float]:
+    """A contiguous float64 copy-or-view of ``cost`` and its smallest finite factor (``inf`` if none)."""
     cost = np.ascontiguousarray(cost, dtype=np.float64)
-    finite = cost[np.isfinite(cost)]
-    if finite.size and finite.min() <= 0:
-        raise ValueError(f"cost factors must be positive, found {finite.min()}")
-    return cost
+    min_factor = float(np.min(cost, initial=np.inf, where=np.isfinite(cost)))
+    if min_factor <= 0:
+        raise ValueError(f"cost factors must be positive, found {min_factor}")
+    return cost, min_factor
 
 
 def cost_to_all(cost: np.ndarray, spec: GridSpec, start_rc: tuple[int, int]) -> CostField:
     """Dijkstra from ``start_rc``: the least path cost [m·factor] to every cell, and the tree of paths."""
-    cost = _prepare(cost)
+    cost, _ = _prepare(cost)
     _check_inside(cost.shape, start_rc, start_rc, start_rc)
     n = cost.size
     dist = np.full(n, np.inf)
@@ -233,14 +234,13 @@ def astar(
 
     Raises ``NoPathError`` when the goal is outside the grid, forbidden or cut off.
     """
-    cost = _prepare(cost)
+    cost, min_factor = _prepare(cost)
     _check_inside(cost.shape, start_rc, start_rc, goal_rc)
     _check_inside(cost.shape, goal_rc, start_rc, goal_rc)
     if not np.isfinite(cost[goal_rc]):
         raise NoPathError(start_rc, goal_rc, "goal cell is forbidden")
-    finite = cost[np.isfinite(cost)]
-    start_factor = cost[start_rc] if np.isfinite(cost[start_rc]) else 1.0
-    heuristic_factor = float(spec.resolution_m * min(finite.min(), start_factor))
+    start_factor = cost[start_rc] if np.isfinite(cost[start_rc]) else 1.0  # a forbidden start counts as 1
+    heuristic_factor = float(spec.resolution_m * min(min_factor, start_factor))
     n = cost.size
     dist = np.full(n, np.inf)
     parent = np.full(n, -1, dtype=np.int64)
