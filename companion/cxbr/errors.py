@@ -36,13 +36,17 @@ class MissingFact(CxbrError):
 
 
 class RuleSyntaxError(CxbrError):
-    """A rule is not valid in the CLIPS subset the engine accepts (see ``rules.py``)."""
+    """A rule is not valid in the CLIPS subset the engine accepts (see ``rules.py``).
 
-    def __init__(self, reason: str, rule: str = "", position: int = -1) -> None:
+    ``position`` is the character offset in the parsed text (of the bad token, or of the bad
+    rule's opening parenthesis), None when the error is not about one place in a text.
+    """
+
+    def __init__(self, reason: str, rule: str = "", position: int | None = None) -> None:
         parts = [reason]
         if rule:
             parts.append(f"in rule {rule!r}")
-        if position >= 0:
+        if position is not None:
             parts.append(f"at character {position}")
         super().__init__(" ".join(parts))
         self.reason = reason

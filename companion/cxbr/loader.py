@@ -39,7 +39,7 @@ from pathlib import Path
 import yaml
 
 from companion.cxbr.context import Context, ContextSet
-from companion.cxbr.errors import CxbrError, MissionFileError
+from companion.cxbr.errors import CxbrError, MissionFileError, RuleSyntaxError
 from companion.cxbr.facts import FACT_NAME, RESERVED_FACTS, FactError, Value, check_value
 from companion.cxbr.mission import Mission, Objective
 from companion.cxbr.rules import RuleBase, parse_rules
@@ -260,12 +260,11 @@ class _Reader:
         text = self.text(node, "rules")
         try:
             self.rules = parse_rules(text)
-        except CxbrError as exc:
-            position = getattr(exc, "position", -1)
+        except RuleSyntaxError as exc:
             line = node.start_mark.line + 1 + (1 if node.style in ("|", ">") else 0)
-            if position >= 0:
-                line += text[:position].count("\n")
-            element = f"rules.{exc.rule}" if getattr(exc, "rule", "") else "rules"
+            if exc.position is not None:
+                line += text[: exc.position].count("\n")
+            element = f"rules.{exc.rule}" if exc.rule else "rules"
             raise MissionFileError(self.path, line, element, str(exc)) from None
         return text
 

@@ -145,10 +145,18 @@ class RuleBase:
 
 
 def parse_rules(text: str) -> RuleBase:
-    """Parse every ``defrule`` in ``text``; raises :class:`RuleSyntaxError` on anything else."""
+    """Parse every ``defrule`` in ``text``; raises :class:`RuleSyntaxError` on anything else.
+
+    An error inside a rule carries the rule's position in ``text``, so a mission file can name its line.
+    """
     base = RuleBase(())
     for form, start, end in _forms(text):
-        base = base + RuleBase((_parse_rule(form, text[start:end], start),))
+        try:
+            base = base + RuleBase((_parse_rule(form, text[start:end], start),))
+        except RuleSyntaxError as exc:
+            if exc.position is not None:
+                raise
+            raise RuleSyntaxError(exc.reason, exc.rule, start) from None
     return base
 
 

@@ -190,3 +190,18 @@ def test_broken_yaml_and_missing_sections_are_reported_with_their_line(tmp_path)
         load_mission(write(tmp_path, "mission: x\ndefault: A\ncontexts: {A: {behaviour: quiet}}\n"), REGISTRY)
     with pytest.raises(MissionFileError, match=r"nowhere.yaml:0: file: cannot read it"):
         load_mission(tmp_path / "nowhere.yaml", REGISTRY)
+
+
+def test_a_bad_rule_after_good_ones_is_reported_at_its_own_line(tmp_path):
+    rules = (
+        "rules: |\n"
+        "  (defrule alarm-rule (alarm TRUE) => (assert (panic TRUE)))\n"
+        "  (defrule calm-rule (alarm FALSE)\n"
+        "      (assert (calm TRUE)))\n"
+    )
+    text = GOOD.replace("rules: |\n  (defrule alarm-rule (alarm TRUE) => (assert (panic TRUE)))\n", rules, 1)
+    assert text != GOOD
+    with pytest.raises(MissionFileError) as caught:
+        load_mission(write(tmp_path, text), REGISTRY)
+    assert (caught.value.line, caught.value.element) == (10, "rules.calm-rule")
+    assert "missing '=>'" in caught.value.reason
