@@ -49,6 +49,16 @@ def _param(text: str) -> tuple[str, float]:
     return name.strip(), float(value)
 
 
+def _sensor_params(args: argparse.Namespace) -> list[tuple[str, float]]:
+    """The sensor options are parameters (clients may change them too); ``--param`` still wins."""
+    options = (
+        ("SIM_RANGE_M", args.range_m),
+        ("SIM_RANGE_HZ", args.range_hz),
+        ("SIM_RANGE_NOISE", args.range_noise_m),
+    )
+    return [(name, value) for name, value in options if value is not None]
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="skyscout sitl",
@@ -76,6 +86,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--param", type=_param, action="append", default=[], help="NAME=VALUE for every vehicle"
+    )
+    parser.add_argument("--range-m", type=float, help="range sensor reach [m] (SIM_RANGE_M, default 60)")
+    parser.add_argument(
+        "--range-hz", type=float, help="range sweeps per sim second (SIM_RANGE_HZ, default 10)"
+    )
+    parser.add_argument(
+        "--range-noise-m", type=float, help="range noise std [m] (SIM_RANGE_NOISE, default 0)"
     )
     parser.add_argument("--log-level", default="INFO", help="logging level (stderr)")
     return parser
@@ -125,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
             gcs_local_port_base=args.gcs_local_port_base,
             physics_hz=args.physics_hz,
             gcs_obstacle_distance=args.gcs_obstacle_distance,
-            params=tuple(args.param),
+            params=tuple(_sensor_params(args)) + tuple(args.param),
         )
         return run(config)
     except (ValueError, WorldError, OSError) as error:

@@ -331,6 +331,33 @@ def test_message_intervals_and_requested_messages(port_block):
         ):
             assert version.capabilities & capability
         assert gcs.command(1, mavlink.MAV_CMD_REQUEST_MESSAGE, 397) == mavlink.MAV_RESULT_UNSUPPORTED
+        # COMMAND_INT carries the same commands (MAVSDK's goto_location is a COMMAND_INT DO_REPOSITION)
+        gcs.send(
+            1,
+            gcs.mav.command_int_encode(1, 1, 0, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 0, 242, 0, 0, 0, 0, 0, 0),
+        )
+        ack = gcs.wait_type(1, "COMMAND_ACK", where=lambda m: m.command == mavlink.MAV_CMD_REQUEST_MESSAGE)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        home = gcs.wait_type(1, "HOME_POSITION", 2)
+        frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+        reposition = gcs.mav.command_int_encode(
+            1,
+            1,
+            frame,
+            mavlink.MAV_CMD_DO_REPOSITION,
+            0,
+            0,
+            -1,
+            1,
+            0,
+            math.nan,
+            home.latitude + 500,
+            home.longitude,
+            5.0,
+        )
+        gcs.send(1, reposition)
+        ack = gcs.wait_type(1, "COMMAND_ACK", where=lambda m: m.command == mavlink.MAV_CMD_DO_REPOSITION)
+        assert ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # understood; refused on the ground
         gcs.send(1, gcs.mav.timesync_encode(0, 123456))
         reply = gcs.wait_type(1, "TIMESYNC")
         assert reply.ts1 == 123456 and reply.tc1 > 0  # our sim time, in ns
