@@ -1,1 +1,1 @@
-"""Everything about grids and worlds, pure numpy/OpenCV (no I/O beyond reading worlds)."""
+"""Everything about grids and worlds, pure numpy/OpenCV (no I/O beyond world and map files)."""

@@ -118,10 +118,12 @@ def load_ros_map(yaml_path: Path) -> RosMap:
     origin = _key(description, "origin", list, yaml_path)
     occupied_thresh = float(_key(description, "occupied_thresh", int | float, yaml_path))
     free_thresh = float(_key(description, "free_thresh", int | float, yaml_path))
-    negate = int(description.get("negate", 0))
+    negate = description.get("negate", 0)
+    if isinstance(negate, bool) or negate not in (0, 1):
+        raise MapFormatError(f"{yaml_path}: key negate must be 0 or 1, got {negate!r}")
     if resolution_m <= 0:
         raise MapFormatError(f"{yaml_path}: key resolution must be positive, got {resolution_m}")
-    if len(origin) < 2 or not all(isinstance(v, int | float) for v in origin):
+    if len(origin) < 2 or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in origin):
         raise MapFormatError(f"{yaml_path}: key origin must be [x, y, yaw], got {origin!r}")
     image_path = yaml_path.parent / image_name
     pixels = cv2.imread(str(image_path), cv2.IMREAD_GRAYSCALE)

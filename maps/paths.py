@@ -154,7 +154,8 @@ def polyline_clear(blocked: np.ndarray, spec: GridSpec, points_xy_m) -> bool:
     """True when no leg between consecutive world points ``(x, y)`` [m] crosses a blocked cell.
 
     The companion checks its remaining route with this when the map changes: a leg planned
-    through unknown cells may meet a wall that was not known then.
+    through unknown cells may meet a wall that was not known then. A point off the grid raises
+    ``OutsideGridError``.
     """
     cells = [cell_of_xy(tuple(point), spec) for point in points_xy_m]
     return all(line_of_sight(blocked, a, b) for a, b in itertools.pairwise(cells))

@@ -58,6 +58,10 @@ def test_bad_map_files_are_named(tmp_path):
         load_ros_map(tmp_path / "b.yaml")
     with pytest.raises(MapFormatError, match=r"c\.yaml: cannot read"):
         load_ros_map(tmp_path / "c.yaml")
+    (tmp_path / "d.yaml").write_text("image: x.pgm\nresolution: 1\norigin: [0, 0, 0]\nnegate: yes\n"
+                                     "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    with pytest.raises(MapFormatError, match=r"d\.yaml: key negate must be 0 or 1"):
+        load_ros_map(tmp_path / "d.yaml")
 
 
 def test_render_colours_cells_and_draws_overlays(tmp_path):
