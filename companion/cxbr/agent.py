@@ -196,13 +196,12 @@ class Agent:
         return self._release(emitted)
 
     def _infer(self) -> None:
-        changed = tuple(self._facts.changed)
-        self._facts.changed.clear()
-        result = self._engine.infer(self._facts.view, changed)
+        result = self._engine.infer(self._facts.view, self._facts.take_changed())
         for rule in result.fired:
             self._record(EventKind.RULE_FIRED, rule=rule)
         before = self._conclusions
         self._conclusions = result.conclusions
+        # an engine hands back the same mapping while nothing changed: the common tick costs no compare
         if result.conclusions is not before and result.conclusions != before:
             for name, value in result.conclusions.items():
                 if before.get(name, _ABSENT) != value:

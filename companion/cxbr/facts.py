@@ -99,6 +99,12 @@ class FactBase:
             if self._values.pop(name, None) is not None:
                 self.changed.add(name)
 
+    def take_changed(self) -> tuple[str, ...]:
+        """The names written since the last call (what the engine must mirror); empties ``changed``."""
+        changed = tuple(self.changed)
+        self.changed.clear()
+        return changed
+
     def set_reserved(self, name: str, value: Value) -> None:
         """Write one of :data:`RESERVED_FACTS` (the agent's own bookkeeping)."""
         self._set(name, value)
