@@ -105,8 +105,8 @@ class Context:
             try:
                 if sentinel.fires(facts):
                     return sentinel
-            except KeyError as exc:
-                raise MissingFact(str(exc.args[0]), f"sentinel {sentinel.name!r} of {self.name}") from None
+            except MissingFact as exc:
+                raise MissingFact(exc.fact, f"{exc.needed_by} of {self.name}") from None
         return None
 
     def __repr__(self) -> str:

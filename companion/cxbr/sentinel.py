@@ -18,6 +18,7 @@ from __future__ import annotations
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
 
+from companion.cxbr.errors import MissingFact
 from companion.cxbr.expr import compile_expression
 from companion.cxbr.facts import Facts, Value
 
@@ -36,8 +37,11 @@ class Sentinel:
     source: str = ""
 
     def fires(self, facts: Facts) -> bool:
-        """True when the predicate holds for ``facts``."""
-        return bool(self.predicate(facts))
+        """True when the predicate holds for ``facts``; a fact it needs and lacks is :class:`MissingFact`."""
+        try:
+            return bool(self.predicate(facts))
+        except KeyError as exc:  # a Python predicate indexed a fact the base does not hold
+            raise MissingFact(str(exc.args[0]), f"sentinel {self.name!r}") from None
 
     @classmethod
     def expression(

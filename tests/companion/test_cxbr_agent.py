@@ -211,7 +211,13 @@ def test_objective_ends_the_mission_done_or_failed_first():
 def test_a_sentinel_on_a_missing_fact_names_the_fact_and_the_sentinel():
     agent, _ = build(facts={"go_c": False, "finished": False})
     agent.tick()
-    with pytest.raises(MissingFact, match=r"'go_b'.*go_b_set"):
+    with pytest.raises(MissingFact, match=r"'go_b'.*sentinel 'go_b_set' of B"):
+        agent.tick()
+
+
+def test_an_objective_on_a_missing_fact_is_a_missing_fact_too():
+    agent, _ = build(facts={"go_b": False, "go_c": False})
+    with pytest.raises(MissingFact, match=r"'finished'.*sentinel 'finished'"):
         agent.tick()
 
 
