@@ -275,16 +275,13 @@ class World:
     @cached_property
     def reachable_free(self) -> np.ndarray:
         """Free cells a planned path can reach from the base (4-connected, see above); bool (rows, cols)."""
-        free = (~self.ground_truth_occupied).astype(np.uint8)
-        _, labels = cv2.connectedComponents(free, connectivity=4)
         col, row = self.base_px
-        return _read_only(labels == labels[row, col])
+        return _read_only(reachable_free_cells(self.ground_truth_occupied, (row, col)))
 
     @cached_property
     def mappable(self) -> np.ndarray:
         """Reachable free cells plus the occupied cells 8-touching them; bool (rows, cols)."""
-        touching = cv2.dilate(self.reachable_free.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-        return _read_only(self.reachable_free | (touching & self.ground_truth_occupied))
+        return _read_only(mappable_cells(self.ground_truth_occupied, self.reachable_free))
 
     @property
     def mappable_area_m2(self) -> float:
@@ -320,6 +317,22 @@ class World:
     def _clamped_pixel(self, x_m: float, y_m: float) -> tuple[int, int]:
         col, row = self.pixel_of_xy(x_m, y_m)
         return min(max(col, 0), self.cols - 1), min(max(row, 0), self.rows - 1)
+
+
+def reachable_free_cells(occupied: np.ndarray, start_rc: tuple[int, int]) -> np.ndarray:
+    """Free cells ``maps.search`` can plan a path to from ``start_rc``: its 4-connected free component.
+
+    ``occupied``: bool (rows, cols). 8 moves without squeezing between corner-touching obstacles
+    reach exactly the 4-connected component (module docstring). bool (rows, cols).
+    """
+    _, labels = cv2.connectedComponents((~np.asarray(occupied, dtype=bool)).astype(np.uint8), connectivity=4)
+    return labels == labels[start_rc]
+
+
+def mappable_cells(occupied: np.ndarray, reachable_free: np.ndarray) -> np.ndarray:
+    """``reachable_free`` plus the occupied cells 8-touching it (a sensor sees a diagonal neighbour)."""
+    touching = cv2.dilate(np.asarray(reachable_free, dtype=np.uint8), np.ones((3, 3), np.uint8)) > 0
+    return reachable_free | (touching & occupied)
 
 
 def bundled_world(name: str) -> Path:

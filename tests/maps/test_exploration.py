@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 
-import cv2
 import numpy as np
 import pytest
 
@@ -19,6 +18,7 @@ from maps.grid import CellState, GridSpec, OccupancyGrid, classify
 from maps.paths import polyline_clear
 from maps.sensor_model import SensorModel, integrate_sweep
 from maps.team_mapping import MappingParams, Status, decide
+from maps.world import mappable_cells, reachable_free_cells
 
 SIZE = 160
 RANGE_M = 20.0
@@ -52,13 +52,9 @@ def building() -> np.ndarray:
 
 
 def reachable_cells(world: np.ndarray) -> np.ndarray:
-    """Free cells connected to the base, plus the occupied cells touching them."""
-    free = (~world).astype(np.uint8)
-    _, labels = cv2.connectedComponents(free, connectivity=8)
-    base = labels[int(BASE_XY_M[1]), int(BASE_XY_M[0])]
-    reach = labels == base
-    touching = cv2.dilate(reach.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-    return reach | (touching & world)
+    """What the team can map: free cells a planned path reaches from the base, and the walls they touch."""
+    base_rc = (int(BASE_XY_M[1]), int(BASE_XY_M[0]))
+    return mappable_cells(world, reachable_free_cells(world, base_rc))
 
 
 def sweep(belief: np.ndarray, world: np.ndarray, xy_m: tuple[float, float]) -> None:

@@ -18,6 +18,8 @@ from maps.world import (
     WorldError,
     bundled_world,
     load_world,
+    mappable_cells,
+    reachable_free_cells,
 )
 
 LAND = 160
@@ -284,3 +286,16 @@ def test_bundled_worlds_load():
         assert not world.ground_truth_occupied[world.base_px[1], world.base_px[0]]
     with pytest.raises(WorldError, match="no bundled world 'atlantis'"):
         bundled_world("atlantis")
+
+
+def test_a_free_cell_joined_only_at_a_corner_is_neither_reachable_nor_mappable():
+    occupied = np.array([[0, 1, 1],
+                         [1, 0, 1],
+                         [1, 1, 1],
+                         [1, 1, 1]], dtype=bool)   # (1, 1) touches (0, 0) only diagonally
+    reachable = reachable_free_cells(occupied, (0, 0))
+    assert reachable.tolist() == [[True, False, False], [False, False, False],
+                                  [False, False, False], [False, False, False]]
+    mappable = mappable_cells(occupied, reachable)
+    assert mappable.tolist() == [[True, True, False], [True, False, False],
+                                 [False, False, False], [False, False, False]]
