@@ -25,7 +25,7 @@ from companion.cxbr.context import Context, ContextSet, Step, View
 from companion.cxbr.mission import Mission, Objective
 from companion.cxbr.sentinel import Sentinel
 
-CONTEXTS = 10  # 8 major contexts, one of which has 2 sub-contexts
+MAJOR_CONTEXTS = 8  # one of them (M3) has 2 sub-contexts: 10 contexts in all
 FACTS = 50
 CHANGED_PER_TICK = 5
 RULES = "\n".join(
@@ -45,7 +45,7 @@ class Worker(Context):
 def build_mission(with_rules: bool) -> Mission:
     facts = {f"f{i}": 0.0 for i in range(FACTS - 1)} | {"phase": 0}  # 50 input facts
     majors = []
-    for index in range(8):
+    for index in range(MAJOR_CONTEXTS):
         sentinels = [
             Sentinel.expression(f"to{index}", f"phase == {index} and f20 < 2.0", known_facts=facts),
             Sentinel.expression(
@@ -61,7 +61,9 @@ def build_mission(with_rules: bool) -> Mission:
         majors.append(Worker(f"M{index}", sentinels, sub))
     if with_rules:
         majors[7] = Worker("M7", [Sentinel.inferred("hot", "high0"), *majors[7].sentinels])
-    transitions = {f"M{i}": [f"M{(i + k) % 8}" for k in (1, 2, 3)] for i in range(8)}
+    transitions = {
+        f"M{i}": [f"M{(i + k) % MAJOR_CONTEXTS}" for k in (1, 2, 3)] for i in range(MAJOR_CONTEXTS)
+    }
     return Mission(
         "bench",
         ContextSet.of(majors, transitions),
@@ -69,6 +71,11 @@ def build_mission(with_rules: bool) -> Mission:
         facts=facts,
         rules=RULES if with_rules else "",
     )
+
+
+def count_contexts(level: ContextSet) -> int:
+    """Contexts at ``level`` and every level below it."""
+    return sum(1 + (count_contexts(c.sub_contexts) if c.sub_contexts else 0) for c in level.contexts.values())
 
 
 def time_ticks(with_rules: bool, ticks: int) -> list[float]:
@@ -83,7 +90,7 @@ def time_ticks(with_rules: bool, ticks: int) -> list[float]:
         value = (tick % 7) / 7.0
         agent.update_facts({f"f{i}": value + i for i in range(CHANGED_PER_TICK - 1)} | {"f12": value})
         if tick % 10 == 0:
-            agent.update_facts({"phase": (tick // 10) % 8})
+            agent.update_facts({"phase": (tick // 10) % MAJOR_CONTEXTS})
         start = time.perf_counter()
         agent.tick()
         durations.append((time.perf_counter() - start) * 1e3)
@@ -100,13 +107,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     python_ms = time_ticks(False, args.ticks)
     clips_ms = time_ticks(True, args.ticks)
+    measured = build_mission(with_rules=False)
     result = {
         "tick_ms": round(statistics.median(python_ms), 4),
         "tick_p90_ms": round(statistics.quantiles(python_ms, n=10)[-1], 4),
         "tick_clips_ms": round(statistics.median(clips_ms), 4),
         "tick_clips_p90_ms": round(statistics.quantiles(clips_ms, n=10)[-1], 4),
-        "contexts": CONTEXTS,
-        "facts": FACTS,
+        "contexts": count_contexts(measured.contexts),
+        "facts": len(measured.facts),
         "changed_facts_per_tick": CHANGED_PER_TICK,
         "ticks": args.ticks,
     }
