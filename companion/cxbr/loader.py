@@ -32,7 +32,7 @@ transition tables), and ``yaml.safe_load`` (loses the line numbers the errors ne
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,19 +49,27 @@ Behaviour = Callable[..., Context]
 """A context factory: called as ``factory(name=..., sentinels=..., sub_contexts=..., **params)``."""
 
 
-class Registry:
-    """The behaviours a mission file may name: ``behaviour name -> Context subclass (or factory)``."""
+class Registry(Mapping[str, Behaviour]):
+    """The behaviours a mission file may name: ``behaviour name -> Context subclass (or factory)``.
+
+    A read-only mapping, so a binding refines a mission's registry by building a new one:
+    ``Registry({**REGISTRY, "transit": ReplanningTransit})``.
+    """
 
     def __init__(self, behaviours: Mapping[str, Behaviour]) -> None:
         self._behaviours = dict(behaviours)
 
-    def __contains__(self, name: str) -> bool:
-        return name in self._behaviours
-
     def __getitem__(self, name: str) -> Behaviour:
         return self._behaviours[name]
 
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._behaviours)
+
+    def __len__(self) -> int:
+        return len(self._behaviours)
+
     def names(self) -> list[str]:
+        """The behaviour names, sorted (for error messages)."""
         return sorted(self._behaviours)
 
 

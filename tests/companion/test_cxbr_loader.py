@@ -101,6 +101,16 @@ def test_a_rule_sentinel_in_the_file_fires_on_the_engines_conclusion(tmp_path):
     assert agent.active == ("Panic",)
 
 
+def test_a_binding_refines_a_registry_by_building_a_new_one(tmp_path):
+    class LowBeeper(Beeper):
+        pass
+
+    refined = Registry({**REGISTRY, "beeper": LowBeeper})
+    assert refined.names() == ["beeper", "quiet"] and REGISTRY["beeper"] is Beeper
+    mission = load_mission(write(tmp_path, GOOD), refined).build()
+    assert type(mission.contexts.contexts["Patrol"]) is LowBeeper
+
+
 def test_each_build_gives_fresh_context_instances(tmp_path):
     spec = load_mission(write(tmp_path, GOOD), REGISTRY)
     first, second = spec.build(), spec.build()
