@@ -47,7 +47,7 @@ from sitl.params import ParamSet
 from sitl.rangefinder import Rangefinder, RangefinderConfig
 from sitl.state import Setpoint, Vec3, VehicleState
 from sitl.telemetry import COMPANION_RATES_HZ, GCS_RATES_HZ, Stream, TelemetrySchedule
-from sitl.vehicle import DEFAULT_CONTROL_HZ, DEFAULT_PHYSICS_HZ, SimVehicle
+from sitl.vehicle import DEFAULT_CONTROL_HZ, DEFAULT_PHYSICS_HZ, SimVehicle, VehicleError
 
 log = logging.getLogger(__name__)
 
@@ -300,7 +300,11 @@ class WorldProcess:
             if control_due:
                 slot.setpoint = slot.autopilot.update(slot.state, slot.battery, now_s)
             slot.previous = slot.state
-            slot.state = state = slot.vehicle.step(slot.setpoint, slot.ground_m)
+            try:
+                slot.state = state = slot.vehicle.step(slot.setpoint, slot.ground_m)
+            except VehicleError as error:  # the FDM gave up: that vehicle's flight ends, the world goes on
+                self._crash(slot, f"physics failed: {error}"[:34], now_s)
+                continue
             slot.battery = slot.vehicle.battery
             north_m, east_m, _ = state.position_ned_m
             slot.ground_m, slot.top_m = heights.heights_m(east_m, -north_m)
@@ -327,15 +331,18 @@ class WorldProcess:
             [s.top_m for s in slots],
         )
         for crash in crashes:
-            slot = slots[crash.vehicle]
-            slot.crashed = True
-            slot.vehicle.freeze()
-            slot.state = replace(
-                slot.state, velocity_ned_m_s=(0.0, 0.0, 0.0), angular_rate_frd_rad_s=(0.0, 0.0, 0.0)
-            )
-            slot.autopilot.crashed(crash.text, now_s)
-            slot.setpoint = Setpoint(idle=True)
-            log.warning("vehicle %d crashed at %.1f s: %s", slot.system_id, now_s, crash.text)
+            self._crash(slots[crash.vehicle], crash.text, now_s)
+
+    def _crash(self, slot: VehicleSlot, reason: str, now_s: float) -> None:
+        """End one vehicle's flight: physics frozen (a wreck does not move), autopilot told."""
+        slot.crashed = True
+        slot.vehicle.freeze()
+        slot.state = replace(
+            slot.state, velocity_ned_m_s=(0.0, 0.0, 0.0), angular_rate_frd_rad_s=(0.0, 0.0, 0.0)
+        )
+        slot.autopilot.crashed(reason, now_s)
+        slot.setpoint = Setpoint(idle=True)
+        log.warning("vehicle %d crashed at %.1f s: %s", slot.system_id, now_s, reason)
 
     def _report_pace(self) -> None:
         report = self.clock.report()
