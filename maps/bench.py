@@ -8,7 +8,7 @@ regions), ``decision_ms`` (a whole ``team_mapping.decide`` during exploration) a
 after every sweep, over a short headless exploration by ``--agents`` UAVs).
 
 The world is a seeded rooms world from ``maps.worldgen`` (5 m cells). The exploration flies each
-UAV along its waypoints at ``--speed`` m per sweep, simulating the range sweep by casting beams on
+UAV along its waypoints ``--step-m`` metres per sweep, simulating the range sweep by casting beams on
 the ground truth (``TruthSweep``); each UAV keeps its own evidence grid and tile store, and decides
 on the sum of all UAVs' log-odds (a perfect merge). ``--figures DIR`` also renders the cost-map pictures of
 docs/planning.md. The numbers depend on the machine: run it alone for figures worth quoting.
@@ -47,7 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--repeats", type=int, default=15, help="timed repetitions per figure")
     parser.add_argument("--agents", type=int, default=3, help="UAVs in the exploration run")
     parser.add_argument("--sweeps", type=int, default=120, help="sweeps per UAV in the exploration run")
-    parser.add_argument("--speed", type=float, default=15.0, help="distance flown per sweep [m]")
+    parser.add_argument("--step-m", "--speed", dest="step_m", type=float, default=15.0,
+                        help="distance flown per sweep [m] (--speed: the older name)")
     parser.add_argument("--figures", type=Path, default=None, help="also write the docs' PNGs here")
     return parser
 
@@ -111,7 +112,7 @@ def explore(occupied, spec, base_xy_m, args, params) -> dict:
     for sweep in range(args.sweeps):
         now_ms = sweep * 1000
         for i, grid in enumerate(grids):
-            positions[i], plans[i] = advance_along(positions[i], plans[i], args.speed)
+            positions[i], plans[i] = advance_along(positions[i], plans[i], args.step_m)
             ranges = truth.ranges_m(positions[i])
             stores[i].mark_changed(integrate_sweep(grid, model, positions[i], ranges))
             traffic.record_sweep(stores[i].publish(now_ms), stores[i].whole_grid_bytes())
