@@ -12,6 +12,10 @@ give the same commands and trace:
 4. step every context in the chain, major first, and collect their commands;
 5. publish the chain, the elapsed times and the step statuses as reserved facts; return commands.
 
+Rejected: switching until no sentinel fires within one tick (a pair of sentinels that both hold
+would loop, and the contexts in between would never step); one switch per tick costs one tick
+of latency per level of a cascade, a period (0.1-0.5 s) the situations it follows outlast.
+
 The agent never sends anything and never blocks; run it from any loop, or on its own thread
 with :class:`~companion.cxbr.runner.AgentRunner`. Control follows the thesis' Java framework
 (3.2.2): start, stop, suspend, resume, and stepping is just calling ``tick()``.

@@ -3,7 +3,9 @@
 The file holds the situation logic (which context applies when, the transition table, the
 thresholds); this module holds only what each context *does*: the commands it issues. Every
 behaviour acts on entry (and Explore on exit), so a context's commands are issued once per
-activation; delivering them (acks, retries, mission upload) is the executor's job.
+activation; delivering them (acks, retries, mission upload) is the executor's job. Rejected:
+re-issuing a command on every step until it is done, which would re-send a mission upload or a
+take-off at the agent's rate and make "done" the context's business instead of the facts'.
 
 The binding contract for the companion (documented in docs/cxbr.md):
 
