@@ -347,13 +347,14 @@ class _Fields:
             points.append((self._element(name, item[0], limit), self._element(name, item[1], limit)))
         return tuple(points)
 
-    def token(self, name: str, optional: bool = False) -> str | None:
+    def token(self, name: str) -> str:
         value = self._obj[name]
-        if value is None and optional:
-            return None
         if not isinstance(value, str) or not TOKEN_PATTERN.fullmatch(value):
             raise ProtocolError(DropReason.MALFORMED, name, f"not a token: {value!r:.40}")
         return value
+
+    def optional_token(self, name: str) -> str | None:
+        return None if self._obj[name] is None else self.token(name)
 
     def agent_id(self, name: str) -> int:
         return validate_agent_id(self._obj[name], name)
@@ -467,18 +468,18 @@ class AgentState(_JsonMessage):
             x_m=f.number("x_m", -MAX_ABS_XY_M, MAX_ABS_XY_M),
             y_m=f.number("y_m", -MAX_ABS_XY_M, MAX_ABS_XY_M),
             vel_ned_m_s=f.vector("vel_ned_m_s", 3, MAX_SPEED_M_S),  # type: ignore[arg-type]
-            mode=f.token("mode"),  # type: ignore[arg-type]
-            context=f.token("context"),  # type: ignore[arg-type]
+            mode=f.token("mode"),
+            context=f.token("context"),
             fuel_frac=f.number("fuel_frac", 0.0, 1.0),
             battery_frac=f.number("battery_frac", 0.0, 1.0),
             health_frac=f.number("health_frac", 0.0, 1.0),
-            subcontext=f.token("subcontext", optional=True),
+            subcontext=f.optional_token("subcontext"),
             armed=f.boolean("armed"),
             in_air=f.boolean("in_air"),
             goal_xy_m=f.optional_vector("goal_xy_m", 2, MAX_ABS_XY_M),  # type: ignore[arg-type]
             path_xy_m=f.points("path_xy_m", MAX_PATH_POINTS, MAX_ABS_XY_M),
             distance_m=f.number("distance_m", 0.0, MAX_DISTANCE_M),
-            status=f.token("status"),  # type: ignore[arg-type]
+            status=f.token("status"),
             takeoff_time_ms=f.optional_integer("takeoff_time_ms", 0, MAX_SIM_TIME_MS),
         )
 
@@ -575,11 +576,11 @@ class FipaMessage(_JsonMessage):
             performative=performative,
             sender=f.agent_id("sender"),
             receivers=receivers,
-            conversation_id=f.token("conversation_id"),  # type: ignore[arg-type]
+            conversation_id=f.token("conversation_id"),
             content=f.raw("content"),
             sim_time_ms=f.integer("sim_time_ms", 0, MAX_SIM_TIME_MS),
-            reply_with=f.token("reply_with", optional=True),
-            in_reply_to=f.token("in_reply_to", optional=True),
+            reply_with=f.optional_token("reply_with"),
+            in_reply_to=f.optional_token("in_reply_to"),
         )
 
 
