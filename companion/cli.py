@@ -15,6 +15,7 @@ import asyncio
 import logging
 import signal
 import sys
+import time
 
 import zenoh
 
@@ -54,6 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
 def run(config: CompanionConfig) -> int:
     """Fly ``config``'s mission until it ends; returns the exit code."""
     companion = Companion(config)
+    cpu_start_s = time.process_time()
 
     async def fly() -> AgentState:
         loop = asyncio.get_running_loop()
@@ -75,8 +77,12 @@ def run(config: CompanionConfig) -> int:
     if final is AgentState.FAILED:
         log.error("mission failed: %s", companion.status.value)
         return EXIT_FAILED
-    log.info("companion %d ends: agent %s, status %s, %d sweeps mapped, %d decisions", config.agent_id,
-             final.value, companion.status.value, companion.sweeps_used, companion.planner.decisions)
+    sim_s = companion.sim_elapsed_s
+    cpu_s = time.process_time() - cpu_start_s
+    log.info("companion %d ends: agent %s, status %s, %d sweeps mapped, %d decisions, %.1f s sim, "
+             "CPU %.1f s = %.1f ms per sim s", config.agent_id, final.value, companion.status.value,
+             companion.sweeps_used, companion.planner.decisions, sim_s, cpu_s,
+             1000 * cpu_s / sim_s if sim_s > 0 else 0.0)
     return EXIT_OK
 
 

@@ -156,6 +156,8 @@ class Companion:
         self.planner = MappingPlanner(self.spec, config.agent_id, mapping_params(scenario))
         self.trace = Trace(sink=log_sink(logging.getLogger("skyscout.companion.cxbr")))
         self.odometry = Odometry()
+        self.first_ms: int | None = None
+        self.last_ms: int | None = None
         self.sweeps_used = 0
         self.sweeps_skipped = 0
         self.team_done = False
@@ -170,6 +172,11 @@ class Companion:
         self._vehicle_lost = False
         self._claim_renew_ms: int | None = None
         self._sensor = SensorModel(max_range_m=scenario.sensor_range_m)
+
+    @property
+    def sim_elapsed_s(self) -> float:
+        """Sim seconds the loop ran (from its first cycle to its last)."""
+        return 0.0 if self.first_ms is None else (self.last_ms - self.first_ms) / 1000.0
 
     def stop(self) -> None:
         """Ask the loop to end after the current cycle (signal handlers call this)."""
@@ -232,6 +239,8 @@ class Companion:
                 first = await self.link.next_sweep(rates.wake_timeout_s)
                 self._integrate([first, *self.link.drain_sweeps()])
             now_ms = self.link.now_ms
+            self.first_ms = now_ms if self.first_ms is None else self.first_ms
+            self.last_ms = now_ms
             lost_changed = self._watch_vehicle_link()
             self.team.poll(now_ms)
             if now_ms >= next_tiles_ms:

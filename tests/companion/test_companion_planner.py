@@ -1,0 +1,124 @@
+"""The companion's planner triggers and the live mission binding, on hand-built log-odds maps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from companion.cxbr.agent import Agent
+from companion.mapping_behaviours import (
+    EXTRA_FACTS,
+    PLAN_ID,
+    MissionParameterError,
+    load_live_mission,
+    splice_parameters,
+)
+from companion.mapping_planner import MappingPlanner, ReplanReason
+from companion.missions.mapping import MISSION_FILE, FlyToGoal
+from maps.allocation import Allocation
+from maps.grid import GridSpec
+from maps.paths import cell_of_xy
+from maps.team_mapping import MappingParams, Status
+
+SPEC = GridSpec(60, 60, 1.0)
+FREE_L, OCC_L = -2.0, 3.0
+START_XY = (20.5, 30.5)
+
+
+def corridor_map() -> np.ndarray:
+    """Log-odds: free everywhere west of column 50, unknown east of it."""
+    log_odds = np.full((60, 60), FREE_L, dtype=np.float32)
+    log_odds[:, 50:] = 0.0
+    return log_odds
+
+
+def planner() -> MappingPlanner:
+    return MappingPlanner(SPEC, own_id=1, params=MappingParams(sensor_range_m=8.0), replan_period_ms=5_000)
+
+
+def test_a_held_goal_is_kept_until_it_is_seen():
+    p, log_odds = planner(), corridor_map()
+    decision = p.select(log_odds, START_XY, [], now_ms=1_000)
+    assert decision.status is Status.GO and p.plan.plan_id == 1
+    assert p.replan_reason(log_odds, START_XY, [], now_ms=2_000) is None
+    seen = log_odds.copy()
+    seen[:, 50:] = FREE_L  # the unknown strip was swept: the goal is no longer a frontier cell
+    seen[:, 58:] = 0.0
+    assert p.replan_reason(seen, START_XY, [], now_ms=2_000) is ReplanReason.SEEN
+
+
+def test_a_wall_across_the_route_and_a_stronger_teammate_claim_trigger_re_plans():
+    p, log_odds = planner(), corridor_map()
+    p.select(log_odds, START_XY, [], now_ms=0)
+    walled = log_odds.copy()
+    walled[:, 35:38] = OCC_L
+    walled[0:2, 35:38] = FREE_L  # a gap far north: reachable, but not along the held route
+    assert p.replan_reason(walled, START_XY, [], now_ms=1_000) is ReplanReason.BLOCKED
+    goal = p.plan.goal_xy_m
+    cheaper = Allocation(0, goal, 8.0, lease_expiry_ms=60_000, path_cost_m=1.0)
+    assert p.replan_reason(log_odds, START_XY, [cheaper], now_ms=1_000) is ReplanReason.TAKEN
+    dearer = Allocation(2, goal, 8.0, lease_expiry_ms=60_000, path_cost_m=1e6)
+    assert p.replan_reason(log_odds, START_XY, [dearer], now_ms=1_000) is None
+    assert p.replan_reason(log_odds, START_XY, [], now_ms=5_000) is ReplanReason.STALE
+
+
+def test_a_stale_re_plan_to_the_same_goal_keeps_the_route_and_the_plan_id():
+    p, log_odds = planner(), corridor_map()
+    p.select(log_odds, START_XY, [], now_ms=0)
+    first = p.plan
+    p.select(log_odds, START_XY, [], now_ms=5_000, keep_route=True)
+    assert p.plan.plan_id == first.plan_id and p.plan.waypoints_xy_m == first.waypoints_xy_m
+    assert p.plan.allocation.lease_expiry_ms > first.allocation.lease_expiry_ms
+    p.select(log_odds, (30.5, 10.5), [], now_ms=6_000)
+    assert p.plan.plan_id == first.plan_id + 1
+
+
+def test_starved_offers_an_unclaimed_route_and_done_means_no_frontier():
+    p, log_odds = planner(), corridor_map()
+    claims = [Allocation(0, (55.0, y + 0.5), 40.0, 60_000, 0.0) for y in range(0, 60, 10)]
+    decision = p.decide(log_odds, START_XY, claims, now_ms=0)
+    assert decision.status is Status.STARVED and p.starved and not p.frontier_available
+    assert p.reposition is not None and p.reposition_id == 1
+    assert p.reposition.waypoints_xy_m[-1][0] > 40  # toward the unexplored east
+    done = p.decide(np.full((60, 60), FREE_L, dtype=np.float32), START_XY, [], now_ms=0)
+    assert done.status is Status.DONE and p.own_done
+
+
+def test_a_route_home_avoids_walls():
+    p = planner()
+    log_odds = np.full((60, 60), FREE_L, dtype=np.float32)
+    log_odds[10:50, 30:32] = OCC_L
+    route = p.route_to(log_odds, (15.5, 30.5), (45.5, 30.5))
+    assert route[-1] == (45.5, 30.5)
+    rows = [cell_of_xy(point, SPEC)[0] for point in route[:-1]]
+    assert any(row < 10 or row >= 50 for row in rows), route
+
+
+def test_parameters_are_spliced_in_place_and_an_unknown_one_is_refused():
+    text = MISSION_FILE.read_text()
+    spliced = splice_parameters(text, {"cruise_alt_m": 42.5, "speed_m_s": 7.0})
+    assert spliced.count("\n") == text.count("\n")
+    assert "cruise_alt_m: 42.5" in spliced and "speed_m_s: 7.0" in spliced
+    with pytest.raises(MissionParameterError, match="cruise_altitude"):
+        splice_parameters(text, {"cruise_altitude": 1.0})
+
+
+def test_transit_flies_each_new_plan_while_it_stays_active():
+    spec = load_live_mission({"cruise_alt_m": 20.0, "speed_m_s": 8.0})
+    clock = [0.0]
+    agent = Agent("uav0", spec.build(), lambda: clock[0])
+    agent.update_facts(EXTRA_FACTS)
+    agent.setup()
+    agent.start()
+    flying = {"armed": True, "in_air": True, "altitude_m": 20.0, "frontier_available": True,
+              "goal_selected": True, PLAN_ID: 1}
+    agent.update_facts(flying)
+    for _ in range(4):  # Launch -> Explore (SelectFrontier) -> Transit
+        clock[0] += 0.5
+        agent.tick()
+    assert agent.active == ("Explore", "Transit")
+    clock[0] += 0.5
+    assert agent.tick() == ()
+    agent.update_facts({PLAN_ID: 2})
+    clock[0] += 0.5
+    assert agent.tick() == (FlyToGoal(20.0, 8.0),)
