@@ -49,8 +49,11 @@ class InflationParams:
     unknown_cost: float | None = 1.5
 
     def __post_init__(self) -> None:
-        if self.safety_radius_m < 0 or self.falloff_gain < 0 or self.falloff_m <= 0:
-            raise ValueError(f"bad inflation parameters: {self}")
+        for name, value, ok in (("safety_radius_m", self.safety_radius_m, self.safety_radius_m >= 0),
+                                ("falloff_gain", self.falloff_gain, self.falloff_gain >= 0),
+                                ("falloff_m", self.falloff_m, self.falloff_m > 0)):
+            if not ok:
+                raise ValueError(f"InflationParams: {name} = {value!r} is out of range")
         if self.unknown_cost is not None and self.unknown_cost < 1.0:
             raise ValueError(f"unknown_cost must be >= 1 (a cost factor), got {self.unknown_cost}")
 
@@ -69,8 +72,10 @@ class ThesisCostParams:
     forbid_occupied: bool = True
 
     def __post_init__(self) -> None:
-        if self.sensitivity < 0 or self.convolve < 0:
-            raise ValueError(f"bad thesis cost parameters: {self}")
+        if not self.sensitivity >= 0:
+            raise ValueError(f"ThesisCostParams: sensitivity must be >= 0, got {self.sensitivity!r}")
+        if not (isinstance(self.convolve, int | np.integer) and self.convolve >= 0):
+            raise ValueError(f"ThesisCostParams: convolve must be an int >= 0, got {self.convolve!r}")
 
 
 def smooth_probability(probability: np.ndarray, passes: int) -> np.ndarray:

@@ -92,8 +92,11 @@ class MappingParams:
     path_tolerance: float = 0.05
 
     def __post_init__(self) -> None:
-        if self.sensor_range_m <= 0 or self.lease_ms <= 0 or not 0.0 <= self.gain_discount <= 1.0:
-            raise ValueError(f"bad mapping parameters: {self}")
+        for name, value, ok in (("sensor_range_m", self.sensor_range_m, self.sensor_range_m > 0),
+                                ("lease_ms", self.lease_ms, self.lease_ms > 0),
+                                ("gain_discount", self.gain_discount, 0.0 <= self.gain_discount <= 1.0)):
+            if not ok:
+                raise ValueError(f"MappingParams: {name} = {value!r} is out of range")
 
     @classmethod
     def thesis(cls, **overrides) -> MappingParams:

@@ -95,3 +95,17 @@ def test_release_start_opens_only_the_margin_around_the_vehicle():
     assert np.isinf(released[3, 2]), "the margin behind the wall stays forbidden"
     assert np.isinf(released[3, 10]), "another wall's margin stays forbidden"
     assert release_start(cost, states, (3, 7), 50.0) is cost
+
+
+@pytest.mark.parametrize(
+    ("make", "field"),
+    [
+        (lambda: InflationParams(safety_radius_m=-1.0), "safety_radius_m"),
+        (lambda: InflationParams(falloff_m=0.0), "falloff_m"),
+        (lambda: ThesisCostParams(sensitivity=-2.0), "sensitivity"),
+        (lambda: ThesisCostParams(convolve=1.5), "convolve"),
+    ],
+)
+def test_bad_cost_parameters_name_the_field(make, field):
+    with pytest.raises(ValueError, match=field):
+        make()

@@ -152,3 +152,10 @@ def test_any_go_decision_targets_a_reachable_frontier_along_a_clear_route(cells,
     goal_rc = cell_of_xy(decision.goal_xy_m, spec)
     assert frontier_mask(cells)[goal_rc]
     assert polyline_clear(cells == CellState.OCCUPIED, spec, [own_xy_m, *decision.waypoints_xy_m])
+
+
+def test_bad_mapping_parameters_name_the_field():
+    with pytest.raises(ValueError, match=r"gain_discount = 1\.5"):
+        MappingParams(gain_discount=1.5)
+    with pytest.raises(ValueError, match="lease_ms"):
+        MappingParams(lease_ms=0)
