@@ -5,7 +5,8 @@ sends to 127.0.0.1:companion_base+i, the *gcs* link to 127.0.0.1:gcs_port, each 
 of its own bound to an ephemeral port (``local_port`` 0) or a given one. A client answers to
 the source address of what it received, so the ground stations of all vehicles can share one
 port and still reach each vehicle's own socket; every address that sends us valid MAVLink
-becomes a peer of that link and receives its telemetry too ("answers whoever talks to it").
+becomes a peer of that link and receives its telemetry too ("answers whoever talks to it")
+until it has been silent for 10 s of wall time.
 A message addressed to another vehicle of the same world is handed to that vehicle, which
 answers from its own socket: a ground station that replies to whichever vehicle spoke last
 (pymavlink's ``udpin``, MAVProxy) still reaches every vehicle on the shared port. Messages for
@@ -46,6 +47,9 @@ from sitl.telemetry import HEARTBEAT_WALL_PERIOD_S, Stream, TelemetrySchedule, W
 Address = tuple[str, int]
 
 MAX_PEERS_PER_LINK = 8  # a link keeps answering this many distinct clients
+PEER_SILENCE_WALL_S = (
+    10.0  # a client silent this long is no longer sent telemetry (clients heartbeat at 1 Hz)
+)
 DATAGRAM_MAX_BYTES = 65535
 _V1_MARKER, _V2_MARKER = 0xFE, 0xFD
 _V1_OVERHEAD, _V2_OVERHEAD = 8, 12  # header + checksum
@@ -116,13 +120,26 @@ class UdpLink:
         self.sock.bind((host, local_port))
         self.sock.setblocking(False)
         self.local_address: Address = self.sock.getsockname()
+        self.default_peer = default_peer
         self.peers: list[Address] = [default_peer]
+        self._heard_wall_s: dict[Address, float] = {}
         self.send_errors = 0
 
-    def learn_peer(self, address: Address) -> None:
+    def learn_peer(self, address: Address, wall_s: float) -> None:
         """Answer ``address`` from now on (it sent us valid MAVLink)."""
-        if address not in self.peers and len(self.peers) < MAX_PEERS_PER_LINK:
+        if address not in self.peers:
+            if len(self.peers) >= MAX_PEERS_PER_LINK:
+                return
             self.peers.append(address)
+        self._heard_wall_s[address] = wall_s
+
+    def forget_silent_peers(self, wall_s: float) -> None:
+        """Stop sending to peers silent for ``PEER_SILENCE_WALL_S`` (the default peer stays)."""
+        for address, heard_s in list(self._heard_wall_s.items()):
+            if wall_s - heard_s > PEER_SILENCE_WALL_S:
+                del self._heard_wall_s[address]
+                if address != self.default_peer:
+                    self.peers.remove(address)
 
     def send(self, data: bytes) -> None:
         """To every peer; a peer with no listener is not an error worth more than a count."""
@@ -284,6 +301,8 @@ class VehicleEndpoint:
         self._source = source
         if self._heartbeat.due(wall_s):
             self.broadcast(self._heartbeat_message())
+            for entry in self.links:
+                entry.link.forget_silent_peers(wall_s)
         events = self._autopilot.drain_events()
         for event in events:
             self._publish_event(event)
@@ -372,7 +391,7 @@ class VehicleEndpoint:
         if msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1:
             self.counters.unhandled += 1  # our own packets looped back (a companion shares our system id)
             return
-        entry.link.learn_peer(address)
+        entry.link.learn_peer(address, wall_s)
         target_system = getattr(msg, "target_system", 0)
         target_component = getattr(msg, "target_component", 0)
         if target_system not in (0, self.system_id):

@@ -14,7 +14,7 @@ from sitl import mavlink_convert as convert
 from sitl.clock import MAX_LAG_S, SimClock
 from sitl.collisions import CollisionKind, HeightField, check_collisions
 from sitl.mavlink_convert import GeoScale, WireValueError, mavlink
-from sitl.mavlink_endpoint import InputCounters, decode_datagram, new_mavlink
+from sitl.mavlink_endpoint import InputCounters, UdpLink, decode_datagram, new_mavlink
 from sitl.mission import MissionItem
 from sitl.state import VehicleState
 from sitl.telemetry import Stream, TelemetrySchedule, WallTimer
@@ -236,3 +236,16 @@ def test_decode_datagram_never_raises_on_garbage(data):
     assert (
         counters.packets + counters.bad_packets + counters.bad_bytes + counters.unknown_ids <= len(data) + 1
     )
+
+
+def test_links_answer_new_peers_and_forget_silent_ones():
+    link = UdpLink("127.0.0.1", ("127.0.0.1", 14550))
+    try:
+        link.learn_peer(("127.0.0.1", 40001), wall_s=0.0)
+        link.learn_peer(("127.0.0.1", 40002), wall_s=8.0)
+        link.learn_peer(("127.0.0.1", 14550), wall_s=0.0)  # the default peer talking back
+        assert link.peers == [("127.0.0.1", 14550), ("127.0.0.1", 40001), ("127.0.0.1", 40002)]
+        link.forget_silent_peers(wall_s=12.0)
+        assert link.peers == [("127.0.0.1", 14550), ("127.0.0.1", 40002)]  # the default peer is never dropped
+    finally:
+        link.close()
