@@ -138,7 +138,11 @@ class CommandRegistry:
 
     def markdown_table(self) -> str:
         rows = ["| command | what it does |", "|---|---|"]
-        rows += [f"| `{c.usage}` | {c.help} |" for c in self._commands.values()]
+
+        def cell(text: str) -> str:  # a bar inside a table cell must be escaped, also inside code
+            return text.replace("|", "\\|")
+
+        rows += [f"| `{cell(c.usage)}` | {cell(c.help)} |" for c in self._commands.values()]
         return "\n".join(rows)
 
 

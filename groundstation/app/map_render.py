@@ -47,12 +47,14 @@ MAX_ZOOM = 64
 @dataclass(frozen=True)
 class MapView:
     """Which part of the map to show: ``centre_xy_m`` (None: the map's centre), ``zoom`` cells per pixel
-    (None: fit the whole map), and the window in characters."""
+    (None: fit the whole map), and the window in characters. ``monochrome`` draws the classes as
+    shapes (``█``/``▀``/``▄`` occupied, ``░`` free, blank unknown) for text without colour."""
 
     width_chars: int
     height_chars: int
     centre_xy_m: tuple[float, float] | None = None
     zoom: int | None = None
+    monochrome: bool = False
 
     def fit_zoom(self, spec: GridSpec) -> int:
         """The smallest zoom at which the whole grid fits the window."""
@@ -148,7 +150,7 @@ def render_map(
     col0 = round(centre_col - width * zoom / 2.0)
     pixels = _reduce(cells, row0, col0, pixel_rows, width, zoom)
     style = pixels[0::2] * 4 + pixels[1::2]  # (height, width) style indices
-    chars = np.full((height, width), HALF_BLOCK, dtype="<U1")
+    chars = _MONOCHROME[style] if view.monochrome else np.full((height, width), HALF_BLOCK, dtype="<U1")
 
     def to_char(xy_m: tuple[float, float]) -> tuple[int, int]:
         col = (xy_m[0] - spec.origin_xy_m[0]) / res
@@ -193,6 +195,22 @@ def _densify(points_xy_m: Sequence[tuple[float, float]], step_m: float) -> list[
         count = max(1, int(np.hypot(*(b - a)) / step_m))
         dense.append(a + (b - a) * (np.arange(1, count + 1)[:, None] / count))
     return [tuple(p) for p in np.concatenate(dense)]
+
+
+def _monochrome_glyphs() -> np.ndarray:
+    """By style index 0..15 (upper class × 4 + lower class): a glyph that shows the pair without colour."""
+    glyphs = []
+    for upper in range(4):
+        for lower in range(4):
+            top, bottom = upper == CellState.OCCUPIED, lower == CellState.OCCUPIED
+            if top or bottom:
+                glyphs.append("█" if top and bottom else "▀" if top else "▄")
+            else:
+                glyphs.append("░" if CellState.FREE in (upper, lower) else " ")
+    return np.array(glyphs, dtype="<U1")
+
+
+_MONOCHROME = _monochrome_glyphs()
 
 
 # classes <-> reduction priority: the max over a block picks OCCUPIED > FREE > UNKNOWN > OUTSIDE

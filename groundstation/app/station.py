@@ -112,7 +112,7 @@ class Station:
 
     # ------------------------------------------------------------------------------------- views
 
-    def map_frame(self, width_chars: int, height_chars: int):
+    def map_frame(self, width_chars: int, height_chars: int, monochrome: bool = False):
         """The map as the map view shows it now (pure rendering of the picture)."""
         picture = self.picture
         rows = picture.rows(self.clock())
@@ -132,5 +132,5 @@ class Station:
             for r in rows
             if r.path_xy_m and r.xy_m
         ]
-        view = MapView(width_chars, height_chars, self.centre_xy_m, self.zoom)
+        view = MapView(width_chars, height_chars, self.centre_xy_m, self.zoom, monochrome)
         return render_map(picture.cells, picture.spec, view, uavs, goals, tracks)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from groundstation.app.picture import AgentReport, TeamPicture
@@ -29,7 +31,7 @@ def test_help_lists_every_command_from_the_table():
     assert result.ok and len(result.lines) == len(registry.commands)
     for name in ("vehicle", "pause", "resume", "rtl", "land", "hold", "map", "help"):
         assert any(line.startswith(name) for line in result.lines)
-    assert "| `rtl [N ...|all]` |" in registry.markdown_table()
+    assert "| `rtl [N ...\\|all]` |" in registry.markdown_table()
 
 
 def test_refusals_say_why():
@@ -98,3 +100,8 @@ def test_completion_of_names_targets_and_subcommands():
 def test_every_flight_action_has_a_command():
     registry = build_registry()
     assert {a.value for a in TeamAction} <= {c.name for c in registry.commands}
+
+
+def test_the_documented_command_table_is_the_registry():
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "groundstation.md").read_text()
+    assert build_registry().markdown_table() in doc, "regenerate the table in docs/groundstation.md"
