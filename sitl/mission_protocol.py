@@ -22,11 +22,10 @@ from dataclasses import dataclass, field
 from sitl.autopilot import Autopilot
 from sitl.mav_enums import MavMissionResult, MavMissionType
 from sitl.mavlink_convert import WireValueError, mavlink, mission_item_from_wire, mission_item_int
-from sitl.mission import MissionItem
+from sitl.mission import MAX_MISSION_ITEMS, MissionItem
 
 UPLOAD_RETRY_WALL_S = 0.5
 UPLOAD_MAX_RETRIES = 5
-MAX_MISSION_COUNT = 1000
 
 Send = Callable[[mavlink.MAVLink_message], None]
 PeerKey = tuple[tuple[str, int], int, int]  # (address, system id, component id)
@@ -97,7 +96,7 @@ class MissionProtocol:
             self._autopilot.clear_mission()
             self._ack(send, target, MavMissionResult.ACCEPTED, mission_type)
             return
-        if count > MAX_MISSION_COUNT:
+        if count > MAX_MISSION_ITEMS:
             self._ack(send, target, MavMissionResult.NO_SPACE, mission_type)
             return
         upload = _Upload(count, send, target)

@@ -249,3 +249,8 @@ def test_links_answer_new_peers_and_forget_silent_ones():
         assert link.peers == [("127.0.0.1", 14550), ("127.0.0.1", 40002)]  # the default peer is never dropped
     finally:
         link.close()
+
+
+def test_stream_ids_are_the_mavlink_message_ids():
+    for stream in Stream:
+        assert mavlink.mavlink_map[stream.value].msgname == stream.name
