@@ -96,13 +96,15 @@ class KeyClass(StrEnum):
     ALIVE = "alive"
 
 
-MAX_PAYLOAD_BYTES: Mapping[KeyClass, int] = {
-    KeyClass.STATE: 4096,  # worst case with a full path is ~2.2 KiB
-    KeyClass.INTENT: 1024,
-    KeyClass.MAP: 16_384,  # a 32 × 32 int8 tile is 1 KiB raw; compressed it is smaller
-    KeyClass.MSG: 16_384,
-    KeyClass.ALIVE: 0,
-}
+MAX_PAYLOAD_BYTES: Mapping[KeyClass, int] = MappingProxyType(
+    {
+        KeyClass.STATE: 4096,  # worst case with a full path is ~2.2 KiB
+        KeyClass.INTENT: 1024,
+        KeyClass.MAP: 16_384,  # a 32 × 32 int8 tile is 1 KiB raw (+ 34 B header); compressed less
+        KeyClass.MSG: 16_384,
+        KeyClass.ALIVE: 0,
+    }
+)
 
 
 class Performative(StrEnum):
