@@ -88,24 +88,30 @@ def winning_claims(own: Allocation | None, teammates: list[Allocation]) -> list[
     return [claim for claim in teammates if not (own.overlaps(claim) and own.beats(claim))]
 
 
-def claim_disks(claims: Iterable[Allocation], spec: GridSpec, scale: float = 1.0) -> np.ndarray:
-    """Bool ``(rows, cols)``: cells within ``scale × radius`` of a claim's goal."""
-    canvas = np.zeros((spec.rows, spec.cols), dtype=np.uint8)
-    shift = 4
-    unit = spec.resolution_m / (1 << shift)
+_SUBCELL_BITS = 4  # cv2.circle in fixed point: goals and radii placed to 1/16 of a cell
+
+
+def claim_disks(claims: Iterable[Allocation], spec: GridSpec) -> np.ndarray:
+    """Bool ``(rows, cols)``: cells whose centre lies within a claim's radius of its goal.
+
+    Drawn with OpenCV (one filled circle per claim, no per-cell Python); cv2 puts pixel centres
+    on integer coordinates, hence the half-cell shift.
+    """
+    canvas = np.zeros(spec.shape, dtype=np.uint8)
+    unit_m = spec.resolution_m / (1 << _SUBCELL_BITS)
+    half_cell = 1 << (_SUBCELL_BITS - 1)
     for claim in claims:
         centre = (
-            round((claim.goal_xy_m[0] - spec.origin_xy_m[0]) / unit - (1 << (shift - 1))),
-            round((claim.goal_xy_m[1] - spec.origin_xy_m[1]) / unit - (1 << (shift - 1))),
+            round((claim.goal_xy_m[0] - spec.origin_xy_m[0]) / unit_m - half_cell),
+            round((claim.goal_xy_m[1] - spec.origin_xy_m[1]) / unit_m - half_cell),
         )
-        radius = round(scale * claim.radius_m / unit)
-        cv2.circle(canvas, centre, radius, 1, thickness=-1, shift=shift)
+        cv2.circle(canvas, centre, round(claim.radius_m / unit_m), 1, thickness=-1, shift=_SUBCELL_BITS)
     return canvas > 0
 
 
 def gain_weight(claims: Iterable[Allocation], spec: GridSpec, discount: float) -> np.ndarray:
     """Float64 ``(rows, cols)``: what a cell is worth to this UAV, ``1 - discount`` inside claims, else 1."""
-    weight = np.ones((spec.rows, spec.cols))
+    weight = np.ones(spec.shape)
     weight[claim_disks(claims, spec)] = 1.0 - discount
     return weight
 
