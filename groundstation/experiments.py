@@ -43,6 +43,10 @@ class ExperimentPlan:
     speedup: float = 10.0
     out: Path = Path("runs/experiments")
     time_limit_s: float | None = None
+    speedup_of: tuple[tuple[int, float], ...] = ()  # (agents, speed-up) where it differs from ``speedup``
+
+    def speedup_for(self, agents: int) -> float:
+        return dict(self.speedup_of).get(agents, self.speedup)
 
 
 @dataclass(frozen=True)
@@ -67,7 +71,7 @@ def run_once(plan: ExperimentPlan, agents: int, index: int, python: str = sys.ex
     """One `skyscout run --json`; its summary from the last stdout line."""
     out = plan.out / f"{agents}-agents" / f"run-{index}"
     argv = [python, "-m", "groundstation", "run", "--world", plan.world, "--agents", str(agents),
-            "--seed", str(plan.seed), "--speedup", f"{plan.speedup:g}", "--out", str(out),
+            "--seed", str(plan.seed), "--speedup", f"{plan.speedup_for(agents):g}", "--out", str(out),
             "--json", "--no-gcs"]
     if plan.time_limit_s is not None:
         argv += ["--time-limit", f"{plan.time_limit_s:g}"]
@@ -148,11 +152,22 @@ def run_experiment(plan: ExperimentPlan, report: Callable[[str], None] = print) 
 
 
 def _write_results(plan: ExperimentPlan, results: dict[int, list[Summary]], failures: list[str]) -> None:
-    data = {"world": plan.world, "seed": plan.seed, "speedup": plan.speedup,
+    data = {"world": plan.world, "seed": plan.seed,
+            "speedup": {n: plan.speedup_for(n) for n in plan.agent_counts},
             "runs": {str(n): [s.as_dict() for s in runs] for n, runs in results.items()},
             "failures": failures}
     (plan.out / "results.json").write_text(json.dumps(data, indent=2) + "\n")
     (plan.out / "results.md").write_text(markdown_table(results_rows(results)))
+
+
+def _agents_speedup(text: str) -> tuple[int, float]:
+    agents, sep, speedup = text.partition("=")
+    try:
+        if not sep:
+            raise ValueError(text)
+        return int(agents), float(speedup)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected AGENTS=SPEEDUP such as 1=25, got {text!r}") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -163,6 +178,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--runs", type=int, default=3, help="runs per team size")
     parser.add_argument("--seed", type=int, default=1, help="SITL seed (fixed for every run)")
     parser.add_argument("--speedup", type=float, default=10.0, help="sim seconds per wall second")
+    parser.add_argument("--speedup-of", type=_agents_speedup, nargs="*", default=[], metavar="N=S",
+                        help="another speed-up for a team size, e.g. 1=25 (a lone agent needs the longest)")
     parser.add_argument("--time-limit", type=float, help="sim-time limit per run [s]")
     parser.add_argument("--out", type=Path, default=Path("runs/experiments"), help="output folder")
     return parser
@@ -171,7 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     plan = ExperimentPlan(args.world, tuple(args.agents), args.runs, args.seed, args.speedup, args.out,
-                          args.time_limit)
+                          args.time_limit, tuple(args.speedup_of))
     rows = run_experiment(plan, report=lambda line: print(line, flush=True))
     print(markdown_table(rows), end="")
     return 0 if rows else 1

@@ -6,10 +6,11 @@ free loopback port, the SITL with N vehicles, one companion per vehicle with the
 and, on a terminal, the ground station. It then watches without taking part: the SITL's
 ground-station port for the sim clock and crash reports, and the team's Zenoh keys as an observer
 for states, tracks and the merged map (``groundstation.launcher_watch``). The run ends when every
-agent has said ``done`` or the sim-time limit is reached; the merged map is scored by the referee
-against the world's ground truth, which only the launcher and the SITL read, and written with
-the summary (``groundstation.launcher_outputs``). Whatever happens — the end, Ctrl-C, SIGTERM, a
-child that dies — every started process is stopped before ``run`` returns or raises.
+agent has said ``done``, at the sim-time limit, or when every vehicle has crashed; the merged map
+is scored by the referee against the world's ground truth, which only the launcher and the SITL
+read, and written with the summary (``groundstation.launcher_outputs``). Whatever happens — the
+end, Ctrl-C, SIGTERM, a child that dies — every started process is stopped before ``run`` returns
+or raises.
 
 A scenario is the companions' whole knowledge of the mission. With ``--world DIR`` and no
 scenario file, one is derived from the world (its whole area, origin, cell size and flight
@@ -17,8 +18,9 @@ altitude; range and speed as the SITL's sensor and the planner's defaults) and w
 OUT, so the run can be repeated from that file. The rejected alternative, companions reading
 the world, would hand them ground truth.
 
-Exit codes: 0 mapped, 3 sim-time limit reached before the team was done, 1 a child died or the
-stack did not come up, 2 bad input (scenario, world, options), 130 interrupted.
+Exit codes: 0 mapped; 3 stopped before the team was done (sim-time limit, every vehicle
+crashed); 1 a child died or the stack did not come up; 2 bad input (scenario, world, options);
+130 interrupted.
 """
 
 from __future__ import annotations
@@ -358,6 +360,9 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
                     progress.note(f"vehicle {sysid}: {text}")
             if team.team_done or (sitl.sim_s or 0.0) >= limit_s:
                 break
+            if len(sitl.crashes) == agents:
+                progress.note("every vehicle has crashed: nothing left to map with")
+                break
         for name in companions.values():  # after done, a companion may land and exit by itself
             next(c for c in group.children if c.name == name).expected_exit = True
         drain_until = time.monotonic() + DRAIN_WALL_S
@@ -382,8 +387,8 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
             wall_s=time.monotonic() - wall_start_s,
             realtime_factor=sitl.realtime_factor,
         )
-        progress.note(_progress_line(sitl, team, world) + (" - team done" if team.team_done else
-                                                         " - sim-time limit reached"))
+        ending = " - team done" if team.team_done else " - stopped before the team was done"
+        progress.note(_progress_line(sitl, team, world) + ending)
         tracks = {agent_id: list(record.track_xy_m) for agent_id, record in team.agents.items()}
     return summary, grid, tracks
 

@@ -23,7 +23,7 @@ pytest.importorskip("companion.cli", reason="the companion program is not built 
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.timeout(420)]
 
-SPEEDUP = 10.0
+SPEEDUP = 15.0
 SMALL_TIME_LIMIT_S = 1500.0
 
 
