@@ -16,8 +16,6 @@ import time
 
 import pytest
 
-pytest.importorskip("companion.cli", reason="the companion program is not built yet")
-
 pytestmark = pytest.mark.sitl
 
 

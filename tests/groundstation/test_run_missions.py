@@ -19,8 +19,6 @@ from maps.grid import CellState
 from maps.world import bundled_world, load_world
 from maps.worldgen import generate_random_world
 
-pytest.importorskip("companion.cli", reason="the companion program is not built yet")
-
 pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.timeout(420)]
 
 SPEEDUP = 15.0
@@ -71,7 +69,7 @@ def test_a_fresh_random_world_is_mapped_by_two_agents(tmp_path):
     seed = random.SystemRandom().randrange(1, 2**31)
     kind = random.SystemRandom().choice(["rooms", "hills"])
     world_dir = tmp_path / f"world-{kind}-{seed}"
-    generate_random_world(seed, kind).write(world_dir)
+    generate_random_world(seed, kind, size_px=80).write(world_dir)
     config = RunConfig(world=world_dir, agents=2, speedup=SPEEDUP, seed=seed % 1000, out=tmp_path / "out",
                        time_limit_s=SMALL_TIME_LIMIT_S, gcs=False)
     summary = run(config)
