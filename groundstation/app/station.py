@@ -77,21 +77,22 @@ class Station:
         return self.monitor.override(action, sysids, self.picture)
 
     def save_map(self, path: Path) -> list[Path]:
+        """``.png``: a picture labelled by system id, as on screen; else ROS map_server YAML + PGM."""
         grid = grid_of_cells(self.picture.cells, self.picture.spec)
         if path.suffix.lower() == ".png":
             rows = self.picture.rows(self.clock())
-            vehicles = [export.VehicleMark(r.agent_id, r.xy_m, r.heading_deg or 0.0) for r in rows if r.xy_m]
+            vehicles = [export.VehicleMark(r.sysid, r.xy_m, r.heading_deg or 0.0) for r in rows if r.xy_m]
             allocations = [
-                export.AllocationMark(g.agent_id, g.goal_xy_m, g.radius_m)
+                export.AllocationMark(sysid_of_agent(g.agent_id), g.goal_xy_m, g.radius_m)
                 for g in self.picture.goals.values()
             ]
             tracks = [
-                export.Track(agent, np.asarray(list(points)))
+                export.Track(sysid_of_agent(agent), np.asarray(list(points)))
                 for agent, points in self.picture.tracks.items()
                 if len(points) >= 2
             ]
             tracks += [
-                export.Track(r.agent_id, np.asarray([r.xy_m, *r.path_xy_m]), planned=True)
+                export.Track(r.sysid, np.asarray([r.xy_m, *r.path_xy_m]), planned=True)
                 for r in rows
                 if r.path_xy_m and r.xy_m
             ]
