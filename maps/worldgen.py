@@ -27,7 +27,7 @@ import cv2
 import numpy as np
 
 from maps.geo import GeoFrame
-from maps.world import WORLD_FILE, TerrainType, World
+from maps.world import BASIC_LAND_GREY, WATER_LEVEL_GREY, WORLD_FILE, TerrainType, World
 
 Wall = tuple[str, int, int]  # ('h' or 'v', index of the wall line, index of the room span)
 HEIGHTMAP_FILE = "heightmap.png"
@@ -39,6 +39,7 @@ HILLS_MOUNTAIN_SHARE = 0.2  # of a random 'hills' world's cells, before narrow g
 UCF_ORIGIN = GeoFrame(28.6024, -81.2001, 30.0)  # the thesis' lab, as DESIGN.md's example
 
 GREY_MOUNTAIN_MIN = 221
+GREY_FILL_MOUNTAIN = GREY_MOUNTAIN_MIN + 4  # what fills free cells no wide pass reaches
 GREY_FOOTHILL_MAX = 215  # generated hills stop 5 levels short of the mountains
 GREY_LAND = 160
 GREY_ROAD = 150
@@ -138,9 +139,7 @@ def generate_valley(seed: int = VALLEY_SEED) -> GeneratedWorld:
         [(250, 420), (320, 410), (440, 380), (480, 250)],
     ):
         _add_road(grey, polyline)
-    grey[mountain > 0] = np.clip(GREY_MOUNTAIN_MIN + mountain[mountain > 0], GREY_MOUNTAIN_MIN, 255).astype(
-        np.uint8
-    )
+    _raise_mountains(grey, mountain)
     for col, row in ((212, 228), (288, 250), (436, 440)):
         _add_block(grey, (col, row), (12, 10), GREY_BUILDING)
     for col, row in ((70, 110), (250, 210), (430, 150)):
@@ -160,9 +159,7 @@ def generate_small(seed: int = SMALL_SEED) -> GeneratedWorld:
     grey = _grey_of_heights(height_m)
     _add_lake(grey, rng, centre=(95, 20), axes_px=(9, 6))
     _add_road(grey, [base, (60, 70), (100, 60)])
-    grey[mountain > 0] = np.clip(GREY_MOUNTAIN_MIN + mountain[mountain > 0], GREY_MOUNTAIN_MIN, 255).astype(
-        np.uint8
-    )
+    _raise_mountains(grey, mountain)
     for col, row in ((90, 85), (30, 80)):
         _add_block(grey, (col, row), (7, 7), GREY_BUILDING)
     _clear_disk(grey, base, radius_px=5)
@@ -185,10 +182,7 @@ def generate_random_world(seed: int, kind: str = "rooms", size_px: int = 100) ->
         peak_level = float(np.quantile(noise, 1.0 - HILLS_MOUNTAIN_SHARE))
         height_m = 58.0 + 62.0 * noise / peak_level  # 120 m exactly at the peak level
         grey = _grey_of_heights(np.minimum(height_m, 115.0))
-        peaks = noise >= peak_level
-        grey[peaks] = np.clip(GREY_MOUNTAIN_MIN + (height_m[peaks] - 120.0), GREY_MOUNTAIN_MIN, 255).astype(
-            np.uint8
-        )
+        _raise_mountains(grey, np.where(noise >= peak_level, height_m - 120.0, 0.0))
     else:
         raise ValueError(f"generate_random_world: kind must be 'rooms' or 'hills', got {kind!r}")
     _clear_disk(grey, base, radius_px=5)
@@ -237,7 +231,7 @@ def _finish(name: str, grey: np.ndarray, base: tuple[int, int], cell_size_m: flo
     free = ~world.ground_truth_occupied
     keep = wide_pass_free(free, base, PASS_WIDTH_M / cell_size_m)
     grey = grey.copy()
-    grey[free & ~keep] = GREY_MOUNTAIN_MIN + 4
+    grey[free & ~keep] = GREY_FILL_MOUNTAIN
     grey.flags.writeable = False
     return GeneratedWorld(name=name, grey=grey, base_px=base, cell_size_m=cell_size_m)
 
@@ -259,7 +253,13 @@ def _rolling_land_m(
 
 def _grey_of_heights(height_m: np.ndarray) -> np.ndarray:
     """Heights [m] at 1 m per level -> grey, kept between basic land and the foothill limit."""
-    return np.clip(np.rint(100.0 + height_m), 156, GREY_FOOTHILL_MAX).astype(np.uint8)
+    return np.clip(np.rint(WATER_LEVEL_GREY + height_m), BASIC_LAND_GREY, GREY_FOOTHILL_MAX).astype(np.uint8)
+
+
+def _raise_mountains(grey: np.ndarray, mountain: np.ndarray) -> None:
+    """Cells where ``mountain`` [levels above the mountain band's floor] is positive become mountain grey."""
+    peaks = mountain > 0
+    grey[peaks] = np.clip(GREY_MOUNTAIN_MIN + mountain[peaks], GREY_MOUNTAIN_MIN, 255).astype(np.uint8)
 
 
 def _add_ridge(
