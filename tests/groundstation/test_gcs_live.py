@@ -190,6 +190,12 @@ def test_live_team_sitl_commands_and_recording(tcp_port, udp_port, port_block, t
                     monitor = station.monitor
                     monitor.send_command(2, 400, (1, 0, 0, 0, 0, 0, 0))  # COMPONENT_ARM_DISARM: arm
                     await until(pilot, lambda: picture.telemetry[2].armed, 10.0, "UAV 2 armed")
+                    await until(
+                        pilot,
+                        lambda: "UAV 2 [info]: Armed" in events_text(station, EventKind.STATUSTEXT),
+                        5.0,
+                        "the autopilot's STATUSTEXT in the log",
+                    )
                     monitor.send_command(
                         2, 22, (0, 0, 0, float("nan"), float("nan"), float("nan"), float("nan"))
                     )
