@@ -19,7 +19,6 @@ import operator
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 
-from companion.cxbr.errors import RuleSyntaxError
 from companion.cxbr.facts import Facts, Value
 from companion.cxbr.rules import (
     Condition,
@@ -128,7 +127,7 @@ class BackwardChainer:
         elif isinstance(first, Negation):
             if next(self._prove(first.pattern, env, base, depth, stack), None) is None:
                 yield from self._solve(rest, env, base, depth, stack)
-        elif isinstance(first, Test) and _evaluate(first.expr, env):
+        elif isinstance(first, Test) and _holds(first, env):
             yield from self._solve(rest, env, base, depth, stack)
 
 
@@ -204,6 +203,15 @@ _FUNCTIONS: dict[str, Callable[..., Value]] = {
 }
 
 
+def _holds(test: Test, env: Env) -> bool:
+    """CLIPS' test semantics: anything but FALSE holds, and a test whose functions fail on their
+    values (a comparison of a symbol, a division by zero) does not hold, so its rule does not fire."""
+    try:
+        return _evaluate(test.expr, env) is not False
+    except (TypeError, ZeroDivisionError):
+        return False
+
+
 def _evaluate(expr: SExpr, env: Env) -> Value:
     if isinstance(expr, Var):
         return env[expr.name]
@@ -216,8 +224,4 @@ def _evaluate(expr: SExpr, env: Env) -> Value:
         return any(_evaluate(a, env) is not False for a in args)
     if head == "not":
         return _evaluate(args[0], env) is False
-    values = [_evaluate(a, env) for a in args]
-    try:
-        return _FUNCTIONS[head](*values)
-    except TypeError as exc:
-        raise RuleSyntaxError(f"test ({head} ...) on {values!r}: {exc}") from None
+    return _FUNCTIONS[head](*(_evaluate(a, env) for a in args))

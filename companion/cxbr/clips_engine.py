@@ -17,8 +17,10 @@ Each agent owns one ``clips.Environment``. Four choices keep CLIPS cheap enough 
 
 clipspy's error router (which turns CLIPS messages into exception text) is installed only while
 rules are built: installed, CLIPS calls into Python for every character it parses. CLIPS prints a
-rule's run-time errors (say, ``<`` on a symbol) to its standard output either way; such a rule
-simply does not fire.
+rule's run-time errors (say, ``<`` on a symbol, or a division by zero) to its standard output
+either way; such a rule simply does not fire. CLIPS evaluates tests while it matches a new fact,
+so an error there happens inside the assert: the facts are asserted, but the ``eval`` that
+asserted them answers FALSE instead of their indices, which are then looked up by name.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import clips
 
 from companion.cxbr.backward import Answer, BackwardChainer
 from companion.cxbr.engine import Inference
-from companion.cxbr.errors import RuleSyntaxError
+from companion.cxbr.errors import InferenceError, RuleSyntaxError
 from companion.cxbr.facts import Facts, Value
 from companion.cxbr.rules import RuleBase, parse_rules, render_fact
 
@@ -89,6 +91,14 @@ class ClipsEngine:
         indices = self._env.eval(
             f"(progn {'(retract ' + ' '.join(old) + ')' if old else ''} (create$ {asserts}))"
         )
+        if not _are_indices(indices, len(new)):  # a test failed at run time while CLIPS matched them
+            indices = self._env.eval(
+                "(create$ "
+                + " ".join(f"(fact-index (nth$ 1 (find-fact ((?f {name})) TRUE)))" for name in new)
+                + ")"
+            )
+            if not _are_indices(indices, len(new)):
+                raise InferenceError(f"CLIPS did not take the facts {new} in (its error is on stdout)")
         self._mirrored.update(zip(new, indices, strict=True))
         self._env.run()
         fired, self._conclusions = self._read_back()
@@ -135,6 +145,15 @@ def _snapshot_function(concluded: list[str]) -> str:
     loops = [f"(do-for-all-facts ((?f {name})) TRUE {append})" for name in concluded]
     loops.append(f"(do-for-all-facts ((?f {_MARKER})) (> (fact-index ?f) ?since) {append})")
     return f"(deffunction {_SNAPSHOT} (?since) (bind ?out (create$)) {' '.join(loops)} ?out)"
+
+
+def _are_indices(value: object, count: int) -> bool:
+    """True when an ``eval`` answered ``count`` fact indices (and not FALSE, CLIPS' error value)."""
+    return (
+        isinstance(value, tuple | list)
+        and len(value) == count
+        and all(isinstance(index, int) and not isinstance(index, bool) for index in value)
+    )
 
 
 def _fact_value(fields: tuple[Value, ...]) -> Value:

@@ -54,6 +54,10 @@ class RuleSyntaxError(CxbrError):
         self.position = position
 
 
+class InferenceError(CxbrError):
+    """The inference engine could not take the agent's facts in (CLIPS refused to mirror them)."""
+
+
 class MissionError(CxbrError):
     """A mission built in code is inconsistent: unknown context, bad transition, missing default."""
 

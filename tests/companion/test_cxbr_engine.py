@@ -180,3 +180,18 @@ def test_rules_loaded_in_two_parts_work_as_one_rule_base():
     assert engine.ask("(alarm TRUE)", facts)
     with pytest.raises(RuleSyntaxError, match="already loaded"):
         engine.load("(defrule hot (temp ?t) => (assert (warm TRUE)))")
+
+
+def test_a_test_that_fails_at_run_time_fires_in_neither_direction_and_the_engine_goes_on(capfd):
+    engine = ClipsEngine(
+        "(defrule r (a ?x) (test (< ?x 2)) => (assert (b TRUE)))\n"
+        "(defrule d (c ?x) (test (< (/ 1 ?x) 5)) => (assert (e TRUE)))"
+    )
+    facts = {"a": "abc", "c": 0}  # a symbol compared, a division by zero
+    assert engine.infer(facts, facts.keys()).conclusions == {}
+    assert not engine.ask("(b TRUE)", facts) and not engine.ask("(e TRUE)", facts)
+    printed = capfd.readouterr()
+    assert "divide by zero" in printed.out + printed.err  # CLIPS reports it on its own output
+    facts.update(a=1, c=1)
+    assert engine.infer(facts, ["a", "c"]).conclusions == {"b": True, "e": True}
+    assert engine.ask("(b TRUE)", facts) and engine.ask("(e TRUE)", facts)
