@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from maps.world import WorldError, bundled_world
+from sitl.params import ParamError
 from sitl.world_process import SitlConfig, WorldProcess
 
 log = logging.getLogger("sitl")
@@ -145,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
             params=tuple(_sensor_params(args)) + tuple(args.param),
         )
         return run(config)
-    except (ValueError, WorldError, OSError) as error:
+    except (ValueError, WorldError, ParamError, OSError) as error:
         print(f"skyscout sitl: {error}", file=sys.stderr)
         return 2
 
