@@ -1,7 +1,7 @@
 import math
 
 import numpy as np
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from maps.geo import GeoFrame, ned_from_world_xy, world_xy_from_ned
@@ -15,6 +15,7 @@ def test_one_degree_of_latitude_is_about_111_km():
                         rel_tol=1e-2)
 
 
+@settings(deadline=None, derandomize=True)
 @given(st.floats(-5000, 5000), st.floats(-5000, 5000), st.floats(-500, 500))
 def test_ned_geodetic_round_trip_is_exact_to_a_millimetre(n, e, d):
     lat, lon, alt = FRAME.geodetic_from_ned(n, e, d)

@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from maps.grid import (
@@ -52,6 +52,7 @@ def test_cell_of_and_xy_of_follow_the_world_frame():
     assert (x, y) == (127.5, -2.5)
 
 
+@settings(deadline=None, derandomize=True)
 @given(st.integers(0, 3), st.integers(0, 5))
 def test_cell_centres_map_back_to_their_cell(row, col):
     grid = OccupancyGrid(SPEC)

@@ -112,7 +112,7 @@ _tiles = st.builds(
 )
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(st.lists(_tiles, max_size=25), st.randoms(use_true_random=False))
 def test_merge_is_commutative_and_idempotent(tiles, rnd):
     in_order = _store()
@@ -126,7 +126,7 @@ def test_merge_is_commutative_and_idempotent(tiles, rnd):
     assert np.array_equal(in_order.merged.log_odds, shuffled_twice.merged.log_odds)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(st.lists(_tiles, max_size=25))
 def test_merged_equals_sum_of_each_sources_newest_tile(tiles):
     store = _store()

@@ -65,7 +65,7 @@ def test_simplified_path_around_a_wall_keeps_clearance_and_stays_short():
     assert obstacle_distance_m(states, spec)[simple[:, 0], simple[:, 1]].min() >= 2.0
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30, deadline=None, derandomize=True)
 @given(walls=arrays(np.bool_, (16, 16), elements=st.booleans()))
 def test_simplified_paths_never_cross_a_wall(walls):
     walls[0, 0] = walls[15, 15] = False

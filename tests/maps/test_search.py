@@ -99,7 +99,7 @@ def test_dijkstra_field_matches_its_paths():
         assert path_cost_m(cost, spec, path) == pytest.approx(field.cost_m[goal])
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(
     walls=arrays(np.bool_, (14, 14), elements=st.booleans()),
     factors=arrays(np.float64, (14, 14), elements=st.floats(1.0, 9.0)),

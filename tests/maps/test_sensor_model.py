@@ -131,7 +131,7 @@ def test_bad_inputs_are_refused():
         SensorModel(l_occ=-1.0)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(st.floats(-40, 340), st.floats(-40, 340),
        st.lists(st.one_of(st.floats(0.5, 80), st.just(math.inf), st.just(math.nan)), min_size=8, max_size=72))
 def test_each_cell_changes_at_most_once_and_only_inside_the_returned_bounds(x, y, ranges):

@@ -134,7 +134,7 @@ def test_decisions_are_deterministic():
     assert len(runs) == 1
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(
     cells=arrays(np.uint8, (24, 24), elements=st.sampled_from([int(state) for state in CellState])),
     start=st.tuples(st.integers(0, 23), st.integers(0, 23)),

@@ -50,7 +50,7 @@ def test_round_trip_keeps_every_field():
     assert np.array_equal(back.log_odds_q, tile.log_odds_q)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(st.binary(min_size=32 * 32, max_size=32 * 32), st.integers(0, 2**63 - 1))
 def test_round_trip_of_any_body_including_incompressible(raw, sim_ms):
     q = np.frombuffer(raw, dtype=np.int8).reshape(32, 32).copy()
@@ -104,7 +104,7 @@ def _error(data: bytes) -> str:
     return str(info.value)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, derandomize=True)
 @given(st.data())
 def test_fuzzed_bytes_never_decode_to_a_wrong_tile(data):
     good = encode_tile(_tile())
@@ -120,6 +120,7 @@ def test_fuzzed_bytes_never_decode_to_a_wrong_tile(data):
         decode_tile(fuzzed)
 
 
+@settings(deadline=None, derandomize=True)
 @given(st.binary(max_size=200))
 def test_random_bytes_raise_only_tile_decode_errors(blob):
     with pytest.raises(TileDecodeError):

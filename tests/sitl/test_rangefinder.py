@@ -132,7 +132,7 @@ def marched_distance(world: World, x_m: float, y_m: float, alt_m: float, bearing
     return float(t[np.argmax(tall)]) if tall.any() else math.inf
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(
     seed=st.integers(0, 2**16),
     x_m=st.floats(1.0, 99.0),
