@@ -22,6 +22,7 @@ import math
 import statistics
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -39,6 +40,8 @@ from maps.worldgen import generate_random_world
 
 SECTORS = 72
 GRID_CELLS = 400
+SWEEP_PERIOD_MS = 1000  # sim time between one UAV's sweeps in the exploration
+REPLAN_EVERY_SWEEPS = 5
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,8 +101,22 @@ def advance_along(
     return (x, y), remaining
 
 
-def explore(occupied, spec, base_xy_m, args, params) -> dict:
-    """A short headless team exploration; returns decision times, tile traffic and the final belief."""
+@dataclass(frozen=True)
+class Exploration:
+    """What a bench exploration leaves: each decision's wall time [ms], the tile traffic, the final states."""
+
+    decision_ms: list[float]
+    traffic: TileTraffic
+    states: np.ndarray
+
+
+def explore(occupied: np.ndarray, spec: GridSpec, base_xy_m: tuple[float, float], args: argparse.Namespace,
+            params: MappingParams) -> Exploration:
+    """A short headless team exploration on the ``occupied`` ground truth (bool ``(rows, cols)``).
+
+    Every UAV sweeps every ``SWEEP_PERIOD_MS`` of sim time and re-decides when its plan is empty
+    or every ``REPLAN_EVERY_SWEEPS`` sweeps; decisions see the sum of all UAVs' log-odds.
+    """
     model = SensorModel()
     truth = TruthSweep(occupied, spec, model.max_range_m)
     grids = [OccupancyGrid(spec) for _ in range(args.agents)]
@@ -110,7 +127,7 @@ def explore(occupied, spec, base_xy_m, args, params) -> dict:
     claims = {}
     decision_ms = []
     for sweep in range(args.sweeps):
-        now_ms = sweep * 1000
+        now_ms = sweep * SWEEP_PERIOD_MS
         for i, grid in enumerate(grids):
             positions[i], plans[i] = advance_along(positions[i], plans[i], args.step_m)
             ranges = truth.ranges_m(positions[i])
@@ -119,7 +136,7 @@ def explore(occupied, spec, base_xy_m, args, params) -> dict:
         merged = np.sum([grid.log_odds for grid in grids], axis=0)
         states = classify(merged)
         for i in range(args.agents):
-            if plans[i] and sweep % 5:
+            if plans[i] and sweep % REPLAN_EVERY_SWEEPS:
                 continue
             start = time.perf_counter()
             decision = decide(states, None, spec, positions[i], i, list(claims.values()), params, now_ms)
@@ -127,7 +144,7 @@ def explore(occupied, spec, base_xy_m, args, params) -> dict:
             if decision.status is Status.GO:
                 plans[i] = list(decision.waypoints_xy_m)
                 claims[i] = decision.allocation
-    return {"decision_ms": decision_ms, "traffic": traffic, "log_odds": merged, "states": states}
+    return Exploration(decision_ms, traffic, states)
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -149,7 +166,7 @@ def run(args: argparse.Namespace) -> dict:
 
     decide(known, None, spec, base_xy_m, 0, [], params, 0)  # load the compiled kernels before timing
     exploration = explore(occupied, spec, base_xy_m, args, params)
-    states = exploration["states"]
+    states = exploration.states
     base_rc = (world.base_px[1], world.base_px[0])
     field = cost_to_all(inflation_cost(states, spec, params.inflation), spec, base_rc)
     range_m = params.sensor_range_m
@@ -168,11 +185,11 @@ def run(args: argparse.Namespace) -> dict:
             lambda: frontier_mod.detect_frontiers(states, spec, field, range_m, range_m),
             args.repeats,
         ),
-        "decision_ms": statistics.median(exploration["decision_ms"]),
-        "decision_max_ms": max(exploration["decision_ms"]),
-        "decisions": len(exploration["decision_ms"]),
-        "tile_traffic_ratio": exploration["traffic"].ratio,
-        "tile_messages": exploration["traffic"].messages,
+        "decision_ms": statistics.median(exploration.decision_ms),
+        "decision_max_ms": max(exploration.decision_ms),
+        "decisions": len(exploration.decision_ms),
+        "tile_traffic_ratio": exploration.traffic.ratio,
+        "tile_messages": exploration.traffic.messages,
         "explored_share": float(np.mean(states != CellState.UNKNOWN)),
         "grid": [spec.rows, spec.cols],
         "agents": args.agents,
