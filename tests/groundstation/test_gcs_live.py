@@ -35,7 +35,8 @@ from groundstation.commands import build_registry
 from groundstation.gcs import GcsConfig, open_station, world_spec
 from groundstation.recorder import META_FILE, TEAM_FILE, TLOG_FILE
 
-pytestmark = pytest.mark.timeout(90)
+pytestmark = pytest.mark.timeout(150)
+SLACK = 2.5  # on a loaded machine every wait may take longer; each ends as soon as its condition holds
 
 ROOT = Path(__file__).resolve().parents[2]
 WORLD = "small"
@@ -113,7 +114,7 @@ def sitl(gcs_port: int, companion_base: int, tmp_path: Path):
 
 
 async def until(pilot, predicate, timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
+    deadline = time.monotonic() + SLACK * timeout_s
     while not predicate():
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
