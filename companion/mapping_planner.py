@@ -5,11 +5,13 @@ milliseconds, so this module decides *when* to call it, and keeps its result bet
 
 * on request (the SelectFrontier context, or the starvation wait every ``await_period_ms``);
 * while a goal is held, each agent tick runs cheap checks and re-decides only when one fails —
-  the goal was *seen* (its cell is no longer a frontier cell), the remaining route is *blocked*
-  (``maps.paths.polyline_clear`` on the merged map), the goal was *taken* (a teammate's claim
-  overlaps it and beats ours), or the plan is older than ``replan_period_ms`` (a better frontier
-  may have appeared). The rejected alternative, deciding every agent tick, costs 5–10 % of a core
-  per agent at speed-up 10 for nothing: most ticks change nothing that matters.
+  the goal was *taken* (a teammate's claim overlaps it and beats ours), the remaining route is
+  *blocked* (``maps.paths.polyline_clear`` on the merged map), the goal was *seen* (its cell is no
+  longer a frontier cell; only once the plan is ``seen_hold_ms`` old, because the nearest
+  frontier lies at the sensor's edge and is seen almost at once: re-deciding then, every tick,
+  tripled the decisions for the same heading), or the plan is older than ``replan_period_ms``
+  (a better frontier may have appeared). The rejected alternative, deciding every agent tick,
+  costs 5–10 % of a core per agent at speed-up 10 for nothing.
 
 Starvation (4.3.1): when every useful frontier is claimed by teammates, the planner reports
 STARVED and offers a *reposition* route toward the best frontier as if nobody claimed it, without
@@ -108,11 +110,13 @@ class MappingPlanner:
     """Holds one agent's plan and runs ``decide`` when it is needed (see the module docstring)."""
 
     def __init__(self, spec: GridSpec, own_id: int, params: MappingParams,
-                 replan_period_ms: int = 5_000, await_period_ms: int = 2_000) -> None:
+                 replan_period_ms: int = 5_000, await_period_ms: int = 2_000,
+                 seen_hold_ms: int = 2_000) -> None:
         self.spec = spec
         self.own_id = own_id
         self.params = params
         self.replan_period_ms = replan_period_ms
+        self.seen_hold_ms = seen_hold_ms
         self.await_period_ms = await_period_ms
         self.plan: Plan | None = None
         self.last: Decision | None = None
@@ -190,12 +194,9 @@ class MappingPlanner:
         plan = self.plan
         if plan is None:
             return None
-        states = classify(log_odds)
-        goal_rc = cell_of_xy(plan.goal_xy_m, self.spec)
-        if not frontier_mask(states)[goal_rc]:
-            return ReplanReason.SEEN
         if self._taken(plan, claims, now_ms):
             return ReplanReason.TAKEN
+        states = classify(log_odds)
         cost = cost_map(states, None, self.spec, self.params)
         route = [own_xy_m, *self._remaining(plan, own_xy_m)]
         try:
@@ -204,7 +205,10 @@ class MappingPlanner:
             clear = False
         if not clear and not _inside_margin(cost, states, own_xy_m, self.spec):
             return ReplanReason.BLOCKED
-        if now_ms - plan.made_ms >= self.replan_period_ms:
+        age_ms = now_ms - plan.made_ms
+        if age_ms >= self.seen_hold_ms and not frontier_mask(states)[cell_of_xy(plan.goal_xy_m, self.spec)]:
+            return ReplanReason.SEEN
+        if age_ms >= self.replan_period_ms:
             return ReplanReason.STALE
         return None
 

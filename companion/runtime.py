@@ -249,7 +249,7 @@ class Companion:
             if now_ms >= next_tick_ms or lost_changed:
                 await self._think(now_ms)
                 next_tick_ms = now_ms + round(1000 / rates.agent_hz)
-            if now_ms >= next_state_ms or agent.state in (AgentState.DONE, AgentState.FAILED):
+            if now_ms >= next_state_ms or lost_changed or agent.state in (AgentState.DONE, AgentState.FAILED):
                 self._publish_state(now_ms)
                 next_state_ms = now_ms + round(1000 / rates.state_hz)
             if agent.state in (AgentState.DONE, AgentState.FAILED):
@@ -270,18 +270,22 @@ class Companion:
             self.sweeps_used += 1
 
     def _watch_vehicle_link(self) -> bool:
-        """Track a lost vehicle link (wall time); True when ``vehicle_lost`` just changed."""
+        """Track a lost vehicle link (wall time); True when the link was just lost, came back, or
+        has now been lost long enough to fail the mission."""
         if self.link.link_ok:
-            if self._lost_since_s is not None:
+            back = self._lost_since_s is not None
+            if back:
                 log.warning("vehicle link back after %.1f s", time.monotonic() - self._lost_since_s)
             self._lost_since_s = None
-            changed, self._vehicle_lost = self._vehicle_lost, False
-            return changed
+            self._vehicle_lost = False
+            return back
         now_s = time.monotonic()
         if self._lost_since_s is None:
             self._lost_since_s = now_s
+            self.status = MissionStatus.VEHICLE_LOST
             log.warning("vehicle link lost (%s): no position for a while; the autopilot's failsafe flies "
                         "the vehicle", self.config.mavlink_url)
+            return True
         lost = now_s - self._lost_since_s >= self.config.rates.vehicle_lost_after_s
         changed, self._vehicle_lost = lost != self._vehicle_lost, lost
         if changed:

@@ -92,7 +92,7 @@ class PlannerOptions:
     safety_radius_m: float = 10.0
     sensitivity: float = 100.0
     convolve: int = 3
-    utility_lambda: float = 1.0
+    utility_lambda: float = 50.0  # m² per m; measured on small (docs/companion.md): 1 -> 1535 s, 50 -> 771 s
     vicinity_factor: float = 1.0
     lease_s: float = 60.0
 

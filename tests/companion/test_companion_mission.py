@@ -10,6 +10,8 @@ against the world's ground truth (the test may read it; the companion never does
 
 from __future__ import annotations
 
+import os
+import signal
 import socket
 import sys
 import time
@@ -60,7 +62,9 @@ def wait_for_line(log_path: Path, text: str, timeout_s: float) -> None:
     raise AssertionError(f"{log_path.name} never said {text!r}")
 
 
-def fly_short_mission(tmp_path: Path, speedup: float, port_block, wait_for_exit: bool) -> dict:
+def fly_short_mission(tmp_path: Path, speedup: float, port_block, wait_for_exit: bool,
+                      pause_sitl_s: float = 0.0) -> dict:
+    """Fly the short mission; with ``pause_sitl_s``, freeze the SITL (SIGSTOP) that long once exploring."""
     tcp = socket.socket()
     tcp.bind(("127.0.0.1", 0))
     endpoint = f"tcp/127.0.0.1:{tcp.getsockname()[1]}"
@@ -75,7 +79,7 @@ def fly_short_mission(tmp_path: Path, speedup: float, port_block, wait_for_exit:
         router = group.start("router", [py, "-m", "companion.router", "--listen", endpoint])
         wait_for_line(router.log_path, "listening", 10)
         params = [arg for p in FAST_CLIMB for arg in ("--param", p)]
-        group.start("sitl", [py, "-m", "sitl.cli", "--world", "small", "--speedup", str(speedup),
+        sitl = group.start("sitl", [py, "-m", "sitl.cli", "--world", "small", "--speedup", str(speedup),
                              "--companion-port-base", str(companion_port), "--gcs-port", str(gcs_port),
                              *params])
         companion = group.start("companion", [
@@ -91,6 +95,13 @@ def fly_short_mission(tmp_path: Path, speedup: float, port_block, wait_for_exit:
                 state = observer.states.get(0)
                 if state is not None and (not statuses or statuses[-1] != state.status):
                     statuses.append(state.status)
+                if pause_sitl_s and statuses[-1:] == ["exploring"]:
+                    os.kill(sitl.process.pid, signal.SIGSTOP)
+                    time.sleep(pause_sitl_s)
+                    observer.poll(0)
+                    statuses.append(observer.states[0].status)
+                    os.kill(sitl.process.pid, signal.SIGCONT)
+                    pause_sitl_s = 0.0
                 if wait_for_exit and companion.process.poll() is not None:
                     break
                 if not wait_for_exit and statuses and statuses[-1] == "done":
@@ -149,3 +160,13 @@ def test_a_short_mission_maps_its_area_lands_and_exits_at_speedup_20(tmp_path, p
 
 def test_the_same_mission_at_speedup_1_reaches_done(tmp_path, port_block):
     check_mission(fly_short_mission(tmp_path, 1.0, port_block, wait_for_exit=False))
+
+
+def test_a_frozen_vehicle_link_is_reported_and_the_mission_goes_on(tmp_path, port_block):
+    result = fly_short_mission(tmp_path, 20.0, port_block, wait_for_exit=True, pause_sitl_s=5.0)
+    statuses = result["statuses"]
+    assert "vehicle_lost" in statuses, statuses
+    lost = statuses.index("vehicle_lost")
+    assert "done" in statuses[lost:], statuses
+    check_mission(result)
+    assert result["exit"] == 0

@@ -36,7 +36,7 @@ def planner() -> MappingPlanner:
     return MappingPlanner(SPEC, own_id=1, params=MappingParams(sensor_range_m=8.0), replan_period_ms=5_000)
 
 
-def test_a_held_goal_is_kept_until_it_is_seen():
+def test_a_held_goal_is_kept_until_it_is_seen_and_the_plan_is_old_enough():
     p, log_odds = planner(), corridor_map()
     decision = p.select(log_odds, START_XY, [], now_ms=1_000)
     assert decision.status is Status.GO and p.plan.plan_id == 1
@@ -44,7 +44,8 @@ def test_a_held_goal_is_kept_until_it_is_seen():
     seen = log_odds.copy()
     seen[:, 50:] = FREE_L  # the unknown strip was swept: the goal is no longer a frontier cell
     seen[:, 58:] = 0.0
-    assert p.replan_reason(seen, START_XY, [], now_ms=2_000) is ReplanReason.SEEN
+    assert p.replan_reason(seen, START_XY, [], now_ms=2_000) is None  # held seen_hold_ms: same heading
+    assert p.replan_reason(seen, START_XY, [], now_ms=3_000) is ReplanReason.SEEN
 
 
 def test_a_wall_across_the_route_and_a_stronger_teammate_claim_trigger_re_plans():
