@@ -496,10 +496,12 @@ def _enemy_at(spec: GridSpec, col: int, row: int, from_heightmap: bool) -> Enemy
 def _sam_sites_of(terrain: np.ndarray, spec: GridSpec) -> tuple[Enemy, ...]:
     """One SAM site per 8-connected blob of grey 0-10, at the blob's pixel nearest its centroid."""
     mask = (terrain == TerrainType.SAM_SITE).astype(np.uint8)
-    count, labels, _, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    count, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
     sites = []
     for label in range(1, count):
-        rows, cols = np.nonzero(labels == label)
+        left, top, width, height = stats[label, :4]  # the blob's bounding box: search there only
+        rows, cols = np.nonzero(labels[top : top + height, left : left + width] == label)
+        rows, cols = rows + top, cols + left
         cx, cy = centroids[label]
         nearest = int(np.argmin((cols - cx) ** 2 + (rows - cy) ** 2))
         sites.append(_enemy_at(spec, int(cols[nearest]), int(rows[nearest]), from_heightmap=True))
