@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import queue
 import threading
+import time
 
 import pytest
 
@@ -123,9 +124,11 @@ def test_the_wall_clock_runner_keeps_its_period():
     runner, outbox = make(clock)
     runner.start()
     outbox.next()
+    started_s = time.monotonic()
     threading.Event().wait(1.2)
     runner.stop()
-    assert 2 <= runner.agent.ticks <= 4  # at 0, 0.5 and 1.0 s (one may be late under load), not busy
+    elapsed_s = time.monotonic() - started_s
+    assert 2 <= runner.agent.ticks <= 2 + elapsed_s / 0.5  # one per 0.5 s (late under load), not busy
 
 
 def test_bench_prints_json_with_tick_ms(capsys):
