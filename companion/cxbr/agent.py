@@ -142,7 +142,7 @@ class Agent:
         )
         emitted: list[Emitted] = []
         self._exit_from(0, self._view(self._clock()), emitted)
-        return self._release(emitted)
+        return self._trace_commands(emitted)
 
     def step(self) -> tuple[Command, ...]:
         """Step-by-step: run exactly one tick of a suspended agent, which then stays suspended."""
@@ -197,7 +197,7 @@ class Agent:
             else:
                 self._switch(view, emitted)
             self._step(view, emitted)
-        return self._release(emitted)
+        return self._trace_commands(emitted)
 
     def _infer(self) -> None:
         result = self._engine.infer(self._facts.view, self._facts.take_changed())
@@ -297,7 +297,7 @@ class Agent:
         self._facts.set_reserved(ACTIVE_CONTEXT, chain[0].name if chain else "")
         self._facts.set_reserved(ACTIVE_SUB_CONTEXT, chain[1].name if len(chain) > 1 else "")
 
-    def _release(self, emitted: list[Emitted]) -> tuple[Command, ...]:
+    def _trace_commands(self, emitted: list[Emitted]) -> tuple[Command, ...]:
         """Trace each emitted command with the context that produced it; return the commands."""
         for context, command in emitted:
             self._record(
