@@ -142,6 +142,8 @@ class OutsideGridError(ValueError):
 
 def cell_of_xy(xy_m: tuple[float, float], spec: GridSpec) -> tuple[int, int]:
     """The ``(row, col)`` cell containing world point ``(x, y)`` [m]; ``OutsideGridError`` if none does."""
+    if not (math.isfinite(xy_m[0]) and math.isfinite(xy_m[1])):
+        raise OutsideGridError(f"point {xy_m} m is not a finite position")
     row, col = spec.cell_of_xy(xy_m[0], xy_m[1])
     if not spec.contains(row, col):
         raise OutsideGridError(

@@ -88,6 +88,8 @@ def test_cells_and_world_points_round_trip():
     assert cell_of_xy(tuple(centres[1]), spec) == (9, 19)
     with pytest.raises(OutsideGridError, match="outside"):
         cell_of_xy((99.0, 0.0), spec)
+    with pytest.raises(OutsideGridError, match="not a finite position"):
+        cell_of_xy((float("nan"), 0.0), spec)
 
 
 def test_polyline_clear_spots_a_wall_across_the_route():
