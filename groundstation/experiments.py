@@ -147,11 +147,13 @@ def run_experiment(plan: ExperimentPlan, report: Callable[[str], None] = print) 
                 continue
             results[agents].append(summary)
             report(f"{agents} agents, run {index}: {summary.to_json()}")
-            _write_results(plan, results, failures)
+            write_results(plan, results, failures)
     return results_rows(results)
 
 
-def _write_results(plan: ExperimentPlan, results: dict[int, list[Summary]], failures: list[str]) -> None:
+def write_results(plan: ExperimentPlan, results: dict[int, list[Summary]], failures: list[str]) -> None:
+    """``results.json`` (every summary and failure) and ``results.md`` (the table) in ``plan.out``."""
+    plan.out.mkdir(parents=True, exist_ok=True)
     data = {"world": plan.world, "seed": plan.seed,
             "speedup": {n: plan.speedup_for(n) for n in plan.agent_counts},
             "runs": {str(n): [s.as_dict() for s in runs] for n, runs in results.items()},
@@ -170,6 +172,17 @@ def _agents_speedup(text: str) -> tuple[int, float]:
         raise argparse.ArgumentTypeError(f"expected AGENTS=SPEEDUP such as 1=25, got {text!r}") from None
 
 
+def read_results(folders: Sequence[Path]) -> dict[int, list[Summary]]:
+    """Every summary in the ``results.json`` of ``folders`` (experiments run in parts), by team size."""
+    results: dict[int, list[Summary]] = {}
+    for folder in folders:
+        path = Path(folder) / "results.json"
+        data = json.loads(path.read_text())
+        for agents, runs in data["runs"].items():
+            results.setdefault(int(agents), []).extend(summary_from_dict(run, str(path)) for run in runs)
+    return results
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m groundstation.experiments",
                                      description="team-size experiment with skyscout run --json")
@@ -182,11 +195,16 @@ def build_parser() -> argparse.ArgumentParser:
                         help="another speed-up for a team size, e.g. 1=25 (a lone agent needs the longest)")
     parser.add_argument("--time-limit", type=float, help="sim-time limit per run [s]")
     parser.add_argument("--out", type=Path, default=Path("runs/experiments"), help="output folder")
+    parser.add_argument("--table", type=Path, nargs="+", metavar="DIR",
+                        help="run nothing: print the table of the results.json in these folders")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.table:
+        print(markdown_table(results_rows(read_results(args.table))), end="")
+        return 0
     plan = ExperimentPlan(args.world, tuple(args.agents), args.runs, args.seed, args.speedup, args.out,
                           args.time_limit, tuple(args.speedup_of))
     rows = run_experiment(plan, report=lambda line: print(line, flush=True))

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from groundstation.experiments import markdown_table, results_rows
+from groundstation.experiments import (
+    ExperimentPlan,
+    markdown_table,
+    read_results,
+    results_rows,
+    write_results,
+)
 from groundstation.summary import Summary
 
 
@@ -38,3 +44,10 @@ def test_markdown_table_shows_the_thesis_beside_ours():
     assert len(lines) == 4
     assert "| 2 | 1 (1) | 400 | 0.9950 |" in lines[3]
     assert "2.50" in lines[3] and "≥ 1.9 / 1.91" in lines[3]
+
+
+def test_results_written_in_parts_make_one_table(tmp_path):
+    for name, results in (("teams", {2: [summary(2, 500.0)]}), ("single", {1: [summary(1, 1000.0)]})):
+        write_results(ExperimentPlan("valley", tuple(results), out=tmp_path / name), results, [])
+    rows = results_rows(read_results([tmp_path / "teams", tmp_path / "single"]))
+    assert [(row.agents, row.speedup) for row in rows] == [(1, 1.0), (2, 2.0)]
