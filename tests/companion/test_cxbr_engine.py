@@ -76,7 +76,7 @@ AGREEMENT_RULES = """
 """
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(a=st.integers(0, 5), c=st.booleans(), e=st.integers(0, 5))
 def test_forward_and_backward_chaining_agree(a, c, e):
     engine = ClipsEngine(AGREEMENT_RULES)

@@ -202,7 +202,7 @@ FACT_CHANGES = st.fixed_dictionaries(
 )
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(st.lists(FACT_CHANGES, min_size=1, max_size=25))
 def test_whatever_the_facts_every_switch_follows_the_transition_tables(changes):
     flight = Flight()

@@ -197,7 +197,7 @@ def test_tile_samples_are_checked_against_their_key():
         assert error.value.reason is reason
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150, deadline=None, derandomize=True)
 @given(payload=st.binary(max_size=300), flips=st.lists(st.integers(0, 10_000), max_size=4))
 def test_fuzzed_tile_payloads_only_ever_raise_protocol_errors(payload, flips):
     key = p.parse_key(p.tile_key("alpha", 1, 3, 4))
@@ -222,7 +222,7 @@ json_values = st.recursive(
 )
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150, deadline=None, derandomize=True)
 @given(key=st.sampled_from(JSON_KEYS), payload=st.binary(max_size=300))
 def test_fuzzed_bytes_only_ever_raise_protocol_errors(key, payload):
     try:
@@ -233,7 +233,7 @@ def test_fuzzed_bytes_only_ever_raise_protocol_errors(key, payload):
     pytest.fail("random bytes decoded")
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150, deadline=None, derandomize=True)
 @given(key=st.sampled_from(JSON_KEYS), base=st.sampled_from([STATE, INTENT, MESSAGE]),
        field=st.sampled_from(sorted(p.AgentState.FIELDS | p.Intent.FIELDS | p.FipaMessage.FIELDS)),
        value=json_values)
