@@ -26,7 +26,7 @@ from sitl.mission import MissionItem
 from sitl.rangefinder import Rangefinder
 from sitl.world_process import SitlConfig, WorldProcess
 
-WARMUP_S = 20.0  # sim: arm, climb, start the mission
+WARMUP_S = 10.0  # sim: arm, take off, start the mission (at 5 s), be on the first leg
 MEASURE_S = 60.0  # sim
 MISSION_ALT_M = 20.0
 SQUARE_M = 80.0

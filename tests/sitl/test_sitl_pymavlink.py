@@ -300,11 +300,21 @@ def test_parameters_read_by_list_name_and_index_and_refused_sets_keep_the_old_va
         assert process.slots[0].params.get("GF_ACTION") == 3
 
 
-def count_of(gcs: Gcs, sysid: int, msg_type: str, wall_s: float) -> int:
-    deadline, count = time.monotonic() + wall_s, 0
+def collect(gcs: Gcs, sysid: int, msg_type: str, wall_s: float) -> list:
+    deadline, found = time.monotonic() + wall_s, []
     while time.monotonic() < deadline:
-        count += sum(1 for m in gcs.poll() if m.get_srcSystem() == sysid and m.get_type() == msg_type)
-    return count
+        found += [m for m in gcs.poll() if m.get_srcSystem() == sysid and m.get_type() == msg_type]
+    return found
+
+
+def count_of(gcs: Gcs, sysid: int, msg_type: str, wall_s: float) -> int:
+    return len(collect(gcs, sysid, msg_type, wall_s))
+
+
+def sim_rate_hz(messages: list) -> float:
+    """Messages per second of *sim* time, from their time_boot_ms (the machine may not hold the speed-up)."""
+    span_s = (messages[-1].time_boot_ms - messages[0].time_boot_ms) / 1000.0
+    return (len(messages) - 1) / span_s
 
 
 def test_message_intervals_and_requested_messages(port_block):
@@ -313,8 +323,8 @@ def test_message_intervals_and_requested_messages(port_block):
         cmd = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
         assert gcs.command(1, cmd, 30, -1) == mavlink.MAV_RESULT_ACCEPTED  # ATTITUDE off
         assert count_of(gcs, 1, "ATTITUDE", 0.5) <= 1
-        assert gcs.command(1, cmd, 30, 20_000) == mavlink.MAV_RESULT_ACCEPTED  # 50 Hz sim = 500 Hz wall
-        assert count_of(gcs, 1, "ATTITUDE", 0.5) > 100
+        assert gcs.command(1, cmd, 30, 20_000) == mavlink.MAV_RESULT_ACCEPTED  # 50 Hz of sim time
+        assert 45.0 < sim_rate_hz(collect(gcs, 1, "ATTITUDE", 1.0)) < 55.0
         assert gcs.command(1, cmd, 30, 0) == mavlink.MAV_RESULT_ACCEPTED  # back to the default
         assert gcs.command(1, cmd, 12345, 1000) == mavlink.MAV_RESULT_UNSUPPORTED
         assert gcs.command(1, cmd, math.nan, 1000) == mavlink.MAV_RESULT_DENIED
