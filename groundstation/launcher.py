@@ -353,6 +353,8 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
             _check_children(group, team, companions)
             team.poll(POLL_WALL_S, round((sitl.sim_s or 0.0) * 1000))
             _check_clock(sitl)
+            if gcs_attached and not progress.enabled and not group.running("gcs"):
+                progress.enabled = True  # the user closed the ground station: the terminal is ours again
             if progress.due():
                 progress.show(_progress_line(sitl, team, world))
             for sysid, text in sitl.take_texts():

@@ -64,16 +64,16 @@ class ProcessGroup:
     ) -> Child:
         """Start ``argv`` with output to ``log_dir/name.log``; its own session, so signals are ours to send.
 
-        ``attached`` children (a text ground station) keep the terminal instead: stdin and stdout
-        stay the launcher's, only stderr goes to the log, and they stay in the launcher's process
-        group (a background group reading the terminal would be stopped by SIGTTIN); they are
-        signalled by pid.
+        ``attached`` children (a text ground station) keep the terminal instead: stdin, stdout and
+        stderr stay the launcher's (Textual draws on stderr), the log stays empty, and they stay in
+        the launcher's process group (a background group reading the terminal would be stopped by
+        SIGTTIN); they are signalled by pid.
         """
         log_path = self.log_dir / f"{name}.log"
         env = {**os.environ, **(self.env or {})}
         with log_path.open("wb") as log:
             if attached:
-                process = subprocess.Popen(list(argv), stderr=log, env=env)
+                process = subprocess.Popen(list(argv), env=env)
             else:
                 process = subprocess.Popen(
                     list(argv), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
