@@ -79,10 +79,11 @@ def run(config: CompanionConfig) -> int:
         return EXIT_FAILED
     sim_s = companion.sim_elapsed_s
     cpu_s = time.process_time() - cpu_start_s
+    steady = companion.steady_cpu_ms_per_sim_s
     log.info("companion %d ends: agent %s, status %s, %d sweeps mapped, %d decisions, %.1f s sim, "
-             "CPU %.1f s = %.1f ms per sim s", config.agent_id, final.value, companion.status.value,
-             companion.sweeps_used, companion.planner.decisions, sim_s, cpu_s,
-             1000 * cpu_s / sim_s if sim_s > 0 else 0.0)
+             "CPU %.1f s in all, %s ms per sim s while mapping", config.agent_id, final.value,
+             companion.status.value, companion.sweeps_used, companion.planner.decisions, sim_s, cpu_s,
+             "?" if steady is None else f"{steady:.1f}")
     return EXIT_OK
 
 

@@ -42,6 +42,16 @@ from maps.team_mapping import Status
 
 log = logging.getLogger("skyscout.companion.executor")
 
+CLEARANCE_ALT_M = 3.0
+"""Take-off height before the climb to cruise: PX4 climbs a take-off at MPC_TKO_SPEED (1.5 m/s)
+but a mission leg at MPC_Z_VEL_MAX_UP (3 m/s), so lifting off and then flying a waypoint straight
+above the base reaches 60 m in 20 s of sim time instead of 38 (measured on the SITL)."""
+
+
+@dataclass(frozen=True)
+class ClimbToCruise(Command):
+    """The executor's own follow-up of ``Takeoff``: straight up over the base to the cruise altitude."""
+
 
 @dataclass(frozen=True)
 class Situation:
@@ -91,21 +101,29 @@ class Executor:
         self.max_tries = max_tries
         self.state = ExecutorState()
         self._retry: tuple[Command, int, int] | None = None  # command, tries so far, due at sim ms
+        self._climb_pending = False
         self._handlers = {
             Arm: self._arm, Takeoff: self._takeoff, SelectFrontier: self._select,
             FlyToGoal: self._fly_to_goal, ScanArea: self._scan, ReleaseFrontier: self._release,
             HoldPosition: self._hold, ReturnToBase: self._return, Land: self._land,
-            Reposition: self._reposition,
+            Reposition: self._reposition, ClimbToCruise: self._climb,
         }
 
     async def execute(self, commands: tuple[Command, ...], situation: Situation) -> None:
-        """Run ``commands`` in order, then a due retry of an earlier refused one."""
+        """Run ``commands`` in order."""
         for command in commands:
             await self._run(command, situation, tries=0)
+
+    async def tend(self, situation: Situation) -> None:
+        """Once per agent tick: a due retry of a refused command, the climb once clear of the ground."""
         if self._retry is not None and situation.now_ms >= self._retry[2]:
             command, tries, _ = self._retry
             self._retry = None
             await self._run(command, situation, tries)
+        pose = self.link.status.pose
+        if self._climb_pending and self.link.status.in_air and pose.relative_alt_m >= CLEARANCE_ALT_M - 1.0:
+            self._climb_pending = False
+            await self._run(ClimbToCruise(), situation, tries=0)
 
     async def _run(self, command: Command, situation: Situation, tries: int) -> None:
         handler = self._handlers[type(command)]
@@ -132,7 +150,9 @@ class Executor:
         return True
 
     async def _takeoff(self, command: Takeoff, situation: Situation) -> bool:
-        await self.link.takeoff(self.flight.cruise_alt_m)
+        """Lift off to ``CLEARANCE_ALT_M``, then climb to cruise as a mission (see ``tend``)."""
+        await self.link.takeoff(min(CLEARANCE_ALT_M, self.flight.cruise_alt_m))
+        self._climb_pending = self.flight.cruise_alt_m > CLEARANCE_ALT_M
         return True
 
     async def _select(self, command: SelectFrontier, situation: Situation) -> bool:
@@ -178,6 +198,10 @@ class Executor:
         self.state.path_xy_m = ()
         self.announce(Intent(self.own_id, situation.now_ms, None, 0.0, situation.now_ms, 0.0))
         return False
+
+    async def _climb(self, command: ClimbToCruise, situation: Situation) -> bool:
+        await self._fly((self.flight.base_xy_m,), self.flight.acceptance_radius_m)
+        return True
 
     async def _hold(self, command: HoldPosition, situation: Situation) -> bool:
         self.state.path_xy_m = ()

@@ -156,6 +156,7 @@ class Companion:
         self.planner = MappingPlanner(self.spec, config.agent_id, mapping_params(scenario))
         self.trace = Trace(sink=log_sink(logging.getLogger("skyscout.companion.cxbr")))
         self.odometry = Odometry()
+        self.explore_mark: tuple[float, int] | None = None  # (process CPU s, sim ms) on first exploring
         self.first_ms: int | None = None
         self.last_ms: int | None = None
         self.sweeps_used = 0
@@ -303,9 +304,18 @@ class Companion:
             if not commands:
                 break
             await self.executor.execute(commands, situation)
-        else:
-            await self.executor.execute((), situation)
+        await self.executor.tend(situation)
         self.status = self._status()
+        if self.explore_mark is None and self.status is MissionStatus.EXPLORING:
+            self.explore_mark = (time.process_time(), now_ms)
+
+    @property
+    def steady_cpu_ms_per_sim_s(self) -> float | None:
+        """Process CPU [ms] per sim second since the first decision (start-up and JIT excluded)."""
+        if self.explore_mark is None or self.last_ms is None or self.last_ms <= self.explore_mark[1]:
+            return None
+        cpu_s, mark_ms = self.explore_mark
+        return 1e6 * (time.process_time() - cpu_s) / (self.last_ms - mark_ms)
 
     def _planner_checks(self, situation: Situation) -> None:
         active, planner = self.agent.active, self.planner
