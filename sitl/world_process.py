@@ -53,7 +53,7 @@ log = logging.getLogger(__name__)
 
 SPAWN_SPACING_M = 5.0  # vehicles start on a grid this far apart around the base
 FENCE_CEILING_ABOVE_FLIGHT_M = 100.0  # geofence ceiling = flight altitude + this
-SLOW_REPORT_WALL_S = 30.0  # STATUSTEXT about running slow at most this often
+SLOW_REPORT_WALL_S = 30.0  # while behind, say so (log + STATUSTEXT) at most this often
 OFFBOARD_LOSS_WALL_S = 0.25  # COM_OF_LOSS_T default: at least this much wall time (see _speedup_defaults)
 
 
@@ -143,6 +143,7 @@ class WorldProcess:
         self._selector = selectors.DefaultSelector()
         self._stop = threading.Event()
         self._last_slow_report_wall_s = -math.inf
+        self._slow = False
         self.real_factor = math.nan
         self.slots: list[VehicleSlot] = []
         try:
@@ -345,19 +346,30 @@ class WorldProcess:
         log.warning("vehicle %d crashed at %.1f s: %s", slot.system_id, now_s, reason)
 
     def _report_pace(self) -> None:
+        """Keep ``real_factor`` current; say so when the requested speed-up is not held, and when it is again.
+
+        The log and every link hear it when the world falls behind, then at most every
+        ``SLOW_REPORT_WALL_S`` while it stays behind (a slow world on a busy machine would
+        otherwise fill its log with a line every 2 s).
+        """
         report = self.clock.report()
         if report is None:
             return
         self.real_factor = report.real_factor
         if not report.behind:
+            if self._slow:
+                self._slow = False
+                log.info("SITL back to %gx real time", self.config.speedup)
             return
         wall_s = self.clock.wall_s()
+        if self._slow and wall_s - self._last_slow_report_wall_s < SLOW_REPORT_WALL_S:
+            return
+        self._slow = True
+        self._last_slow_report_wall_s = wall_s
         text = f"SITL slow: {report.real_factor:.1f}x of {self.config.speedup:g}x"
         log.warning("%s real time over the last %.1f s wall", text, report.wall_s)
-        if wall_s - self._last_slow_report_wall_s >= SLOW_REPORT_WALL_S:
-            self._last_slow_report_wall_s = wall_s
-            for slot in self.slots:
-                slot.endpoint.statustext(MavSeverity.NOTICE, text)
+        for slot in self.slots:
+            slot.endpoint.statustext(MavSeverity.NOTICE, text)
 
     def run(self, until_s: float | None = None) -> None:
         """Step until ``stop()`` (from a signal handler or another thread) or sim time ``until_s``."""
