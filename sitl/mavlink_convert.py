@@ -336,7 +336,8 @@ def autopilot_version(mav: MAV, system_id: int) -> mavlink.MAVLink_message:
 def mission_current(
     mav: MAV, seq: int, total: int, mission_state: int, in_mission_mode: bool
 ) -> mavlink.MAVLink_message:
-    return mav.mission_current_encode(seq, total, int(mission_state), 1 if in_mission_mode else 0)
+    """mission_mode: 1 in a mode that flies the mission, 2 suspended (any other mode); 0 is "unknown"."""
+    return mav.mission_current_encode(seq, total, int(mission_state), 1 if in_mission_mode else 2)
 
 
 def mission_item_reached(mav: MAV, seq: int) -> mavlink.MAVLink_message:
