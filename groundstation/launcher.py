@@ -360,6 +360,8 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
             for sysid, text in sitl.take_texts():
                 if text.startswith("Crash"):
                     progress.note(f"vehicle {sysid}: {text}")
+            for sysid, crash in sitl.crashes.items():
+                team.lose(sysid - 1, crash.sim_time_ms)
             if team.team_done or (sitl.sim_s or 0.0) >= limit_s:
                 break
             if len(sitl.crashes) == agents:

@@ -61,6 +61,14 @@ def scenario_grid_spec(scenario: Scenario) -> GridSpec:
                     resolution_m=cell, origin_xy_m=(area.x_min_m, area.y_min_m))
 
 
+@dataclass(frozen=True)
+class Crash:
+    """A vehicle's crash report; ``sim_time_ms`` is the SITL clock last heard (SYSTEM_TIME, 1 Hz sim)."""
+
+    text: str
+    sim_time_ms: int
+
+
 @dataclass
 class ClockSample:
     sim_s: float
@@ -86,7 +94,7 @@ class SitlWatch:
         self._lock = threading.Lock()
         self._first: ClockSample | None = None
         self._last: ClockSample | None = None
-        self._crashes: dict[int, str] = {}
+        self._crashes: dict[int, Crash] = {}
         self._texts: list[tuple[int, str]] = []
 
     def open(self) -> SitlWatch:
@@ -138,8 +146,8 @@ class SitlWatch:
         return (last.sim_s - first.sim_s) / (last.wall_s - first.wall_s)
 
     @property
-    def crashes(self) -> dict[int, str]:
-        """System id -> crash text, one entry per crashed vehicle."""
+    def crashes(self) -> dict[int, Crash]:
+        """System id -> its crash, one entry per crashed vehicle."""
         with self._lock:
             return dict(self._crashes)
 
@@ -201,7 +209,8 @@ class SitlWatch:
         with self._lock:
             self._texts.append((sysid, text))
             if message.severity <= mavlink.MAV_SEVERITY_CRITICAL and text.startswith(CRASH_TEXT):
-                self._crashes.setdefault(sysid, text)
+                sim_s = self._last.sim_s if self._last is not None else 0.0
+                self._crashes.setdefault(sysid, Crash(text, round(sim_s * 1000)))
 
 
 @dataclass
@@ -213,6 +222,7 @@ class AgentRecord:
     track_xy_m: list[tuple[float, float]] = field(default_factory=list)
     takeoff_ms: int | None = None
     done_ms: int | None = None
+    lost_ms: int | None = None  # its vehicle crashed then: a later "done" says nothing about the map
 
     def add(self, state: AgentState) -> None:
         if self.latest is not None and state.sim_time_ms <= self.latest.sim_time_ms:
@@ -220,7 +230,7 @@ class AgentRecord:
         self.latest = state
         if state.takeoff_time_ms is not None and self.takeoff_ms is None:
             self.takeoff_ms = state.takeoff_time_ms
-        if state.status == DONE_STATUS and self.done_ms is None:
+        if state.status == DONE_STATUS and self.done_ms is None and self.lost_ms is None:
             self.done_ms = state.sim_time_ms
         if state.in_air or state.takeoff_time_ms is not None:
             point = (state.x_m, state.y_m)
@@ -267,13 +277,27 @@ class TeamWatch:
                     record.add(state)
         return applied
 
+    def lose(self, agent_id: int, crash_ms: int) -> None:
+        """Agent ``agent_id``'s vehicle crashed at ``crash_ms``: a ``done`` only counts from before."""
+        record = self.agents.get(agent_id)
+        if record is None or record.lost_ms is not None:
+            return
+        record.lost_ms = crash_ms
+        if record.done_ms is not None and record.done_ms > crash_ms:
+            record.done_ms = None
+
     @property
     def team_done(self) -> bool:
-        """Every agent of the scenario has said ``done`` (the team's agreed end of mapping)."""
-        return all(record.done_ms is not None for record in self.agents.values())
+        """Every agent of the scenario has said ``done`` (the team's agreed end of mapping), or was lost
+        on the way — but not all of them lost."""
+        records = self.agents.values()
+        return (all(r.done_ms is not None or r.lost_ms is not None for r in records)
+                and any(r.done_ms is not None for r in records))
 
     def finished(self, agent_id: int) -> bool:
-        return self.agents[agent_id].done_ms is not None
+        """The agent has said ``done`` or its vehicle crashed: its companion may end without harm."""
+        record = self.agents[agent_id]
+        return record.done_ms is not None or record.lost_ms is not None
 
     @property
     def first_takeoff_ms(self) -> int | None:
@@ -283,7 +307,9 @@ class TeamWatch:
     @property
     def done_ms(self) -> int | None:
         """Sim time of the last agent's first ``done``, once the team is done."""
-        return max(r.done_ms for r in self.agents.values()) if self.team_done else None
+        if not self.team_done:
+            return None
+        return max(r.done_ms for r in self.agents.values() if r.done_ms is not None)
 
     @property
     def latest_sim_ms(self) -> int | None:

@@ -21,7 +21,7 @@ from companion.scenario import ScenarioError
 from companion.team import TeamLink, TeamLinkConfig
 from groundstation.launcher import ExitCode, RunConfig, main, prepare_mission
 from groundstation.launcher_outputs import GridMismatch, score_team_map, states_on_world, write_run_files
-from groundstation.launcher_watch import SitlWatch, TeamWatch, scenario_grid_spec
+from groundstation.launcher_watch import Crash, SitlWatch, TeamWatch, scenario_grid_spec
 from groundstation.processes import ProcessGroup
 from groundstation.summary import Summary, read_summary
 from maps.export import load_ros_map
@@ -196,7 +196,7 @@ def test_sitl_watch_counts_each_crashed_vehicle_once():
             packet = sender.statustext_encode(severity, text.encode()).pack(sender)
             sock.sendto(packet, ("127.0.0.1", watch.port))
         wait_for(lambda: len(watch._texts) == 4, 5.0, "four STATUSTEXTs")
-    assert watch.crashes == {3: "Crash detected: crashed into obstacle"}
+    assert watch.crashes == {3: Crash("Crash detected: crashed into obstacle", 0)}
 
 
 def test_sitl_watch_relays_a_ground_station_both_ways(tmp_path, port_block):
@@ -228,3 +228,15 @@ def test_sitl_watch_relays_a_ground_station_both_ways(tmp_path, port_block):
     assert set(vehicles) == {1, 2} and vehicles[1] != vehicles[2]
     assert answer is not None and answer.param_id == "SIM_RANGE_M" and answer.param_value == 60.0
     assert watch.sim_s is not None
+
+
+def test_a_done_after_a_crash_does_not_count(tmp_path):
+    mission = prepare_mission(RunConfig(world=bundled_world("small"), agents=2, out=tmp_path))
+    watch = TeamWatch(mission.scenario, zenoh_config.client("tcp/127.0.0.1:9"))  # never opened: no I/O
+    watch.agents[0].add(agent_state(0, 100_000, (10.0, 10.0), "done", 900.0))
+    watch.lose(1, 50_000)
+    watch.agents[1].add(agent_state(1, 60_000, (20.0, 20.0), "done", 400.0))
+    assert watch.team_done and watch.done_ms == 100_000
+    assert watch.finished(1) and watch.agents[1].done_ms is None
+    watch.lose(0, 40_000)  # had it crashed before its done too, nobody finished the map
+    assert not watch.team_done and watch.done_ms is None
