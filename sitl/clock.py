@@ -22,6 +22,8 @@ from dataclasses import dataclass
 MIN_SLEEP_S = 0.001  # shorter sleeps cost more than they hold; accumulate instead
 MAX_LAG_S = 0.25  # behind by more than this (wall) -> give up catching up, re-anchor
 FACTOR_WINDOW_S = 2.0  # wall seconds over which the real factor is measured
+BEHIND_FRACTION = 0.8  # a window below this share of the speed-up counts as behind
+BACK_FRACTION = 0.95  # ... and one at or above this share as back to speed (hysteresis)
 
 
 @dataclass(frozen=True)
@@ -57,7 +59,6 @@ class SimClock:
         self._anchor_sim_s = 0.0
         self._window_wall_s = self._anchor_wall_s
         self._window_sim_s = 0.0
-        self._lagged = False
 
     @property
     def now_s(self) -> float:
@@ -85,7 +86,6 @@ class SimClock:
         if ahead_s >= MIN_SLEEP_S:
             self._sleep(ahead_s)
         elif ahead_s < -MAX_LAG_S:
-            self._lagged = True
             self._anchor_wall_s = self.wall_s()
             self._anchor_sim_s = self.now_s
 
@@ -97,6 +97,6 @@ class SimClock:
             return None
         elapsed_sim_s = self.now_s - self._window_sim_s
         factor = elapsed_sim_s / elapsed_wall_s
-        behind = self._lagged or (self.paced and factor < 0.9 * self.speedup)
-        self._window_wall_s, self._window_sim_s, self._lagged = wall_now_s, self.now_s, False
+        behind = self.paced and factor < BEHIND_FRACTION * self.speedup
+        self._window_wall_s, self._window_sim_s = wall_now_s, self.now_s
         return PaceReport(elapsed_sim_s, elapsed_wall_s, factor, behind)

@@ -30,14 +30,14 @@ import selectors
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from maps.world import World, load_world
 from sitl.autopilot import Autopilot, FenceBox
-from sitl.clock import SimClock
+from sitl.clock import BACK_FRACTION, SimClock
 from sitl.collisions import HeightField, check_collisions
 from sitl.energy import BatteryState
 from sitl.mav_enums import MavSeverity
@@ -357,7 +357,7 @@ class WorldProcess:
             return
         self.real_factor = report.real_factor
         if not report.behind:
-            if self._slow:
+            if self._slow and report.real_factor >= BACK_FRACTION * self.config.speedup:
                 self._slow = False
                 log.info("SITL back to %gx real time", self.config.speedup)
             return
@@ -390,6 +390,8 @@ class WorldProcess:
         return [slot.state for slot in self.slots]
 
     def close(self) -> None:
+        """Close the sockets; log what each vehicle received and dropped (``InputCounters``)."""
         self._selector.close()
         for slot in self.slots:
+            log.info("vehicle %d input: %s", slot.system_id, asdict(slot.endpoint.counters))
             slot.endpoint.close()
