@@ -3,7 +3,8 @@
 The link is the only place the companion touches MAVLink. It does not know whether the far
 end is the skyscout SITL or a real PX4: it connects by URL (``udpin://0.0.0.0:14540``,
 ``serial:///dev/ttyACM0:921600``), waits for an autopilot, keeps a telemetry snapshot, pairs
-every range sweep with the pose the autopilot reported at the sweep's timestamp, and offers
+every range sweep with the pose at the sweep's timestamp (interpolated between the position
+reports around it; a sweep that overtakes its pose report waits for it), and offers
 the few actions the mapping mission needs. Flight paths go up as ordinary MAVLink missions
 (MISSION_ITEM_INT waypoints with a DO_CHANGE_SPEED), which any PX4 flies and which keep
 flying if the companion dies; the rejected alternative, streaming offboard setpoints, makes
@@ -67,6 +68,7 @@ SPEED_TYPE_GROUND = 1
 MAV_COMP_ID_ONBOARD_COMPUTER = 191
 COMPANION_SYSTEM_ID = 199  # our own MAVLink system id; see the module docstring
 POSE_HISTORY = 64
+MAX_WAITING_SWEEPS = 8  # sweeps newer than every pose, held for their pose (0.8 s sim at 10 Hz)
 LINK_LOST_AFTER_S = 3.0  # wall seconds without a position: what MAVSDK itself uses for heartbeats
 
 
@@ -134,6 +136,7 @@ class VehicleLink:
         self._sweeps: asyncio.Queue[tuple[Sweep, Pose]] = asyncio.Queue(maxsize=sweep_queue_size)
         self._poses: deque[Pose] = deque(maxlen=POSE_HISTORY)
         self._pose_times: deque[int] = deque(maxlen=POSE_HISTORY)
+        self._waiting: deque[Sweep] = deque()
         self._last_pose_wall_s = -math.inf
         self._uploaded_items = 0
         self._mavsdk: Mavsdk | None = None
@@ -221,10 +224,15 @@ class VehicleLink:
         return sweeps
 
     def pose_at(self, time_ms: int) -> Pose | None:
-        """The reported pose nearest in time to ``time_ms`` (None before the first)."""
+        """The pose at ``time_ms``: interpolated between the reports around it, else the nearest one.
+
+        None before the first report.
+        """
         if not self._poses:
             return None
         i = bisect.bisect_left(self._pose_times, time_ms)
+        if 0 < i < len(self._poses):
+            return interpolate_pose(self._poses[i - 1], self._poses[i], time_ms)
         candidates = [self._poses[j] for j in (i - 1, i) if 0 <= j < len(self._poses)]
         return min(candidates, key=lambda pose: abs(pose.time_ms - time_ms))
 
@@ -246,9 +254,27 @@ class VehicleLink:
         self._last_pose_wall_s = time.monotonic()
         self.counters.poses += 1
         self.status = replace(self.status, pose=pose)
+        if self._waiting:
+            self._release_waiting()
 
     def _on_sweep(self, message) -> None:
         sweep = sweep_from_obstacle_distance(parse_fields(message.fields_json, "OBSTACLE_DISTANCE"))
+        if not self._poses:
+            return
+        if sweep.time_ms > self._pose_times[-1]:
+            self._waiting.append(sweep)  # its pose is still on the way (another subscription's queue)
+            if len(self._waiting) > MAX_WAITING_SWEEPS:
+                self._release_waiting(force=True)
+            return
+        self._queue_sweep(sweep)
+
+    def _release_waiting(self, force: bool = False) -> None:
+        """Pair the sweeps that waited for a pose at or after their time (all of them with ``force``)."""
+        latest_ms = self._pose_times[-1] if self._pose_times else None
+        while self._waiting and (force or (latest_ms is not None and self._waiting[0].time_ms <= latest_ms)):
+            self._queue_sweep(self._waiting.popleft())
+
+    def _queue_sweep(self, sweep: Sweep) -> None:
         pose = self.pose_at(sweep.time_ms)
         if pose is None:
             return
@@ -337,3 +363,26 @@ def mission_items(waypoints: Sequence[Waypoint], speed_m_s: float, acceptance_ra
             mission_type=0,
         ))
     return items
+
+
+def interpolate_pose(before: Pose, after: Pose, time_ms: int) -> Pose:
+    """The pose at ``time_ms`` between two reports, linear in position and velocity (10 Hz reports
+    are 1 m apart at 10 m/s, so a sweep paired with the nearest report could be 0.5 m off)."""
+    span_ms = after.time_ms - before.time_ms
+    if span_ms <= 0:
+        return after
+    f = min(max((time_ms - before.time_ms) / span_ms, 0.0), 1.0)
+
+    def mix(a: float, b: float) -> float:
+        return a + f * (b - a)
+
+    return Pose(
+        time_ms=time_ms,
+        lat_deg=mix(before.lat_deg, after.lat_deg),
+        lon_deg=mix(before.lon_deg, after.lon_deg),
+        alt_amsl_m=mix(before.alt_amsl_m, after.alt_amsl_m),
+        relative_alt_m=mix(before.relative_alt_m, after.relative_alt_m),
+        velocity_ned_m_s=tuple(mix(a, b) for a, b in zip(before.velocity_ned_m_s, after.velocity_ned_m_s,
+                                                          strict=True)),
+        heading_deg=after.heading_deg if f >= 0.5 else before.heading_deg,
+    )

@@ -6,12 +6,14 @@ import time
 
 import pytest
 
+from companion.mavlink_convert import Pose
 from companion.vehicle_link import (
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_NAV_WAYPOINT,
     NoAutopilotError,
     VehicleLink,
     Waypoint,
+    interpolate_pose,
     mission_items,
 )
 
@@ -36,3 +38,13 @@ def test_mission_items_are_a_speed_change_then_waypoints():
     assert items[0].param2 == 10.0
     assert items[2].x == 286010000 and items[2].y == -812005000 and items[2].z == 120.0
     assert items[1].param2 == 3.0 and math.isnan(items[1].param4)
+
+
+def test_a_sweep_between_two_position_reports_gets_the_pose_interpolated_at_its_time():
+    before = Pose(1000, 28.6, -81.2, 150.0, 120.0, (10.0, 0.0, 0.0), 0.0)
+    after = Pose(1100, 28.6000090, -81.2, 150.4, 120.4, (10.0, 2.0, 0.0), 10.0)
+    pose = interpolate_pose(before, after, 1025)
+    assert pose.time_ms == 1025
+    assert pose.lat_deg == pytest.approx(28.60000225, abs=1e-9)
+    assert pose.relative_alt_m == pytest.approx(120.1) and pose.velocity_ned_m_s[1] == pytest.approx(0.5)
+    assert interpolate_pose(before, after, 5000).lat_deg == after.lat_deg  # clamped, never extrapolated

@@ -89,8 +89,9 @@ def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_bloc
     assert math.hypot(north_m - 0.0, east_m - 10.0) < 4.0, "the replacement mission, not the first, was flown"
     sweeps = result["sweeps"]
     assert len(sweeps) > 50
-    for sweep, pose in sweeps:
-        assert abs(sweep.time_ms - pose.time_ms) <= 100  # 10 Hz poses: the nearest is within a period
+    paired = sum(sweep.time_ms == pose.time_ms for sweep, pose in sweeps)
+    assert paired >= 0.9 * len(sweeps), "sweeps carry the pose interpolated at their own timestamp"
+    for sweep, _ in sweeps:
         assert sweep.distances_m.shape == (72,) and sweep.max_m > 0
         readings = sweep.distances_m[~np.isnan(sweep.distances_m)]
         assert ((readings >= sweep.min_m) & ((readings <= sweep.max_m) | np.isinf(readings))).all()
