@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_right
 from dataclasses import dataclass
+from functools import cached_property
 
 AIR_DENSITY_KG_M3 = 1.225
 CELLS = 4
@@ -47,6 +48,12 @@ class BatteryParams:
     drive_efficiency: float = 0.8  # motor and ESC
     avionics_power_w: float = 3.0
 
+    @cached_property
+    def ideal_power_per_thrust_w_n15(self) -> float:
+        """Momentum theory's ``1 / sqrt(2 ρ A)`` [W per N^1.5], worked out once: it is on the physics path."""
+        disc_area_m2 = math.pi * (self.rotor_diameter_m / 2.0) ** 2
+        return 1.0 / math.sqrt(2.0 * AIR_DENSITY_KG_M3 * disc_area_m2)
+
 
 @dataclass(frozen=True)
 class BatteryState:
@@ -66,9 +73,11 @@ def full(params: BatteryParams) -> BatteryState:
 
 def rotor_power_w(params: BatteryParams, thrusts_n: tuple[float, ...]) -> float:
     """Electrical power [W] the rotors draw to give ``thrusts_n`` [N] each, plus the avionics."""
-    disc_area_m2 = math.pi * (params.rotor_diameter_m / 2.0) ** 2
-    ideal_scale = 1.0 / math.sqrt(2.0 * AIR_DENSITY_KG_M3 * disc_area_m2)
-    ideal_w = sum(max(thrust, 0.0) ** 1.5 for thrust in thrusts_n) * ideal_scale
+    thrust_sum_n15 = 0.0
+    for thrust in thrusts_n:
+        if thrust > 0.0:
+            thrust_sum_n15 += thrust**1.5
+    ideal_w = thrust_sum_n15 * params.ideal_power_per_thrust_w_n15
     return ideal_w / (params.figure_of_merit * params.drive_efficiency) + params.avionics_power_w
 
 
