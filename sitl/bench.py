@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import socket
 import statistics
 import time
@@ -122,6 +123,7 @@ def measure(measure_s: float = MEASURE_S) -> dict:
         "sweep_ms": round(sweep_ms(), 4),
     }
     figures.update(flight_bench.measure())
+    figures["load_avg_1min"] = round(os.getloadavg()[0], 2)  # the machine is shared: read the factors with it
     return figures
 
 
