@@ -29,6 +29,25 @@ from enum import Enum
 from typing import Protocol
 
 from maps.geo import GeoFrame
+from sitl.autopilot_events import (
+    Armed,
+    AutopilotEvent,
+    CommandOutcome,
+    Disarmed,
+    HomeChanged,
+    HomePosition,
+    LandedStateChanged,
+    ModeChanged,
+    StatusText,
+)
+from sitl.failsafes import (
+    BATTERY_MODES,
+    GEOFENCE_RESPONSES,
+    BatteryStage,
+    FenceBox,
+    battery_stage,
+    offboard_loss_response,
+)
 from sitl.mav_enums import (
     ARM_DISARM_FORCE_MAGIC,
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
@@ -63,6 +82,26 @@ from sitl.mission import (
 from sitl.params import ParamSet
 from sitl.state import IDLE, Setpoint, Vec3, VehicleState
 
+__all__ = [  # the names other modules import from here, wherever they are defined now
+    "HOLD_MODES",
+    "Armed",
+    "Autopilot",
+    "AutopilotEvent",
+    "BatteryLike",
+    "CommandOutcome",
+    "Disarmed",
+    "FenceBox",
+    "HomeChanged",
+    "HomePosition",
+    "LandedStateChanged",
+    "Leg",
+    "MissionCurrentChanged",
+    "MissionItemReached",
+    "ModeChanged",
+    "RtlPhase",
+    "StatusText",
+]
+
 OFFBOARD_STREAM_WINDOW_S = 0.5
 """OFFBOARD is refused unless a setpoint arrived within this many sim seconds."""
 
@@ -90,88 +129,6 @@ class BatteryLike(Protocol):
     remaining: float
     voltage_v: float
     current_a: float
-
-
-@dataclass(frozen=True)
-class FenceBox:
-    """The geofence: a box in world NED [m]; ``alt_max_m`` is height above the world origin (up)."""
-
-    north_min_m: float
-    north_max_m: float
-    east_min_m: float
-    east_max_m: float
-    alt_max_m: float
-
-    def contains(self, position_ned_m: Vec3) -> bool:
-        north, east, down = position_ned_m
-        return self.contains_xy(north, east) and -down <= self.alt_max_m
-
-    def contains_xy(self, north_m: float, east_m: float) -> bool:
-        return (
-            self.north_min_m <= north_m <= self.north_max_m and self.east_min_m <= east_m <= self.east_max_m
-        )
-
-
-@dataclass(frozen=True)
-class HomePosition:
-    """Home in world NED [m] and geodetic (deg, m AMSL), as HOME_POSITION carries it."""
-
-    position_ned_m: Vec3
-    lat_deg: float
-    lon_deg: float
-    alt_amsl_m: float
-
-
-@dataclass(frozen=True)
-class CommandOutcome:
-    """COMMAND_ACK's result, and why (the reason is also queued as a StatusText event)."""
-
-    result: MavResult
-    text: str = ""
-
-
-@dataclass(frozen=True)
-class StatusText:
-    severity: MavSeverity
-    text: str
-
-
-@dataclass(frozen=True)
-class ModeChanged:
-    mode: FlightMode
-    previous: FlightMode
-
-
-@dataclass(frozen=True)
-class Armed:
-    pass
-
-
-@dataclass(frozen=True)
-class Disarmed:
-    reason: str
-
-
-@dataclass(frozen=True)
-class LandedStateChanged:
-    landed_state: MavLandedState
-
-
-@dataclass(frozen=True)
-class HomeChanged:
-    home: HomePosition
-
-
-AutopilotEvent = (
-    StatusText
-    | ModeChanged
-    | Armed
-    | Disarmed
-    | LandedStateChanged
-    | HomeChanged
-    | MissionItemReached
-    | MissionCurrentChanged
-)
 
 
 @dataclass(frozen=True)
@@ -249,7 +206,8 @@ class Autopilot:
         self._flew_since_arm = False
         self._state: VehicleState | None = None
         self._battery: BatteryLike | None = None
-        self._battery_stage = 0  # 0 ok, 1 low, 2 critical, 3 emergency (latched)
+        self._battery_stage = BatteryStage.OK  # latched: each stage fires once
+        self._battery_thresholds: tuple[int, tuple[float, float, float]] | None = None
         self._navigator = Navigator()
         self._cruise_override_m_s: float | None = None
         self._offboard_setpoint: Setpoint | None = None
@@ -291,7 +249,8 @@ class Autopilot:
             return MavState.EMERGENCY
         if not self._armed:
             return MavState.STANDBY
-        return MavState.CRITICAL if self._battery_stage >= 2 or self._fence_breached else MavState.ACTIVE
+        critical = self._battery_stage >= BatteryStage.CRITICAL or self._fence_breached
+        return MavState.CRITICAL if critical else MavState.ACTIVE
 
     @property
     def mission(self) -> Mission:
@@ -901,43 +860,35 @@ class Autopilot:
 
     def _check_battery(self, battery: BatteryLike) -> None:
         remaining = battery.remaining
-        thresholds = ("BAT_LOW_THR", "BAT_CRIT_THR", "BAT_EMERGEN_THR")
-        stage = sum(1 for name in thresholds if remaining <= self._params.get(name))
+        low, critical, emergency = self._battery_limits()
+        if remaining > low and remaining > critical and remaining > emergency:
+            return  # the common case, without building a stage
+        stage = battery_stage(remaining, low, critical, emergency)
         while self._battery_stage < stage:
-            self._battery_stage += 1
+            self._battery_stage = BatteryStage(self._battery_stage + 1)
             self._battery_failsafe(self._battery_stage, remaining)
 
-    def _battery_failsafe(self, stage: int, remaining: float) -> None:
-        level = {1: "Low", 2: "Critical", 3: "Emergency"}[stage]
-        action = self._params.get_int("COM_LOW_BAT_ACT")
-        wanted = {
-            (1, 1): FlightMode.AUTO_RTL,
-            (1, 2): FlightMode.AUTO_LAND,
-            (2, 1): FlightMode.AUTO_LAND,
-            (2, 2): FlightMode.AUTO_LAND,
-            (2, 3): FlightMode.AUTO_RTL,
-            (3, 1): FlightMode.AUTO_LAND,
-            (3, 2): FlightMode.AUTO_LAND,
-            (3, 3): FlightMode.AUTO_LAND,
-        }.get((stage, action))
-        flying = self._armed and self._in_air
+    def _battery_limits(self) -> tuple[float, float, float]:
+        """BAT_LOW_THR, BAT_CRIT_THR, BAT_EMERGEN_THR, read again only after a parameter set."""
+        version = self._params.version
+        if self._battery_thresholds is None or self._battery_thresholds[0] != version:
+            names = ("BAT_LOW_THR", "BAT_CRIT_THR", "BAT_EMERGEN_THR")
+            low, critical, emergency = (self._params.get(name) for name in names)
+            self._battery_thresholds = (version, (low, critical, emergency))
+        return self._battery_thresholds[1]
+
+    def _battery_failsafe(self, stage: BatteryStage, remaining: float) -> None:
+        wanted = BATTERY_MODES.get((stage, self._params.get_int("COM_LOW_BAT_ACT")))
         act = (
-            flying
+            self._armed
+            and self._in_air
             and wanted is not None
             and self._mode is not FlightMode.AUTO_LAND
             and self._mode is not wanted
         )
-        doing = (
-            {FlightMode.AUTO_RTL: ", returning", FlightMode.AUTO_LAND: ", landing"}.get(wanted) if act else ""
-        )
-        severity = (
-            MavSeverity.WARNING
-            if stage == 1
-            else MavSeverity.CRITICAL
-            if stage == 2
-            else MavSeverity.EMERGENCY
-        )
-        self._say(severity, f"{level} battery level ({remaining * 100:.0f}% remaining){doing}")
+        doing = ", returning" if wanted is FlightMode.AUTO_RTL else ", landing"
+        text = f"{stage.label} battery level ({remaining * 100:.0f}% remaining){doing if act else ''}"
+        self._say(stage.severity, text)
         if act:
             self._set_mode(wanted)
 
@@ -952,19 +903,16 @@ class Autopilot:
         if self._fence_breached:
             return
         self._fence_breached = True
-        action = self._params.get_int("GF_ACTION")
-        if action == 0:
-            return
-        response = {
-            2: (FlightMode.AUTO_LOITER, ", holding"),
-            3: (FlightMode.AUTO_RTL, ", returning"),
-            5: (FlightMode.AUTO_LAND, ", landing"),
-        }.get(action)
-        self._say(MavSeverity.CRITICAL, "Geofence violated" + (response[1] if response else ""))
+        response = GEOFENCE_RESPONSES.get(self._params.get_int("GF_ACTION"))
         if response is None:
             return
-        self._set_mode(response[0])
-        if response[0] is FlightMode.AUTO_LOITER:
+        self._say(
+            MavSeverity.CRITICAL, "Geofence violated" + (f", {response.doing}" if response.mode else "")
+        )
+        if response.mode is None:
+            return
+        self._set_mode(response.mode)
+        if response.mode is FlightMode.AUTO_LOITER:
             self._hold_ned_m = self._last_inside_ned_m or here
 
     def _offboard_streaming(self, now_s: float) -> bool:
@@ -978,12 +926,9 @@ class Autopilot:
             "COM_OF_LOSS_T"
         ):
             return
-        action = self._params.get_int("COM_OBL_RC_ACT")
-        mode, doing = {3: (FlightMode.AUTO_RTL, "returning"), 4: (FlightMode.AUTO_LAND, "landing")}.get(
-            action, (FlightMode.AUTO_LOITER, "holding")
-        )
-        self._say(MavSeverity.CRITICAL, f"Offboard setpoints lost, {doing}")
-        self._set_mode(mode)
+        response = offboard_loss_response(self._params.get_int("COM_OBL_RC_ACT"))
+        self._say(MavSeverity.CRITICAL, f"Offboard setpoints lost, {response.doing}")
+        self._set_mode(response.mode)
 
     def _first_item_outside_fence(self, mission: Mission) -> int | None:
         if self._fence is None:
