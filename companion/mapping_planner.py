@@ -40,7 +40,6 @@ from companion.scenario import Scenario
 from companion.scenario import Selection as SelectionOption
 from maps.allocation import Allocation, AllocationMode
 from maps.costs import InflationParams, ThesisCostParams, release_start
-from maps.frontiers import frontier_mask
 from maps.grid import CellState, GridSpec, classify
 from maps.paths import (
     OutsideGridError,
@@ -196,21 +195,41 @@ class MappingPlanner:
             return None
         if self._taken(plan, claims, now_ms):
             return ReplanReason.TAKEN
-        states = classify(log_odds)
-        cost = cost_map(states, None, self.spec, self.params)
         route = [own_xy_m, *self._remaining(plan, own_xy_m)]
-        try:
-            clear = polyline_clear(blocked_cells(cost, states), self.spec, route)
-        except OutsideGridError:
-            clear = False
-        if not clear and not _inside_margin(cost, states, own_xy_m, self.spec):
+        if not self._route_clear(log_odds, route):
             return ReplanReason.BLOCKED
         age_ms = now_ms - plan.made_ms
-        if age_ms >= self.seen_hold_ms and not frontier_mask(states)[cell_of_xy(plan.goal_xy_m, self.spec)]:
+        goal_rc = cell_of_xy(plan.goal_xy_m, self.spec)
+        if age_ms >= self.seen_hold_ms and not _is_frontier_cell(log_odds, goal_rc):
             return ReplanReason.SEEN
         if age_ms >= self.replan_period_ms:
             return ReplanReason.STALE
         return None
+
+    def _route_clear(self, log_odds: np.ndarray, route: list[tuple[float, float]]) -> bool:
+        """The route crosses no forbidden cell, judged on a window around it only.
+
+        The cost map of the whole grid costs 44 ms on a 500 × 500 grid, every agent tick; the
+        forbidden margin is local (the safety radius), so the route's bounding box widened by that
+        radius gives the same answer for a few hundred cells. A vehicle standing in a margin may
+        leave it: the route is then judged clear.
+        """
+        spec, res = self.spec, self.spec.resolution_m
+        margin_cells = math.ceil(self.params.inflation.safety_radius_m / res) + 2
+        try:
+            cells = [cell_of_xy(point, spec) for point in route]
+        except OutsideGridError:
+            return False
+        rows, cols = [c[0] for c in cells], [c[1] for c in cells]
+        r0, r1 = max(min(rows) - margin_cells, 0), min(max(rows) + margin_cells + 1, spec.rows)
+        c0, c1 = max(min(cols) - margin_cells, 0), min(max(cols) + margin_cells + 1, spec.cols)
+        origin_xy_m = (spec.origin_xy_m[0] + c0 * res, spec.origin_xy_m[1] + r0 * res)
+        window = GridSpec(r1 - r0, c1 - c0, res, origin_xy_m)
+        states = classify(log_odds[r0:r1, c0:c1])
+        cost = cost_map(states, None, window, self.params)
+        if polyline_clear(blocked_cells(cost, states), window, route):
+            return True
+        return _inside_margin(cost, states, route[0], window)
 
     def release(self) -> None:
         """Give up the held plan (the claim is withdrawn by the caller)."""
@@ -253,6 +272,14 @@ class MappingPlanner:
         points = list(plan.waypoints_xy_m)
         nearest = min(range(len(points)), key=lambda i: math.dist(points[i], own_xy_m))
         return points[nearest:]
+
+
+def _is_frontier_cell(log_odds: np.ndarray, cell_rc: tuple[int, int]) -> bool:
+    """A FREE cell with an UNKNOWN 8-neighbour (``frontiers.frontier_mask`` for one cell)."""
+    row, col = cell_rc
+    around = classify(log_odds[max(row - 1, 0):row + 2, max(col - 1, 0):col + 2])
+    return (classify(log_odds[row:row + 1, col:col + 1])[0, 0] == CellState.FREE
+            and bool((around == CellState.UNKNOWN).any()))
 
 
 def _inside_margin(cost: np.ndarray, states: np.ndarray, xy_m: tuple[float, float], spec: GridSpec) -> bool:
