@@ -5,6 +5,9 @@ select one, plan the path — and returns a ``Decision`` the caller (the compani
 context) acts on: fly the waypoints and announce the claim, or handle starvation (4.3.1) or the
 end of the map. It keeps no state between calls: the caller passes its own standing claim back in
 with the teammates' ones, and re-decides when it reaches the goal or the map changes enough.
+Rejected: a planner object that remembers its own claim — after a restart, or when its claim's
+lease lapses unheard, it would disagree with what the team actually holds; the claims heard are
+the one truth both sides of a conflict decide on.
 
 Our defaults differ from the thesis' in each step, every thesis choice stays one parameter away
 (``MappingParams.thesis()``):
