@@ -342,7 +342,7 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
             companions[spec.id] = name
             group.start(name, _module_argv(
                 config, "companion", "--id", spec.id, "--mavlink", f"udpin://127.0.0.1:{port_base + spec.id}",
-                "--zenoh", endpoint, "--scenario", mission.scenario_path.resolve()))
+                "--zenoh", endpoint, "--scenario", mission.scenario_path.resolve()), expected_exit=True)
         gcs_attached = _start_gcs(config, mission, group, sitl, endpoint, progress.stream)
         progress.enabled = not gcs_attached
         _write_pids(mission.out, group)
@@ -367,8 +367,6 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
             if len(sitl.crashes) == agents:
                 progress.note("every vehicle has crashed: nothing left to map with")
                 break
-        for name in companions.values():  # after done, a companion may land and exit by itself
-            next(c for c in group.children if c.name == name).expected_exit = True
         drain_until = time.monotonic() + DRAIN_WALL_S
         while time.monotonic() < drain_until:
             team.poll(POLL_WALL_S)
@@ -398,7 +396,10 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
 
 
 def _check_children(group: ProcessGroup, team: TeamWatch, companions: dict[int, str]) -> None:
-    """Raise ``ChildDied`` for any child that exited, also a companion ending with 0 before its done."""
+    """Raise ``ChildDied`` for a child that failed, or a companion that ended (even with 0) before its done.
+
+    A companion ends by itself once the team is done and it has landed (exit 0).
+    """
     group.poll()
     for agent_id, name in companions.items():
         child = next(c for c in group.children if c.name == name)
