@@ -1,4 +1,5 @@
-"""The PX4-style autopilot of one vehicle: arming, flight modes, commands, mission, failsafes.
+"""The PX4-style autopilot of one vehicle: the commander (arming, commands, flight modes) and the
+setpoints each mode flies.
 
 A pure state machine. The world loop calls ``update(state, battery, now_s)`` every control
 step and gives the returned ``Setpoint`` to the controller; the MAVLink adapter calls
@@ -10,21 +11,23 @@ transition is testable with a point-mass vehicle in milliseconds.
 Behaviour follows what PX4 users expect (see docs/autopilot.md): takeoff is a mode that
 climbs once armed; a mission flies straight legs at cruise speed with velocity feed-forward,
 passing through intermediate waypoints and slowing only where it must stop; RTL climbs to
-RTL_RETURN_ALT, flies home and lands; the land detector needs ~1 s of low speed near the
-ground and auto-disarm follows COM_DISARM_LAND later. Failsafes (battery, offboard loss,
-geofence) switch mode and say why in a STATUSTEXT.
+RTL_RETURN_ALT, flies home and lands; auto-disarm follows COM_DISARM_LAND after a landing.
+Failsafes (battery, offboard loss, geofence) switch mode and say why in a STATUSTEXT.
 
-Setpoints are "closest point on the leg + along-leg velocity": the position part corrects
-cross-track error only and the feed-forward sets the speed, so the vehicle flies the line at
-the wanted speed whatever the position gain. The rejected alternative, a carrot point running
-ahead of the vehicle, makes the speed depend on the controller's gain and overshoots turns.
+The jobs around the commander live in their own modules, each testable alone:
+``sitl.mission`` (items, validation, the navigator that walks a mission), ``sitl.legs`` (a
+straight leg and the setpoint that follows it), ``sitl.land_detector`` (in the air or not),
+``sitl.failsafes`` (the geofence and what each failsafe parameter asks for) and
+``sitl.autopilot_events`` (what the adapter is told). This module re-exports the names that
+used to be defined here (``__all__``), so ``from sitl.autopilot import FenceBox`` keeps working.
+Rejected alternative: the one 1000-line class the autopilot was, where the land detector's
+timers and the failsafe tables sat among the command handlers.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from enum import Enum
 from typing import Protocol
 
@@ -48,6 +51,16 @@ from sitl.failsafes import (
     battery_stage,
     offboard_loss_response,
 )
+from sitl.land_detector import (
+    LAND_DETECT_HEIGHT_M,
+    LAND_DETECT_HORIZONTAL_M_S,
+    LAND_DETECT_TIME_S,
+    LAND_DETECT_VERTICAL_M_S,
+    TAKEOFF_DETECT_HEIGHT_M,
+    GroundTransition,
+    LandDetector,
+)
+from sitl.legs import Leg
 from sitl.mav_enums import (
     ARM_DISARM_FORCE_MAGIC,
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
@@ -84,6 +97,11 @@ from sitl.state import IDLE, Setpoint, Vec3, VehicleState
 
 __all__ = [  # the names other modules import from here, wherever they are defined now
     "HOLD_MODES",
+    "LAND_DETECT_HEIGHT_M",
+    "LAND_DETECT_HORIZONTAL_M_S",
+    "LAND_DETECT_TIME_S",
+    "LAND_DETECT_VERTICAL_M_S",
+    "TAKEOFF_DETECT_HEIGHT_M",
     "Armed",
     "Autopilot",
     "AutopilotEvent",
@@ -105,13 +123,6 @@ __all__ = [  # the names other modules import from here, wherever they are defin
 OFFBOARD_STREAM_WINDOW_S = 0.5
 """OFFBOARD is refused unless a setpoint arrived within this many sim seconds."""
 
-TAKEOFF_DETECT_HEIGHT_M = 0.5
-LAND_DETECT_HEIGHT_M = 0.3
-LAND_DETECT_VERTICAL_M_S = 0.5
-LAND_DETECT_HORIZONTAL_M_S = 1.0
-LAND_DETECT_TIME_S = 1.0
-"""Land detector: near the ground (or touching it), slow, for this long."""
-
 FENCE_CEILING_MARGIN_M = 2.0
 """RTL's return altitude stays this far below the geofence ceiling."""
 
@@ -129,37 +140,6 @@ class BatteryLike(Protocol):
     remaining: float
     voltage_v: float
     current_a: float
-
-
-@dataclass(frozen=True)
-class Leg:
-    """A straight line to fly in world NED [m], with what following it needs worked out once."""
-
-    start_ned_m: Vec3
-    end_ned_m: Vec3
-    unit: Vec3  # direction, start to end
-    length_m: float
-    speed_m_s: float  # along the line: the horizontal and vertical limits applied
-    stop_accel_m_s2: float | None  # slow down at this to arrive at rest; None: keep speed through the end
-    yaw_rad: float | None  # facing along the line, or None for a (nearly) vertical leg
-
-    @classmethod
-    def between(
-        cls, start: Vec3, end: Vec3, speed_xy_m_s: float, up_m_s: float, down_m_s: float, stop_accel_m_s2
-    ) -> Leg:
-        delta = (end[0] - start[0], end[1] - start[1], end[2] - start[2])
-        length_m = math.sqrt(delta[0] ** 2 + delta[1] ** 2 + delta[2] ** 2)
-        if length_m < 1e-6:
-            return cls(start, end, (0.0, 0.0, 0.0), 0.0, 0.0, stop_accel_m_s2, None)
-        unit = (delta[0] / length_m, delta[1] / length_m, delta[2] / length_m)
-        horizontal = math.hypot(unit[0], unit[1])
-        speed = speed_xy_m_s / horizontal if horizontal > 1e-9 else math.inf
-        if unit[2] < -1e-9:
-            speed = min(speed, up_m_s / -unit[2])
-        elif unit[2] > 1e-9:
-            speed = min(speed, down_m_s / unit[2])
-        yaw_rad = math.atan2(unit[1], unit[0]) if horizontal * length_m > 1.0 else None
-        return cls(start, end, unit, length_m, speed, stop_accel_m_s2, yaw_rad)
 
 
 class RtlPhase(Enum):
@@ -199,10 +179,8 @@ class Autopilot:
         self._mode = FlightMode.AUTO_LOITER
         self._armed = False
         self._crash_reason: str | None = None
-        self._in_air = False
+        self._land_detector = LandDetector()
         self._landed_state = MavLandedState.ON_GROUND
-        self._land_candidate_since_s: float | None = None
-        self._landed_at_s: float | None = None
         self._flew_since_arm = False
         self._state: VehicleState | None = None
         self._battery: BatteryLike | None = None
@@ -237,7 +215,7 @@ class Autopilot:
 
     @property
     def in_air(self) -> bool:
-        return self._in_air
+        return self._land_detector.in_air
 
     @property
     def landed_state(self) -> MavLandedState:
@@ -349,7 +327,7 @@ class Autopilot:
         self._say(MavSeverity.CRITICAL, f"Crash detected: {reason}")
         if self._armed:
             self._disarm(f"crash: {reason}")
-        self._in_air = False
+        self._land_detector.put_down()
         self._set_landed_state(MavLandedState.ON_GROUND)
 
     def update(self, state: VehicleState, battery: BatteryLike, now_s: float) -> Setpoint:
@@ -362,7 +340,7 @@ class Autopilot:
             return IDLE
         self._detect_takeoff_and_landing(state, now_s)
         self._check_battery(battery)
-        if self._armed and self._in_air:
+        if self._armed and self.in_air:
             self._check_fence(state)
         if self._armed and self._mode is FlightMode.OFFBOARD:
             self._check_offboard_loss(now_s)
@@ -399,9 +377,9 @@ class Autopilot:
         if p[0] == 0.0:
             if not self._armed:
                 return CommandOutcome(MavResult.ACCEPTED, "already disarmed")
-            if self._in_air and not force:
+            if self.in_air and not force:
                 return self._refuse(MavResult.DENIED, "Disarming denied: not landed")
-            self._disarm("forced in air" if self._in_air else "commanded")
+            self._disarm("forced in air" if self.in_air else "commanded")
             return CommandOutcome(MavResult.ACCEPTED)
         return self._refuse(MavResult.DENIED, f"Arming denied: param1 {p[0]} is neither 0 nor 1")
 
@@ -418,8 +396,8 @@ class Autopilot:
                 f"Arming denied: battery low ({self._battery.remaining * 100:.0f}% remaining)",
             )
         self._armed = True
-        self._flew_since_arm = self._in_air
-        self._landed_at_s = None
+        self._flew_since_arm = self.in_air
+        self._land_detector.forget_landing()
         self._events.append(Armed())
         self._say(MavSeverity.INFO, "Armed")
         return CommandOutcome(MavResult.ACCEPTED)
@@ -509,7 +487,7 @@ class Autopilot:
             return refusal
         if not (math.isnan(p[0]) or p[0] == -1.0 or 0.0 < p[0] <= MAX_SPEED_M_S):
             return self._refuse(MavResult.DENIED, f"Reposition denied: speed {p[0]} invalid")
-        if self._state is None or not self._in_air or not self._armed:
+        if self._state is None or not self.in_air or not self._armed:
             return self._refuse(MavResult.TEMPORARILY_REJECTED, "Reposition denied: not flying")
         here = self._state.position_ned_m
         north_m, east_m = here[0], here[1]
@@ -625,7 +603,7 @@ class Autopilot:
         return self._fly_offboard(state)
 
     def _fly_hold(self, state: VehicleState) -> Setpoint:
-        if not self._in_air:
+        if not self.in_air:
             return IDLE
         if self._leg is not None:
             return self._follow(self._leg, state)
@@ -651,7 +629,7 @@ class Autopilot:
         return self._follow(self._leg, state)
 
     def _fly_land(self, state: VehicleState) -> Setpoint:
-        if not self._in_air:
+        if not self.in_air:
             return IDLE
         here = state.position_ned_m
         if self._land_ne_m is None:
@@ -678,7 +656,7 @@ class Autopilot:
         return Setpoint((north_east_m[0], north_east_m[1], math.nan), (0.0, 0.0, speed), self._yaw_rad)
 
     def _fly_rtl(self, state: VehicleState) -> Setpoint:
-        if not self._in_air:
+        if not self.in_air:
             return IDLE
         here = state.position_ned_m
         home = self._home.position_ned_m
@@ -752,7 +730,7 @@ class Autopilot:
             self._land_ne_m = (target.position_ned_m[0], target.position_ned_m[1])
         elif target.action is NavAction.GOTO:
             self._leg = self._make_leg(start, target.position_ned_m, stop=target.stop)
-            if not self._in_air and self._mission_takeoff_leg is None:
+            if not self.in_air and self._mission_takeoff_leg is None:
                 climb_down_m = self._home.position_ned_m[2] - self._params.get("MIS_TAKEOFF_ALT")
                 top = (here[0], here[1], min(climb_down_m, target.position_ned_m[2]))
                 self._mission_takeoff_leg = self._make_leg(here, top, stop=True, takeoff=True)
@@ -778,7 +756,7 @@ class Autopilot:
             else:
                 self._events.append(event)
             if isinstance(event, MissionCurrentChanged) and event.state is MissionState.COMPLETE:
-                self._say(MavSeverity.INFO, "Mission finished" + (", loitering" if self._in_air else ""))
+                self._say(MavSeverity.INFO, "Mission finished" + (", loitering" if self.in_air else ""))
 
     # ----------------------------------------------------------------- legs
 
@@ -792,43 +770,19 @@ class Autopilot:
         return Leg.between(start, end, speed, up_m_s, params.get("MPC_Z_VEL_MAX_DN"), accel)
 
     def _follow(self, leg: Leg, state: VehicleState) -> Setpoint:
-        """The closest point of the leg to the vehicle, with the along-leg velocity as feed-forward."""
-        (sn, se, sd), (un, ue, ud), (hn, he, hd) = leg.start_ned_m, leg.unit, state.position_ned_m
-        along_m = (hn - sn) * un + (he - se) * ue + (hd - sd) * ud
-        if along_m >= leg.length_m:
-            return Setpoint(leg.end_ned_m, (0.0, 0.0, 0.0), self._yaw_rad)
-        along_m = max(along_m, 0.0)
-        speed = leg.speed_m_s
-        if leg.stop_accel_m_s2 is not None:
-            speed = min(speed, math.sqrt(2.0 * leg.stop_accel_m_s2 * (leg.length_m - along_m)))
-        if leg.yaw_rad is not None:
-            self._yaw_rad = leg.yaw_rad
-        closest = (sn + un * along_m, se + ue * along_m, sd + ud * along_m)
-        return Setpoint(closest, (un * speed, ue * speed, ud * speed), self._yaw_rad)
+        """Fly ``leg`` (``Leg.setpoint``); the heading it gives is kept for the hold that follows."""
+        setpoint = leg.setpoint(state.position_ned_m, self._yaw_rad)
+        self._yaw_rad = setpoint.yaw_rad
+        return setpoint
 
     # ----------------------------------------------------------------- detection and failsafes
 
     def _detect_takeoff_and_landing(self, state: VehicleState, now_s: float) -> None:
-        if not self._in_air:
-            if not state.on_ground and state.height_above_ground_m > TAKEOFF_DETECT_HEIGHT_M:
-                self._in_air = True
-                self._land_candidate_since_s = None
-                self._landed_at_s = None
-                if self._armed:
-                    self._flew_since_arm = True
-                    self._say(MavSeverity.INFO, "Takeoff detected")
-            return
-        vn, ve, vd = state.velocity_ned_m_s
-        near_ground = state.on_ground or state.height_above_ground_m < LAND_DETECT_HEIGHT_M
-        slow = abs(vd) < LAND_DETECT_VERTICAL_M_S and math.hypot(vn, ve) < LAND_DETECT_HORIZONTAL_M_S
-        if not (near_ground and slow):
-            self._land_candidate_since_s = None
-            return
-        if self._land_candidate_since_s is None:
-            self._land_candidate_since_s = now_s
-        if now_s - self._land_candidate_since_s >= LAND_DETECT_TIME_S:
-            self._in_air = False
-            self._landed_at_s = now_s
+        transition = self._land_detector.update(state, now_s)
+        if transition is GroundTransition.TAKEOFF and self._armed:
+            self._flew_since_arm = True
+            self._say(MavSeverity.INFO, "Takeoff detected")
+        elif transition is GroundTransition.LANDING:
             self._say(MavSeverity.INFO, "Landing detected")
             if (
                 self._mode is FlightMode.AUTO_MISSION
@@ -838,7 +792,7 @@ class Autopilot:
                 self._navigator.complete_current()
 
     def _update_landed_state(self) -> None:
-        if not self._in_air:
+        if not self.in_air:
             self._set_landed_state(MavLandedState.ON_GROUND)
         elif self._phase is _Phase.TAKEOFF:
             self._set_landed_state(MavLandedState.TAKEOFF)
@@ -853,9 +807,10 @@ class Autopilot:
             self._events.append(LandedStateChanged(landed_state))
 
     def _auto_disarm(self, now_s: float) -> None:
-        if not (self._armed and self._flew_since_arm and not self._in_air and self._landed_at_s is not None):
+        landed_at_s = self._land_detector.landed_at_s
+        if not (self._armed and self._flew_since_arm and not self.in_air and landed_at_s is not None):
             return
-        if now_s - self._landed_at_s >= self._params.get("COM_DISARM_LAND"):
+        if now_s - landed_at_s >= self._params.get("COM_DISARM_LAND"):
             self._disarm("auto disarm after landing")
 
     def _check_battery(self, battery: BatteryLike) -> None:
@@ -881,7 +836,7 @@ class Autopilot:
         wanted = BATTERY_MODES.get((stage, self._params.get_int("COM_LOW_BAT_ACT")))
         act = (
             self._armed
-            and self._in_air
+            and self.in_air
             and wanted is not None
             and self._mode is not FlightMode.AUTO_LAND
             and self._mode is not wanted
