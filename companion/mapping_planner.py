@@ -172,6 +172,7 @@ class MappingPlanner:
         """One pass of ``team_mapping.decide`` on the merged map, with our standing claim passed back."""
         states = classify(log_odds)
         allocations = self._allocations(claims)
+        own_xy_m = self.clamp(own_xy_m)
         decision = decide(states, None, self.spec, own_xy_m, self.own_id, allocations, self.params, now_ms)
         self.decisions += 1
         self.last, self.last_ms = decision, now_ms
@@ -195,7 +196,7 @@ class MappingPlanner:
             return None
         if self._taken(plan, claims, now_ms):
             return ReplanReason.TAKEN
-        route = [own_xy_m, *self._remaining(plan, own_xy_m)]
+        route = [self.clamp(own_xy_m), *self._remaining(plan, own_xy_m)]
         if not self._route_clear(log_odds, route):
             return ReplanReason.BLOCKED
         age_ms = now_ms - plan.made_ms
@@ -242,7 +243,7 @@ class MappingPlanner:
         Raises ``NoPathError`` when the goal cannot be reached on what is known.
         """
         states = classify(log_odds)
-        start_rc = cell_of_xy(own_xy_m, self.spec)
+        start_rc = cell_of_xy(self.clamp(own_xy_m), self.spec)
         goal_rc = cell_of_xy(goal_xy_m, self.spec)
         cost = release_start(cost_map(states, None, self.spec, self.params), states, start_rc,
                              self.params.escape_cost)
@@ -252,6 +253,20 @@ class MappingPlanner:
         simple = simplify_path(path_rc, cost, states, self.spec, self.params.path_tolerance)
         inner = cell_centres_xy_m(simple[1:-1], self.spec) if len(simple) > 2 else np.zeros((0, 2))
         return (*((float(x), float(y)) for x, y in inner), (float(goal_xy_m[0]), float(goal_xy_m[1])))
+
+    def clamp(self, xy_m: tuple[float, float]) -> tuple[float, float]:
+        """``xy_m`` moved onto the grid's nearest cell centre when it lies outside the grid.
+
+        A vehicle at the area's edge may overshoot it by its acceptance radius; it plans from the
+        nearest cell inside (the decision refuses a start off the grid).
+        """
+        spec, half = self.spec, self.spec.resolution_m / 2
+        x0, y0 = spec.origin_xy_m
+        x_max, y_max = x0 + spec.cols * spec.resolution_m, y0 + spec.rows * spec.resolution_m
+        x_m, y_m = xy_m
+        if x0 <= x_m < x_max and y0 <= y_m < y_max:
+            return xy_m
+        return min(max(x_m, x0 + half), x_max - half), min(max(y_m, y0 + half), y_max - half)
 
     # --- helpers ---------------------------------------------------------------------------
 

@@ -43,6 +43,8 @@ import time
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+import zenoh
+
 from companion.cxbr.agent import Agent, AgentState
 from companion.cxbr.trace import EventKind, Trace, TraceEvent, log_sink
 from companion.executor import Executor, Flight, Situation
@@ -245,7 +247,10 @@ class Companion:
             lost_changed = self._watch_vehicle_link()
             self.team.poll(now_ms)
             if now_ms >= next_tiles_ms:
-                self.team.publish_tiles(now_ms, rates.tile_min_interval_ms)
+                try:
+                    self.team.publish_tiles(now_ms, rates.tile_min_interval_ms)
+                except zenoh.ZError as error:
+                    log.warning("tiles not published: %s", error)
                 next_tiles_ms = now_ms + round(1000 / rates.tile_hz)
             if now_ms >= next_tick_ms or lost_changed:
                 await self._think(now_ms)
@@ -402,7 +407,7 @@ class Companion:
         )
         try:
             self.team.publish_state(message)
-        except ProtocolError as error:
+        except (ProtocolError, zenoh.ZError) as error:
             log.warning("state not published: %s", error)
 
     # --- helpers ---------------------------------------------------------------------------
@@ -410,7 +415,7 @@ class Companion:
     def _announce(self, intent: Intent) -> None:
         try:
             self.team.publish_intent(intent)
-        except ProtocolError as error:
+        except (ProtocolError, zenoh.ZError) as error:
             log.warning("intent not published: %s", error)
             return
         if intent.goal_xy_m is None:

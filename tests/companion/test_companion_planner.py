@@ -123,3 +123,11 @@ def test_transit_flies_each_new_plan_while_it_stays_active():
     agent.update_facts({PLAN_ID: 2})
     clock[0] += 0.5
     assert agent.tick() == (FlyToGoal(20.0, 8.0),)
+
+
+def test_a_vehicle_just_outside_the_area_plans_from_the_nearest_cell_inside():
+    p, log_odds = planner(), corridor_map()
+    outside = (-3.0, 30.5)
+    assert p.clamp(outside) == (0.5, 30.5) and p.clamp(START_XY) == START_XY
+    assert p.select(log_odds, outside, [], now_ms=0).status is Status.GO
+    assert p.route_to(log_odds, (20.5, 61.0), (45.5, 30.5))[-1] == (45.5, 30.5)
