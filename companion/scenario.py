@@ -1,7 +1,8 @@
 """Scenario files: what a mapping mission is, validated once at start-up.
 
 A scenario says *where* to map and *how*: the mission area (a rectangle in the local
-frame of a geodetic origin, x east and y south as in ``maps.geo``), the grid's cell size,
+frame of a geodetic origin, x east and y south as in ``maps.geo``, given in those metres as
+``bounds_m`` or as the lat/lon rectangle ``bounds_deg`` it spans), the grid's cell size,
 the flight altitude, the sensor range and cruise speed the agents plan with, the agents
 and their types, the planner's options and a sim-time limit. It never contains ground
 truth: the companion reads the scenario and nothing of the world. The launcher also reads
@@ -133,7 +134,8 @@ class Scenario:
 
 _TOP_KEYS = {"schema", "name", "world", "team", "area", "cell_size_m", "flight_altitude_m", "sensor_range_m",
              "speed_m_s", "agents", "planner", "time_limit_s"}
-_AREA_KEYS = {"origin", "bounds_m"}
+_AREA_KEYS = {"origin", "bounds_m", "bounds_deg"}
+_BOUNDS_DEG_KEYS = {"lat_min", "lon_min", "lat_max", "lon_max"}
 _ORIGIN_KEYS = {"lat", "lon", "alt_m"}
 _BOUNDS_KEYS = {"x_min", "y_min", "x_max", "y_max"}
 _AGENT_KEYS = {"id", "type"}
@@ -168,15 +170,7 @@ def parse_scenario(data: Any, source: Path | None = None) -> Scenario:
         check.number(check.required(origin_map, "lon", "area.origin."), "area.origin.lon", -180, 180),
         check.number(origin_map.get("alt_m", 0.0), "area.origin.alt_m"),
     )
-    bounds = check.mapping(check.required(area_map, "bounds_m", "area."), "area.bounds_m", _BOUNDS_KEYS)
-    x_min, y_min, x_max, y_max = (
-        check.number(check.required(bounds, k, "area.bounds_m."), f"area.bounds_m.{k}")
-        for k in ("x_min", "y_min", "x_max", "y_max")
-    )
-    if x_max <= x_min:
-        check.fail("area.bounds_m.x_max", x_max, f"must be greater than x_min ({x_min})")
-    if y_max <= y_min:
-        check.fail("area.bounds_m.y_max", y_max, f"must be greater than y_min ({y_min})")
+    x_min, y_min, x_max, y_max = _bounds(check, area_map, origin)
 
     cell = check.positive(check.required(top, "cell_size_m"), "cell_size_m")
     if min(x_max - x_min, y_max - y_min) < cell:
@@ -196,6 +190,40 @@ def parse_scenario(data: Any, source: Path | None = None) -> Scenario:
         team=check.key_segment(top.get("team", "team"), "team"),
         world=None if top.get("world") is None else check.string(top["world"], "world"),
     )
+
+
+def _bounds(check: _Checker, area: dict, origin: GeoFrame) -> tuple[float, float, float, float]:
+    """``area.bounds_m`` (x east, y south of the origin [m]) or ``area.bounds_deg`` (lat/lon), exactly one.
+
+    Geodetic bounds become the local rectangle they span: north edge ``lat_max`` is ``y_min``.
+    """
+    if ("bounds_m" in area) == ("bounds_deg" in area):
+        check.fail("area", sorted(area),
+                   "needs exactly one of bounds_m (local metres) or bounds_deg (lat/lon)")
+    if "bounds_m" in area:
+        bounds = check.mapping(area["bounds_m"], "area.bounds_m", _BOUNDS_KEYS)
+        x_min, y_min, x_max, y_max = (
+            check.number(check.required(bounds, k, "area.bounds_m."), f"area.bounds_m.{k}")
+            for k in ("x_min", "y_min", "x_max", "y_max")
+        )
+    else:
+        deg = check.mapping(area["bounds_deg"], "area.bounds_deg", _BOUNDS_DEG_KEYS)
+        lat_min, lat_max = (check.number(check.required(deg, k, "area.bounds_deg."), f"area.bounds_deg.{k}",
+                                         -90, 90) for k in ("lat_min", "lat_max"))
+        lon_min, lon_max = (check.number(check.required(deg, k, "area.bounds_deg."), f"area.bounds_deg.{k}",
+                                         -180, 180) for k in ("lon_min", "lon_max"))
+        if lat_max <= lat_min:
+            check.fail("area.bounds_deg.lat_max", lat_max, f"must be greater than lat_min ({lat_min})")
+        if lon_max <= lon_min:
+            check.fail("area.bounds_deg.lon_max", lon_max, f"must be greater than lon_min ({lon_min})")
+        north_max, east_min, _ = origin.ned_from_geodetic(lat_max, lon_min, origin.alt0_m)
+        north_min, east_max, _ = origin.ned_from_geodetic(lat_min, lon_max, origin.alt0_m)
+        return east_min, -north_max, east_max, -north_min
+    if x_max <= x_min:
+        check.fail("area.bounds_m.x_max", x_max, f"must be greater than x_min ({x_min})")
+    if y_max <= y_min:
+        check.fail("area.bounds_m.y_max", y_max, f"must be greater than y_min ({y_min})")
+    return x_min, y_min, x_max, y_max
 
 
 def _agents(check: _Checker, value: Any) -> tuple[AgentSpec, ...]:
