@@ -340,7 +340,7 @@ class Autopilot:
             return IDLE
         self._detect_takeoff_and_landing(state, now_s)
         self._check_battery(battery)
-        if self._armed and self.in_air:
+        if self._armed and self._land_detector.in_air:
             self._check_fence(state)
         if self._armed and self._mode is FlightMode.OFFBOARD:
             self._check_offboard_loss(now_s)
@@ -590,6 +590,8 @@ class Autopilot:
 
     def _fly(self, state: VehicleState, now_s: float) -> Setpoint:
         mode = self._mode
+        if mode is FlightMode.AUTO_MISSION:  # the common case first: a set lookup hashes the mode
+            return self._fly_mission(state, now_s)
         if mode in HOLD_MODES:
             return self._fly_hold(state)
         if mode is FlightMode.AUTO_TAKEOFF:
@@ -598,8 +600,6 @@ class Autopilot:
             return self._fly_land(state)
         if mode is FlightMode.AUTO_RTL:
             return self._fly_rtl(state)
-        if mode is FlightMode.AUTO_MISSION:
-            return self._fly_mission(state, now_s)
         return self._fly_offboard(state)
 
     def _fly_hold(self, state: VehicleState) -> Setpoint:

@@ -321,11 +321,12 @@ class Navigator:
         """The target to fly now (None: complete or empty), after marking whatever the vehicle reached."""
         if self._state is not MissionState.ACTIVE:
             return None
-        for _ in range(len(self._mission) + 1):
-            if self._current >= len(self._mission):
+        items = self._mission.items
+        for _ in range(len(items) + 1):
+            if self._current >= len(items):
                 self._finish()
                 return None
-            item = self._mission[self._current]
+            item = items[self._current]
             if item.command == MavCmd.DO_CHANGE_SPEED:
                 self._do_change_speed(item)
                 self._reached_and_advance()
@@ -392,10 +393,13 @@ class Navigator:
 
     @staticmethod
     def _reached(target: NavTarget, position_ned_m: Vec3, ctx: NavContext) -> bool:
-        north, east, down = (p - t for p, t in zip(position_ned_m, target.position_ned_m, strict=True))
+        north_m, east_m, down_m = position_ned_m
+        target_n, target_e, target_d = target.position_ned_m
+        below_m = down_m - target_d
         if target.action is NavAction.TAKEOFF:
-            return down <= ctx.alt_acceptance_m
-        return math.hypot(north, east) <= target.acceptance_radius_m and abs(down) <= ctx.alt_acceptance_m
+            return below_m <= ctx.alt_acceptance_m
+        off_m = math.hypot(north_m - target_n, east_m - target_e)
+        return off_m <= target.acceptance_radius_m and abs(below_m) <= ctx.alt_acceptance_m
 
     def _do_change_speed(self, item: MissionItem) -> None:
         if item.param1 in (0.0, 1.0) and item.param2 != SPEED_NO_CHANGE:
