@@ -5,7 +5,8 @@
 :class:`~companion.runtime.CompanionConfig` and hands it to :func:`run`, which tests call
 directly. Exit codes: 0 the mission ended done (or the companion was stopped by SIGINT/SIGTERM),
 1 the vehicle or the team link could not be reached, 2 bad arguments or a bad scenario, 3 the
-mission failed (vehicle link lost). Every failure prints one line naming what is wrong.
+mission failed or cannot be flown from where the vehicle stands (vehicle link lost, flight
+altitude not above home). Every failure prints one line naming what is wrong.
 """
 
 from __future__ import annotations

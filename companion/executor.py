@@ -18,6 +18,8 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from companion.cxbr.commands import Command
 from companion.mapping_behaviours import Reposition
 from companion.mapping_planner import MappingPlanner, ReplanReason
@@ -59,7 +61,7 @@ class Situation:
 
     now_ms: int
     own_xy_m: tuple[float, float]
-    log_odds: object  # the merged map's float32 log-odds (rows, cols)
+    log_odds: np.ndarray  # the merged map's float32 log-odds (rows, cols)
     claims: list[Allocation]
 
 
