@@ -182,6 +182,10 @@ def prepare_mission(config: RunConfig) -> Mission:
     scenario_path = out / "scenario.yaml"
     scenario_path.write_text(yaml.safe_dump(data, sort_keys=False))
     scenario = load_scenario(scenario_path)
+    ids = sorted(spec.id for spec in scenario.agents)
+    if ids != list(range(len(ids))):
+        raise ScenarioError(f"{scenario_path}: agents = {ids}: the SITL's vehicles are 0..N-1 (system id = "
+                            f"agent id + 1), so the agent ids must be too")
     window_of(scenario_grid_spec(scenario), world)
     if scenario.flight_altitude_m != world.flight_altitude_m:
         raise ScenarioError(f"{scenario_path}: flight_altitude_m {scenario.flight_altitude_m:g} differs from "

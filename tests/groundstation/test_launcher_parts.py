@@ -87,6 +87,15 @@ def test_a_scenario_off_the_worlds_cells_is_refused(tmp_path):
         prepare_mission(RunConfig(scenario=off, out=tmp_path / "out"))
 
 
+def test_agent_ids_must_be_the_sitls_vehicles(tmp_path):
+    gappy = tmp_path / "gappy.yaml"
+    gappy.write_text("world: small\narea: {origin: {lat: 28.6024, lon: -81.2001, alt_m: 30}, bounds_m: "
+                     "{x_min: 0, y_min: 0, x_max: 600, y_max: 600}}\ncell_size_m: 5\nflight_altitude_m: 120\n"
+                     "agents: [{id: 0}, {id: 5}]\n")
+    with pytest.raises(ScenarioError, match=r"0\.\.N-1"):
+        prepare_mission(RunConfig(scenario=gappy, out=tmp_path / "out"))
+
+
 @pytest.mark.parametrize("config", [
     RunConfig(),
     RunConfig(world=bundled_world("small"), agents=0),
