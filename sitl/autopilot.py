@@ -642,10 +642,14 @@ class Autopilot:
         return self._descend(state, self._land_ne_m)
 
     def _descend(self, state: VehicleState, north_east_m: tuple[float, float]) -> Setpoint:
-        """Land straight down at ``north_east_m``, slowing from MPC_Z_VEL_MAX_DN to MPC_LAND_SPEED."""
+        """Land straight down at ``north_east_m``, slowing from MPC_Z_VEL_MAX_DN to MPC_LAND_SPEED.
+
+        MPC_LAND_SPEED is capped at MPC_Z_VEL_MAX_DN, as PX4 caps it.
+        """
         self._phase = _Phase.LANDING
         high_m, low_m = self._params.get("MPC_LAND_ALT1"), self._params.get("MPC_LAND_ALT2")
-        fast, slow = self._params.get("MPC_Z_VEL_MAX_DN"), self._params.get("MPC_LAND_SPEED")
+        fast = self._params.get("MPC_Z_VEL_MAX_DN")
+        slow = min(self._params.get("MPC_LAND_SPEED"), fast)
         height_m = state.height_above_ground_m
         if height_m >= high_m:
             speed = fast
@@ -764,7 +768,9 @@ class Autopilot:
         self, start: Vec3, end: Vec3, stop: bool, speed_xy_m_s: float | None = None, takeoff: bool = False
     ) -> Leg:
         params = self._params
-        up_m_s = params.get("MPC_TKO_SPEED" if takeoff else "MPC_Z_VEL_MAX_UP")
+        up_m_s = params.get("MPC_Z_VEL_MAX_UP")
+        if takeoff:  # PX4 caps the takeoff climb rate at the highest climb rate (mc_pos_control)
+            up_m_s = min(params.get("MPC_TKO_SPEED"), up_m_s)
         speed = min(speed_xy_m_s or self.cruise_speed_m_s, params.get("MPC_XY_VEL_MAX"))
         accel = params.get("MPC_ACC_HOR") if stop else None
         return Leg.between(start, end, speed, up_m_s, params.get("MPC_Z_VEL_MAX_DN"), accel)

@@ -480,3 +480,26 @@ def test_a_mission_uploaded_in_mission_mode_after_the_last_one_finished_is_flown
     flight.run_until(lambda: flight.autopilot.mission_state is MissionState.COMPLETE, 60.0)
     assert math.dist(flight.position[:2], (-260.0, 330.0)) < 10.0
     assert flight.autopilot.cruise_speed_m_s == 7.0
+
+
+def climb_rate_m_s(flight: Flight) -> float:
+    """The fastest climb [m/s] of a takeoff to 40 m (the point mass follows the setpoint closely)."""
+    flight.params.set("MIS_TAKEOFF_ALT", 40.0)
+    flight.take_off()
+    return max(-velocity[2] for _, _, velocity in flight.track)
+
+
+def test_takeoff_climbs_at_mpc_tko_speed_capped_at_the_highest_climb_rate():
+    assert climb_rate_m_s(Flight()) == pytest.approx(1.5, abs=0.1)  # PX4's default MPC_TKO_SPEED
+    assert climb_rate_m_s(Flight({"MPC_TKO_SPEED": 2.5})) == pytest.approx(2.5, abs=0.1)
+    capped = Flight({"MPC_TKO_SPEED": 5.0, "MPC_Z_VEL_MAX_UP": 3.0})
+    assert climb_rate_m_s(capped) == pytest.approx(3.0, abs=0.1)
+
+
+def test_land_speed_is_capped_at_the_highest_descent_rate():
+    flight = Flight({"MPC_LAND_SPEED": 2.0, "MPC_Z_VEL_MAX_DN": 1.0, "MIS_TAKEOFF_ALT": 10.0})
+    flight.take_off()
+    assert flight.set_mode(FlightMode.AUTO_LAND).result is MavResult.ACCEPTED
+    flight.run_until(lambda: not flight.autopilot.in_air, 60.0)
+    landing = flight.track[-round(3.0 / DT_S) :]
+    assert max(velocity[2] for _, _, velocity in landing) == pytest.approx(1.0, abs=0.1)
