@@ -76,11 +76,13 @@ from sitl.mav_enums import (
     UnknownFlightMode,
 )
 from sitl.mission import (
+    HORIZONTAL_SPEED_TYPES,
     MAX_ABS_ALT_M,
     MAX_SPEED_M_S,
     RELATIVE_FRAMES,
     SPEED_DEFAULT,
     SPEED_NO_CHANGE,
+    SPEED_TYPES,
     Mission,
     MissionCurrentChanged,
     MissionItem,
@@ -509,11 +511,11 @@ class Autopilot:
         return CommandOutcome(MavResult.ACCEPTED)
 
     def _cmd_change_speed(self, p, now_s, frame) -> CommandOutcome:
-        if p[0] not in (0.0, 1.0, 2.0, 3.0):
+        if p[0] not in SPEED_TYPES:
             return self._refuse(MavResult.DENIED, f"Speed change denied: speed type {p[0]} invalid")
         if not (p[1] in (SPEED_NO_CHANGE, SPEED_DEFAULT) or (_finite(p[1]) and 0.0 < p[1] <= MAX_SPEED_M_S)):
             return self._refuse(MavResult.DENIED, f"Speed change denied: speed {p[1]} invalid")
-        if p[0] in (0.0, 1.0):
+        if p[0] in HORIZONTAL_SPEED_TYPES:
             self._change_speed(p[1])
         return CommandOutcome(MavResult.ACCEPTED)
 

@@ -39,6 +39,15 @@ class MavCmd(IntEnum):
     REQUEST_MESSAGE = 512
 
 
+class SpeedType(IntEnum):
+    """SPEED_TYPE: which speed DO_CHANGE_SPEED param1 sets."""
+
+    AIRSPEED = 0
+    GROUNDSPEED = 1
+    CLIMB_SPEED = 2
+    DESCENT_SPEED = 3
+
+
 class MavResult(IntEnum):
     """MAV_RESULT: the result carried by COMMAND_ACK."""
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 from enum import Enum
 
 from maps.geo import GeoFrame
-from sitl.mav_enums import MavCmd, MavFrame, MavMissionResult, MavMissionType, MissionState
+from sitl.mav_enums import MavCmd, MavFrame, MavMissionResult, MavMissionType, MissionState, SpeedType
 from sitl.state import Vec3
 
 MAX_MISSION_ITEMS = 1000
@@ -39,6 +39,11 @@ MAX_SPEED_M_S = 100.0
 SPEED_NO_CHANGE = -1.0
 SPEED_DEFAULT = -2.0
 """DO_CHANGE_SPEED param2 values: keep the current speed / go back to the default cruise speed."""
+
+SPEED_TYPES = frozenset(SpeedType)
+HORIZONTAL_SPEED_TYPES = frozenset({SpeedType.AIRSPEED, SpeedType.GROUNDSPEED})
+"""DO_CHANGE_SPEED param1 values accepted / those that set the cruise speed (with no wind, air and
+ground speed are the same; climb and descent speeds are accepted and leave the cruise speed alone)."""
 
 GLOBAL_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_INT})
 RELATIVE_FRAMES = frozenset({MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_RELATIVE_ALT_INT})
@@ -141,7 +146,7 @@ def validate_item(item: MissionItem) -> MavMissionResult:
         if not (_finite(item.param1) and 0.0 <= item.param1 <= 86_400.0):
             return MavMissionResult.INVALID_PARAM1
     elif command is MavCmd.DO_CHANGE_SPEED:
-        if not (_finite(item.param1) and item.param1 in (0.0, 1.0, 2.0, 3.0)):
+        if not (_finite(item.param1) and item.param1 in SPEED_TYPES):
             return MavMissionResult.INVALID_PARAM1
         if not (
             _finite(item.param2)
@@ -402,7 +407,7 @@ class Navigator:
         return off_m <= target.acceptance_radius_m and abs(below_m) <= ctx.alt_acceptance_m
 
     def _do_change_speed(self, item: MissionItem) -> None:
-        if item.param1 in (0.0, 1.0) and item.param2 != SPEED_NO_CHANGE:
+        if item.param1 in HORIZONTAL_SPEED_TYPES and item.param2 != SPEED_NO_CHANGE:
             self._events.append(SpeedRequested(item.seq, item.param2))
 
     def _reached_and_advance(self) -> None:
