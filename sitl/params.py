@@ -65,8 +65,15 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ),
     _real("MPC_Z_VEL_MAX_UP", 3.0, 0.5, 8.0, "m/s", "Highest climb rate"),
     _real("MPC_Z_VEL_MAX_DN", 1.5, 0.5, 4.0, "m/s", "Highest descent rate"),
-    _real("MPC_TKO_SPEED", 1.5, 0.6, 5.0, "m/s", "Climb rate during takeoff"),
-    _real("MPC_LAND_SPEED", 0.7, 0.2, 2.0, "m/s", "Descent rate for the last metres of a landing"),
+    _real("MPC_TKO_SPEED", 1.5, 0.6, 5.0, "m/s", "Climb rate during takeoff (at most MPC_Z_VEL_MAX_UP)"),
+    _real(
+        "MPC_LAND_SPEED",
+        0.7,
+        0.2,
+        2.0,
+        "m/s",
+        "Descent rate for the last metres of a landing (at most MPC_Z_VEL_MAX_DN)",
+    ),
     _real("MPC_LAND_ALT1", 10.0, 0.0, 122.0, "m", "Height above ground where landing starts slowing down"),
     _real(
         "MPC_LAND_ALT2",
