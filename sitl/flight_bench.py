@@ -2,9 +2,12 @@
 
 ``measure()`` returns the figures as a dict (``sitl/bench.py`` folds them into ``skyscout bench
 sitl``); the flight helpers here are also what the flight tests fly, so a test and the bench
-cannot drift apart. Timings are medians over batches of wall time (``time.perf_counter``),
-the only place in the flight code where wall time is read: it measures the code, it does not
-drive the simulation.
+cannot drift apart. Timings are medians over batches of this process's CPU time
+(``time.process_time``), the only place in the flight code where a clock is read: it measures
+the code, it does not drive the simulation. Wall time was rejected for these figures: on a
+machine shared by a dozen busy processes it measured the queue for a core (a 5 µs controller
+step read 60-120 µs), not the code. The real-time factors of ``sitl/bench.py`` are wall time,
+as they must be.
 
 - ``hover_alt_err_m``: take off to 20 m, settle 15 s, then the largest |altitude error| over 30 s.
 - ``leg_crosstrack_m``: from a hover, a 300 m leg at 10 m/s on a heading of 30° (so that roll
@@ -110,14 +113,14 @@ def leg_crosstrack_m(vehicle: SimVehicle) -> float:
 def _median_us(run_batch: Callable[[], None], batch: int, repeats: int) -> float:
     samples = []
     for _ in range(repeats):
-        started = time.perf_counter()
+        started = time.process_time()
         run_batch()
-        samples.append((time.perf_counter() - started) / batch * 1e6)
+        samples.append((time.process_time() - started) / batch * 1e6)
     return statistics.median(samples)
 
 
 def controller_step_us(vehicle: SimVehicle, batch: int = 2000, repeats: int = 7) -> float:
-    """Median wall time [µs] of one ``control.step`` on a state taken from a hovering vehicle."""
+    """Median CPU time [µs] of one ``control.step`` on a state taken from a hovering vehicle."""
     target = climb_to_hover(vehicle, settle_s=5.0)
     state = vehicle.state
     setpoint = Setpoint(position_ned_m=target, velocity_ned_m_s=(1.0, 0.5, 0.0), yaw_rad=0.3)
@@ -133,7 +136,7 @@ def controller_step_us(vehicle: SimVehicle, batch: int = 2000, repeats: int = 7)
 
 
 def physics_step_us(vehicle: SimVehicle, batch: int = 1200, repeats: int = 5) -> float:
-    """Median wall time [µs] of one ``SimVehicle.step`` (JSBSim, property I/O, controller, battery)."""
+    """Median CPU time [µs] of one ``SimVehicle.step`` (JSBSim, property I/O, controller, battery)."""
     target = climb_to_hover(vehicle, settle_s=5.0)
     setpoint = Setpoint(position_ned_m=target, yaw_rad=0.0)
 

@@ -39,6 +39,11 @@ def test_leg_at_ten_metres_a_second_tracks_within_two_metres():
     assert flight_bench.leg_crosstrack_m(new_vehicle()) < 2.0
 
 
+def test_controller_step_costs_less_than_the_required_fifty_microseconds():
+    # CPU time, so a loaded machine does not fail it; measured ~5 us, the bar is issue 2's
+    assert flight_bench.controller_step_us(new_vehicle(), batch=500, repeats=3) < 50.0
+
+
 @pytest.mark.parametrize("physics_hz", [120.0, 60.0])  # 60 Hz: the FDM sub-steps near the ground
 def test_takes_off_to_ten_metres_and_lands_gently(physics_hz):
     vehicle = SimVehicle(BENCH_FRAME, (0.0, 0.0, 0.0), 0.0, 0.0, physics_hz=physics_hz, control_hz=60.0)
