@@ -170,9 +170,9 @@ class TeamLink:
     def __init__(self, config: TeamLinkConfig, own_grid: OccupancyGrid | None = None):
         self.config = config
         if own_grid is not None and own_grid.spec != config.grid_spec:
-            raise ValueError(f"own grid {own_grid.spec} is not the team's {config.grid_spec}")
+            raise TeamLinkError(f"own grid {own_grid.spec} is not the team's {config.grid_spec}")
         if config.observer and own_grid is not None:
-            raise ValueError("an observer has no own grid")
+            raise TeamLinkError("an observer has no own grid")
         layout = TileLayout(config.grid_spec, config.tile_cells)
         self.own_grid = own_grid if own_grid is not None else OccupancyGrid(config.grid_spec)
         self.evidence = EvidenceStore(self.own_grid, None if config.observer else config.agent_id, layout)
@@ -182,6 +182,7 @@ class TeamLink:
         self.allocations: dict[int, Allocation] = {}
         self.members: set[int] = set()
         self._departed: set[int] = set()
+        self._intent_time_ms: dict[int, int] = {}
         self._messages: list[FipaMessage] = []
         self._inbox: queue.Queue = queue.Queue(maxsize=config.inbox_limit)
         self._traffic = _Traffic()
@@ -450,9 +451,11 @@ class TeamLink:
     def _apply_intent(self, intent: Intent) -> None:
         if intent.sender in self._departed:
             return
-        held = self.allocations.get(intent.sender)
-        if held is not None and held.sim_time_ms > intent.sim_time_ms:
+        # The newest intent per sender wins, releases included: a late catch-up reply carrying an
+        # older claim must not resurrect an allocation its owner has already released.
+        if intent.sim_time_ms < self._intent_time_ms.get(intent.sender, -1):
             return
+        self._intent_time_ms[intent.sender] = intent.sim_time_ms
         if intent.goal_xy_m is None:
             self.allocations.pop(intent.sender, None)
             return

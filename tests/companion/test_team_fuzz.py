@@ -26,10 +26,12 @@ def state_of(agent_id: int, sim_time_ms: int = 1_000) -> p.AgentState:
                         "Mapping", 0.9, 0.9, 1.0)
 
 
-def poll_until(link: TeamLink, predicate, now_ms: int = 1_000, timeout_s: float = 3.0) -> None:
+def poll_until(link: TeamLink, predicate, now_ms: int = 1_000, timeout_s: float = 3.0) -> bool:
+    """Poll until ``predicate()`` holds or the timeout passes; returns whether it held."""
     deadline = time.monotonic() + timeout_s
     while not predicate() and time.monotonic() < deadline:
         link.poll(now_ms, timeout_s=0.01)
+    return predicate()
 
 
 def poll_reports(link: TeamLink, until, now_ms: int = 1_000, timeout_s: float = 3.0) -> list:
@@ -52,7 +54,9 @@ def mesh(port_block):
 @pytest.fixture
 def link(mesh):
     settings = zenoh_config.peer(listen=(mesh[0],))
-    with TeamLink(TeamLinkConfig(TEAM, 1, SPEC, settings), OccupancyGrid(SPEC)) as team_link:
+    # warnings once per reason for the whole test, however slow the machine
+    config = TeamLinkConfig(TEAM, 1, SPEC, settings, drop_log_interval_s=3600.0)
+    with TeamLink(config, OccupancyGrid(SPEC)) as team_link:
         yield team_link
 
 
@@ -99,10 +103,14 @@ def test_fuzzed_payloads_on_every_key_are_dropped_and_counted_and_the_link_keeps
     bogus_token = raw.liveliness().declare_token(f"skyscout/{TEAM}/alive/uav9")
     for key, payload in valid.items():
         raw.put(key, payload)
-    poll_until(link, lambda: 2 in link.states and 2 in link.allocations and link.drops()["bad_key"] >= 2)
-    drops = link.drops()
-    assert drops["spoofed"] >= 3 and drops["wrong_version"] >= 1 and drops["oversized"] >= 1
-    assert drops["bad_key"] >= 2 and drops["malformed"] >= sent // 2
+    def settled() -> bool:
+        """Wait on what is asserted, not on a proxy: the spoofed samples may arrive last."""
+        drops = link.drops()
+        return (2 in link.states and 2 in link.allocations and drops["spoofed"] >= 3
+                and drops["wrong_version"] >= 1 and drops["oversized"] >= 1 and drops["bad_key"] >= 2
+                and drops["malformed"] >= sent // 2)
+
+    assert poll_until(link, settled, timeout_s=10.0), link.drops()
     assert link.members == {2}
     bogus_token.undeclare()
     assert link.states[2] == state_of(2)
@@ -138,6 +146,10 @@ def test_a_released_intent_and_a_withdrawn_token_free_the_allocation(link, raw):
     poll_until(link, lambda: 2 in link.allocations)
     raw.put(p.intent_key(TEAM, 2), p.Intent(2, 2_000, None, 0.0, 2_000, 100.0).encode())
     poll_until(link, lambda: 2 not in link.allocations)
+    assert 2 not in link.allocations
+    late = p.Intent(2, 1_500, (5.0, 5.0), 20.0, 90_000, 100.0)  # older than the release: a stale reply
+    raw.put(p.intent_key(TEAM, 2), late.encode())
+    assert poll_reports(link, lambda reports: any(r.handled for r in reports))[-1].handled == 1
     assert 2 not in link.allocations
     raw.put(p.intent_key(TEAM, 2), p.Intent(2, 3_000, (9.0, 9.0), 20.0, 90_000, 100.0).encode())
     poll_until(link, lambda: 2 in link.allocations)
@@ -182,5 +194,5 @@ def test_a_link_used_before_open_says_so():
     closed = TeamLink(TeamLinkConfig(TEAM, 1, SPEC, settings), OccupancyGrid(SPEC))
     with pytest.raises(TeamLinkError, match="not open"):
         closed.publish_state(state_of(1))
-    with pytest.raises(ValueError):
+    with pytest.raises(TeamLinkError, match="is not the team's"):
         TeamLink(TeamLinkConfig(TEAM, 1, SPEC, settings), OccupancyGrid(GridSpec(8, 8, 5.0)))
