@@ -145,6 +145,8 @@ class BatteryLike(Protocol):
 
 
 class RtlPhase(Enum):
+    """Where an RTL is: climbing to the return altitude, flying home at it, landing there."""
+
     CLIMB = "climb"
     RETURN = "return"
     LAND = "land"
@@ -160,10 +162,6 @@ class _Phase(Enum):
 
 def _distance_xy_m(a: Vec3, b: Vec3) -> float:
     return math.hypot(a[0] - b[0], a[1] - b[1])
-
-
-def _finite(value: float) -> bool:
-    return math.isfinite(value)
 
 
 def _whole(value: float) -> bool:
@@ -423,7 +421,7 @@ class Autopilot:
             alt_amsl_m = self._home.alt_amsl_m + self._params.get("MIS_TAKEOFF_ALT")
         else:
             alt_amsl_m = self._alt_amsl(p[6], frame)
-            if not _finite(alt_amsl_m) or abs(alt_amsl_m) > MAX_ABS_ALT_M:
+            if not math.isfinite(alt_amsl_m) or abs(alt_amsl_m) > MAX_ABS_ALT_M:
                 return self._refuse(MavResult.DENIED, f"Takeoff denied: altitude {p[6]} invalid")
             if alt_amsl_m <= self._home.alt_amsl_m:
                 return self._refuse(
@@ -438,7 +436,7 @@ class Autopilot:
         if refusal:
             return refusal
         self._set_mode(FlightMode.AUTO_LAND)
-        if _finite(p[4]) and _finite(p[5]):
+        if math.isfinite(p[4]) and math.isfinite(p[5]):
             north_m, east_m, _ = self._geo.ned_from_geodetic(p[4], p[5], self._home.alt_amsl_m)
             self._land_ne_m = (float(north_m), float(east_m))
         else:
@@ -493,19 +491,19 @@ class Autopilot:
             return self._refuse(MavResult.TEMPORARILY_REJECTED, "Reposition denied: not flying")
         here = self._state.position_ned_m
         north_m, east_m = here[0], here[1]
-        if _finite(p[4]) and _finite(p[5]):
+        if math.isfinite(p[4]) and math.isfinite(p[5]):
             north, east, _ = self._geo.ned_from_geodetic(p[4], p[5], self._home.alt_amsl_m)
             north_m, east_m = float(north), float(east)
         down_m = here[2]
         if not math.isnan(p[6]):
             alt_amsl_m = self._alt_amsl(p[6], frame)
-            if not (_finite(alt_amsl_m) and abs(alt_amsl_m) <= MAX_ABS_ALT_M):
+            if not (math.isfinite(alt_amsl_m) and abs(alt_amsl_m) <= MAX_ABS_ALT_M):
                 return self._refuse(MavResult.DENIED, f"Reposition denied: altitude {p[6]} invalid")
             down_m = self._geo.alt0_m - alt_amsl_m
         target = (north_m, east_m, down_m)
         if self._fence is not None and not self._fence.contains(target):
             return self._refuse(MavResult.DENIED, "Reposition denied: target outside the geofence")
-        speed_m_s = p[0] if _finite(p[0]) and p[0] > 0 else self.cruise_speed_m_s
+        speed_m_s = p[0] if math.isfinite(p[0]) and p[0] > 0 else self.cruise_speed_m_s
         self._set_mode(FlightMode.AUTO_LOITER)
         self._leg = self._make_leg(here, target, stop=True, speed_xy_m_s=speed_m_s)
         return CommandOutcome(MavResult.ACCEPTED)
@@ -513,7 +511,7 @@ class Autopilot:
     def _cmd_change_speed(self, p, now_s, frame) -> CommandOutcome:
         if p[0] not in SPEED_TYPES:
             return self._refuse(MavResult.DENIED, f"Speed change denied: speed type {p[0]} invalid")
-        if not (p[1] in (SPEED_NO_CHANGE, SPEED_DEFAULT) or (_finite(p[1]) and 0.0 < p[1] <= MAX_SPEED_M_S)):
+        if not (p[1] in (SPEED_NO_CHANGE, SPEED_DEFAULT) or 0.0 < p[1] <= MAX_SPEED_M_S):  # False for NaN
             return self._refuse(MavResult.DENIED, f"Speed change denied: speed {p[1]} invalid")
         if p[0] in HORIZONTAL_SPEED_TYPES:
             self._change_speed(p[1])
@@ -527,7 +525,7 @@ class Autopilot:
             return CommandOutcome(MavResult.ACCEPTED)
         if p[0] != 0.0:
             return self._refuse(MavResult.DENIED, f"Set home denied: param1 {p[0]} is neither 0 nor 1")
-        if not (_finite(p[4]) and _finite(p[5]) and _finite(p[6])):
+        if not (math.isfinite(p[4]) and math.isfinite(p[5]) and math.isfinite(p[6])):
             return self._refuse(MavResult.DENIED, "Set home denied: lat/lon/alt must be given")
         refusal = self._check_lat_lon(p[4], p[5], "Set home")
         alt_amsl_m = self._alt_amsl(p[6], frame)
@@ -543,7 +541,7 @@ class Autopilot:
         """None when lat/lon are both NaN (keep) or both valid; else a DENIED outcome."""
         if math.isnan(lat_deg) and math.isnan(lon_deg):
             return None
-        if not (_finite(lat_deg) and _finite(lon_deg) and abs(lat_deg) <= 90.0 and abs(lon_deg) <= 180.0):
+        if not (abs(lat_deg) <= 90.0 and abs(lon_deg) <= 180.0):  # False for NaN and infinities
             return self._refuse(MavResult.DENIED, f"{what} denied: lat/lon ({lat_deg}, {lon_deg}) invalid")
         return None
 
