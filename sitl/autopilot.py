@@ -131,6 +131,10 @@ FENCE_CEILING_MARGIN_M = 2.0
 LAND_APPROACH_RADIUS_M = 2.0
 """A LAND item with a position descends once this close to it horizontally."""
 
+CommandParams = tuple[float, float, float, float, float, float, float]
+"""A command's p1..p7 as ``handle_command`` pads them (NaN for a missing one)."""
+CommandHandler = Callable[[CommandParams, float, int], CommandOutcome]
+
 HOLD_MODES = frozenset(
     {FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.AUTO_READY, FlightMode.AUTO_LOITER}
 )
@@ -353,7 +357,7 @@ class Autopilot:
 
     # ----------------------------------------------------------------- commands
 
-    def _command_table(self) -> dict[int, Callable[[tuple[float, ...], float, int], CommandOutcome]]:
+    def _command_table(self) -> dict[int, CommandHandler]:
         return {
             MavCmd.COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
             MavCmd.NAV_TAKEOFF: self._cmd_takeoff,
@@ -370,7 +374,7 @@ class Autopilot:
         self._say(MavSeverity.CRITICAL if result is MavResult.DENIED else MavSeverity.WARNING, text)
         return CommandOutcome(result, text)
 
-    def _cmd_arm_disarm(self, p, now_s, frame) -> CommandOutcome:
+    def _cmd_arm_disarm(self, p: CommandParams, now_s: float, frame: int) -> CommandOutcome:
         force = p[1] == ARM_DISARM_FORCE_MAGIC
         if p[0] == 1.0:
             return self._arm(force)
@@ -413,7 +417,7 @@ class Autopilot:
             return self._refuse(MavResult.DENIED, f"Command denied: vehicle crashed ({self._crash_reason})")
         return None
 
-    def _cmd_takeoff(self, p, now_s, frame) -> CommandOutcome:
+    def _cmd_takeoff(self, p: CommandParams, now_s: float, frame: int) -> CommandOutcome:
         refusal = self._not_flyable() or self._check_lat_lon(p[4], p[5], "Takeoff")
         if refusal:
             return refusal
@@ -431,7 +435,7 @@ class Autopilot:
         self._takeoff_down_m = self._geo.alt0_m - alt_amsl_m
         return CommandOutcome(MavResult.ACCEPTED)
 
-    def _cmd_land(self, p, now_s, frame) -> CommandOutcome:
+    def _cmd_land(self, p: CommandParams, now_s: float, frame: int) -> CommandOutcome:
         refusal = self._not_flyable() or self._check_lat_lon(p[4], p[5], "Land")
         if refusal:
             return refusal
@@ -443,7 +447,7 @@ class Autopilot:
             self._say(MavSeverity.INFO, "Landing at current position")
         return CommandOutcome(MavResult.ACCEPTED)
 
-    def _cmd_rtl(self, p, now_s, frame) -> CommandOutcome:
+    def _cmd_rtl(self, p: CommandParams, now_s: float, frame: int) -> CommandOutcome:
         refusal = self._not_flyable()
         if refusal:
             return refusal
@@ -451,7 +455,7 @@ class Autopilot:
         self._say(MavSeverity.INFO, "Returning to launch")
         return CommandOutcome(MavResult.ACCEPTED)
 
-    def _cmd_set_mode(self, p, now_s, frame) -> CommandOutcome:
+    def _cmd_set_mode(self, p: CommandParams, now_s: float, frame: int) -> CommandOutcome:
         if not (_whole(p[0]) and _whole(p[1]) and (_whole(p[2]) or math.isnan(p[2]))):
             return self._refuse(MavResult.DENIED, f"Mode change denied: bad parameters {p[:3]}")
         if not int(p[0]) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
@@ -473,7 +477,7 @@ class Autopilot:
         self._set_mode(mode)
         return CommandOutcome(MavResult.ACCEPTED)
 
-    def _cmd_mission_start(self, p, now_s, frame) -> CommandOutcome:
+    def _cmd_mission_start(self, p: CommandParams, now_s: float, frame: int) -> CommandOutcome:
         count = len(self._navigator.mission)
         if not (math.isnan(p[0]) or (_whole(p[0]) and 0 <= p[0] < max(count, 1))):
             return self._refuse(MavResult.DENIED, f"Mission start denied: first item {p[0]} invalid")
@@ -481,7 +485,7 @@ class Autopilot:
             self.set_mission_current(int(p[0]))
         return self._request_mode(FlightMode.AUTO_MISSION, now_s)
 
-    def _cmd_reposition(self, p, now_s, frame) -> CommandOutcome:
+    def _cmd_reposition(self, p: CommandParams, now_s: float, frame: int) -> CommandOutcome:
         refusal = self._not_flyable() or self._check_lat_lon(p[4], p[5], "Reposition")
         if refusal:
             return refusal
@@ -508,7 +512,7 @@ class Autopilot:
         self._leg = self._make_leg(here, target, stop=True, speed_xy_m_s=speed_m_s)
         return CommandOutcome(MavResult.ACCEPTED)
 
-    def _cmd_change_speed(self, p, now_s, frame) -> CommandOutcome:
+    def _cmd_change_speed(self, p: CommandParams, now_s: float, frame: int) -> CommandOutcome:
         if p[0] not in SPEED_TYPES:
             return self._refuse(MavResult.DENIED, f"Speed change denied: speed type {p[0]} invalid")
         if not (p[1] in (SPEED_NO_CHANGE, SPEED_DEFAULT) or 0.0 < p[1] <= MAX_SPEED_M_S):  # False for NaN
@@ -517,7 +521,7 @@ class Autopilot:
             self._change_speed(p[1])
         return CommandOutcome(MavResult.ACCEPTED)
 
-    def _cmd_set_home(self, p, now_s, frame) -> CommandOutcome:
+    def _cmd_set_home(self, p: CommandParams, now_s: float, frame: int) -> CommandOutcome:
         if p[0] == 1.0:
             if self._state is None:
                 return self._refuse(MavResult.TEMPORARILY_REJECTED, "Set home denied: position unknown")
