@@ -356,6 +356,18 @@ def test_low_battery_returns_and_critical_battery_lands():
     assert arm.result is MavResult.DENIED and "battery low" in arm.text
 
 
+def test_a_battery_threshold_raised_in_flight_fires_at_the_next_step():
+    flight = Flight()
+    flight.take_off()
+    flight.battery.remaining = 0.3
+    flight.run(2.0)
+    assert flight.autopilot.mode is FlightMode.AUTO_LOITER
+    flight.params.set("BAT_LOW_THR", 0.35)  # the autopilot caches the thresholds by parameter version
+    flight.step()
+    assert flight.autopilot.mode is FlightMode.AUTO_RTL
+    assert any(text.startswith("Low battery level (30% remaining)") for text in flight.texts())
+
+
 def test_leaving_the_fence_holds_inside_it():
     flight = Flight()
     flight.take_off()

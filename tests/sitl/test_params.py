@@ -15,6 +15,7 @@ REQUIRED = (
     "MPC_XY_VEL_MAX",
     "MPC_Z_VEL_MAX_UP",
     "MPC_Z_VEL_MAX_DN",
+    "MPC_TKO_SPEED",  # the companion raises it to climb faster than PX4's 1.5 m/s
     "MPC_LAND_SPEED",
     "RTL_RETURN_ALT",
     "NAV_ACC_RAD",
