@@ -166,6 +166,7 @@ class SimVehicle:
 
     @property
     def frozen(self) -> bool:
+        """True after ``freeze()``: ``step`` returns the last state unchanged."""
         return self._frozen
 
     def step(self, setpoint: Setpoint, ground_height_m: float) -> VehicleState:
@@ -208,6 +209,7 @@ class SimVehicle:
         self._motors = control.MOTORS_OFF
 
     def _read_state(self, ground_height_m: float) -> VehicleState:
+        """JSBSim's state now, in world NED and SI; ``ground_height_m`` [m] gives the height above ground."""
         lat, lon, alt, vn, ve, vd, roll, pitch, yaw, p, q, r, wow = [get() for get in self._state_getters]
         frame = self._frame
         height_m = alt - frame.alt0_m
