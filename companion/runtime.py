@@ -29,8 +29,9 @@ return and the landing), so a watcher sees the whole team done at once.
 
 Lost vehicle link: positions missing for ``LINK_LOST_AFTER_S`` wall → status ``vehicle_lost``
 and a warning (the autopilot's own failsafes fly the vehicle, the mission upload already on it
-keeps flying); missing for ``vehicle_lost_after_s`` → the fact ``vehicle_lost`` fails the
-mission (objective ``failed``), the state says ``failed`` and :meth:`Companion.run` returns.
+keeps flying); missing for ``vehicle_lost_after_s`` since the last one → the fact
+``vehicle_lost`` fails the mission (objective ``failed``), the state says ``failed`` and
+:meth:`Companion.run` returns.
 """
 
 from __future__ import annotations
@@ -174,6 +175,7 @@ class Companion:
         self._lost_since_s: float | None = None
         self._vehicle_lost = False
         self._claim_renew_ms: int | None = None
+        self._last_chain: tuple[str, ...] = ()  # the state names it after the mission ended
         self._sensor = SensorModel(max_range_m=scenario.sensor_range_m)
 
     @property
@@ -292,7 +294,7 @@ class Companion:
             log.warning("vehicle link lost (%s): no position for a while; the autopilot's failsafe flies "
                         "the vehicle", self.config.mavlink_url)
             return True
-        lost = now_s - self._lost_since_s >= self.config.rates.vehicle_lost_after_s
+        lost = self.link.silent_s >= self.config.rates.vehicle_lost_after_s
         changed, self._vehicle_lost = lost != self._vehicle_lost, lost
         if changed:
             log.error("vehicle link lost for %.0f s: the mission fails",
@@ -306,6 +308,7 @@ class Companion:
         for _ in range(self.config.rates.max_ticks_per_cycle):
             agent.update_facts(self._facts(situation))
             commands = agent.tick()
+            self._last_chain = agent.active or self._last_chain
             if not commands:
                 break
             await self.executor.execute(commands, situation)
@@ -391,14 +394,15 @@ class Companion:
         status, pose = self.link.status, self.link.status.pose
         xy_m = self._xy(pose)
         self.odometry.update(xy_m, status.in_air, now_ms)
-        active = self.agent.active
+        active = self.agent.active or self._last_chain
         plan = self.planner.plan
         battery = status.battery_remaining if math.isfinite(status.battery_remaining) else 1.0
         path = self.executor.state.path_xy_m[:MAX_PATH_POINTS]
         message = StateMessage(
             sender=self.config.agent_id, sim_time_ms=now_ms, lat_deg=pose.lat_deg, lon_deg=pose.lon_deg,
             alt_m=pose.alt_amsl_m - self.geo.alt0_m, x_m=xy_m[0], y_m=xy_m[1],
-            vel_ned_m_s=pose.velocity_ned_m_s, mode=status.flight_mode, context=active[0] if active else "",
+            vel_ned_m_s=pose.velocity_ned_m_s, mode=status.flight_mode,
+            context=active[0] if active else self.agent.mission.contexts.default,
             fuel_frac=battery, battery_frac=battery, health_frac=1.0,
             subcontext=active[1] if len(active) > 1 else None, armed=status.armed, in_air=status.in_air,
             goal_xy_m=plan.goal_xy_m if plan is not None else None, path_xy_m=path,

@@ -196,9 +196,14 @@ class VehicleLink:
     # ---- telemetry -------------------------------------------------------------------
 
     @property
+    def silent_s(self) -> float:
+        """Wall seconds since the last position report (inf before the first)."""
+        return time.monotonic() - self._last_pose_wall_s
+
+    @property
     def link_ok(self) -> bool:
         """True while positions keep arriving (wall time: a link is a real-time thing)."""
-        return time.monotonic() - self._last_pose_wall_s < LINK_LOST_AFTER_S
+        return self.silent_s < LINK_LOST_AFTER_S
 
     @property
     def mission_finished(self) -> bool:

@@ -154,7 +154,7 @@ def test_a_short_mission_maps_its_area_lands_and_exits_at_speedup_20(tmp_path, p
     result = fly_short_mission(tmp_path, 20.0, port_block, wait_for_exit=True)
     check_mission(result)
     assert result["exit"] == 0
-    assert result["final"].status == "done" and result["final"].context in ("Done", "")
+    assert result["final"].status == "done" and result["final"].context == "Done"
     assert not result["final"].in_air and not result["final"].armed
 
 
@@ -170,3 +170,11 @@ def test_a_frozen_vehicle_link_is_reported_and_the_mission_goes_on(tmp_path, por
     assert "done" in statuses[lost:], statuses
     check_mission(result)
     assert result["exit"] == 0
+
+
+def test_a_vehicle_link_lost_for_good_fails_the_mission_with_exit_3(tmp_path, port_block):
+    result = fly_short_mission(tmp_path, 20.0, port_block, wait_for_exit=True, pause_sitl_s=12.0)
+    assert result["exit"] == 3
+    assert "exploring" in result["statuses"] and result["final"].status == "failed"
+    log = (tmp_path / "logs" / "companion.log").read_text()
+    assert "vehicle link lost for 10 s: the mission fails" in log and "mission failed" in log
