@@ -81,10 +81,10 @@ def run(config: CompanionConfig) -> int:
     sim_s = companion.sim_elapsed_s
     cpu_s = time.process_time() - cpu_start_s
     steady = companion.steady_cpu_ms_per_sim_s
-    log.info("companion %d ends: agent %s, status %s, %d sweeps mapped, %d decisions, %.1f s sim, "
-             "CPU %.1f s in all, %s ms per sim s while mapping", config.agent_id, final.value,
-             companion.status.value, companion.sweeps_used, companion.planner.decisions, sim_s, cpu_s,
-             "?" if steady is None else f"{steady:.1f}")
+    log.info("companion %d ends: agent %s, status %s, %d sweeps mapped (%d off the flight level), "
+             "%d decisions, %.1f s sim, CPU %.1f s in all, %s ms per sim s while mapping", config.agent_id,
+             final.value, companion.status.value, companion.sweeps_used, companion.sweeps_skipped,
+             companion.planner.decisions, sim_s, cpu_s, "?" if steady is None else f"{steady:.1f}")
     return EXIT_OK
 
 

@@ -244,6 +244,9 @@ class Companion:
                 first = await self.link.next_sweep(rates.wake_timeout_s)
                 self._integrate([first, *self.link.drain_sweeps()])
             now_ms = self.link.now_ms
+            if self.last_ms is not None and now_ms < self.last_ms:
+                log.warning("the autopilot's clock went back (%d -> %d ms): rebooted?", self.last_ms, now_ms)
+                next_tick_ms = next_state_ms = next_tiles_ms = 0
             self.first_ms = now_ms if self.first_ms is None else self.first_ms
             self.last_ms = now_ms
             lost_changed = self._watch_vehicle_link()
