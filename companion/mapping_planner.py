@@ -102,6 +102,7 @@ def mapping_params(scenario: Scenario) -> MappingParams:
         utility_lambda_m2_per_m=options.utility_lambda,
         estimation_factor=options.vicinity_factor,
         lease_ms=round(options.lease_s * 1000),
+        min_gain_cells=options.min_gain_cells,
     )
 
 

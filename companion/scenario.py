@@ -96,6 +96,7 @@ class PlannerOptions:
     utility_lambda: float = 50.0  # m² per m; measured on small (docs/companion.md): 1 -> 1535 s, 50 -> 771 s
     vicinity_factor: float = 1.0
     lease_s: float = 60.0
+    min_gain_cells: float = 3.0  # a frontier that would show fewer unknown cells is not worth a flight
 
 
 @dataclass(frozen=True)
@@ -265,6 +266,8 @@ def _planner(check: _Checker, value: Any) -> PlannerOptions:
         vicinity_factor=check.positive(entry.get("vicinity_factor", defaults.vicinity_factor),
                                        "planner.vicinity_factor"),
         lease_s=check.positive(entry.get("lease_s", defaults.lease_s), "planner.lease_s"),
+        min_gain_cells=check.number(entry.get("min_gain_cells", defaults.min_gain_cells),
+                                    "planner.min_gain_cells", 0.0),
     )
 
 
