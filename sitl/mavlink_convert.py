@@ -16,8 +16,12 @@ telemetry message at the rates a fast sim sends.
 
 from __future__ import annotations
 
+import inspect
 import math
+import operator
 import os
+import struct
+from collections.abc import Callable, Sequence
 
 os.environ["MAVLINK20"] = "1"  # before pymavlink is imported anywhere
 
@@ -59,7 +63,8 @@ SENSORS = (
     | mavlink.MAV_SYS_STATUS_GEOFENCE
 )
 """SYS_STATUS sensor bits: present, enabled and healthy (the simulated sensors never fail). The
-geofence (the world's edges) is always on; MAVProxy says "fence breach" when the bit is absent."""
+geofence (the world's edges) is always on and healthy unless the vehicle is outside it; MAVProxy
+says "fence breach" when its health bit is clear."""
 
 # SET_POSITION_TARGET_*.type_mask: a set bit means "ignore this field".
 IGNORE_X, IGNORE_Y, IGNORE_Z = 1, 2, 4
@@ -108,6 +113,103 @@ class GeoScale:
         return self.frame.alt0_m - amsl_m
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """How one message type goes on the wire, read once from pymavlink's generated class."""
+
+    msg_id: int
+    payload: struct.Struct
+    crc_extra: bytes  # the one byte appended to the CRC input
+    wire_order: Callable[[Sequence[object]], tuple]  # encode-argument order -> wire (size-sorted) order
+    array_fields: tuple[bool, ...] | None  # per wire field: a numeric array to spread; None: no arrays
+    defaults: tuple[object, ...]  # encode defaults of the trailing (extension) arguments
+    required: int  # encode arguments without a default
+
+
+def _layout(message_type: type[mavlink.MAVLink_message]) -> _Layout:
+    names = message_type.fieldnames
+    encode = getattr(mavlink.MAVLink, message_type.msgname.lower() + "_encode")
+    arguments = list(inspect.signature(encode).parameters.values())[1:]
+    if [a.name for a in arguments] != names:
+        raise TypeError(f"{message_type.msgname}: encode arguments differ from the message fields")
+    required = sum(a.default is inspect.Parameter.empty for a in arguments)
+    types = dict(zip(names, message_type.fieldtypes, strict=True))
+    spread = tuple(
+        length > 0 and types[name] != "char"
+        for name, length in zip(message_type.ordered_fieldnames, message_type.array_lengths, strict=True)
+    )
+    return _Layout(
+        msg_id=message_type.id,
+        payload=message_type.unpacker,
+        crc_extra=bytes([message_type.crc_extra]),
+        wire_order=_getter(tuple(names.index(n) for n in message_type.ordered_fieldnames)),
+        array_fields=spread if any(spread) else None,
+        defaults=tuple(a.default for a in arguments[required:]),
+        required=required,
+    )
+
+
+def _getter(indices: tuple[int, ...]) -> Callable[[Sequence[object]], tuple]:
+    """``itemgetter`` that gives a tuple for one index too."""
+    if len(indices) == 1:
+        index = indices[0]
+        return lambda fields: (fields[index],)
+    return operator.itemgetter(*indices)
+
+
+class Packer:
+    """MAVLink 2 packets from one sender, byte-identical to pymavlink's ``encode(...).pack(mav)``.
+
+    pymavlink builds a message object, a header object and a CRC object per packet (10-30 µs);
+    the telemetry of a fast world sends thousands a second, so the hot path packs the payload
+    with the message type's precompiled ``struct.Struct``, writes the header by hand and takes
+    the CRC in one C call (about 2 µs). Arguments are those of ``MAVLink.<name>_encode``, in its
+    order, trailing extension fields optional. The sequence number is read from ``mav`` as
+    pymavlink does; packets are never signed (the SITL does not sign). A test compares every
+    telemetry message with pymavlink's bytes.
+    """
+
+    _HEADER = struct.Struct("<BBBBBBBHB")
+
+    def __init__(self, mav: MAV) -> None:
+        self._mav = mav
+        self._layouts: dict[type[mavlink.MAVLink_message], _Layout] = {}
+
+    def pack(self, message_type: type[mavlink.MAVLink_message], *fields: object) -> bytes:
+        layout = self._layouts.get(message_type)
+        if layout is None:
+            layout = self._layouts[message_type] = _layout(message_type)
+        if len(fields) < layout.required + len(layout.defaults):
+            fields = fields + layout.defaults[len(fields) - layout.required :]
+        values = layout.wire_order(fields)
+        if layout.array_fields is not None:
+            spread: list[object] = []
+            for value, is_array in zip(values, layout.array_fields, strict=True):
+                if is_array:
+                    spread.extend(value)
+                else:
+                    spread.append(value)
+            values = spread
+        payload = layout.payload.pack(*values).rstrip(b"\0") or b"\0"  # MAVLink 2 trims trailing zeros
+        mav = self._mav
+        msg_id = layout.msg_id
+        header = self._HEADER.pack(
+            0xFD, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, msg_id & 0xFFFF, msg_id >> 16
+        )
+        crc = _crc16(header[1:] + payload + layout.crc_extra)
+        return header + payload + _CRC.pack(crc)
+
+
+_CRC = struct.Struct("<H")
+
+
+def _crc16(data: bytes) -> int:
+    """CRC-16/MCRF4XX, MAVLink's checksum: pymavlink's C one (fastcrc) when installed."""
+    if mavlink.mcrf4xx is not None:
+        return mavlink.mcrf4xx(data, 0xFFFF)
+    return mavlink.x25crc(data).crc
+
+
 def time_ms(now_s: float) -> int:
     """time_boot_ms (uint32) from sim seconds."""
     return int(now_s * 1000.0) & 0xFFFFFFFF
@@ -133,8 +235,9 @@ def base_mode(mode: FlightMode, armed: bool) -> int:
     return flags
 
 
-def heartbeat(mav: MAV, mode: FlightMode, armed: bool, system_status: MavState) -> mavlink.MAVLink_message:
-    return mav.heartbeat_encode(
+def heartbeat(packer: Packer, mode: FlightMode, armed: bool, system_status: MavState) -> bytes:
+    return packer.pack(
+        mavlink.MAVLink_heartbeat_message,
         mavlink.MAV_TYPE_QUADROTOR,
         mavlink.MAV_AUTOPILOT_PX4,
         base_mode(mode, armed),
@@ -143,13 +246,18 @@ def heartbeat(mav: MAV, mode: FlightMode, armed: bool, system_status: MavState) 
     )
 
 
-def sys_status(mav: MAV, battery: BatteryState, armable: bool) -> mavlink.MAVLink_message:
-    """``armable`` sets the PREARM_CHECK health bit (MAVSDK's ``health.is_armable``)."""
+def sys_status(packer: Packer, battery: BatteryState, armable: bool, fence_healthy: bool) -> bytes:
+    """``armable`` sets the PREARM_CHECK health bit (MAVSDK's ``health.is_armable``);
+    ``fence_healthy`` False (a breach) clears the GEOFENCE health bit, as PX4 does."""
     sensors = SENSORS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
-    return mav.sys_status_encode(
+    health = SENSORS if fence_healthy else SENSORS & ~mavlink.MAV_SYS_STATUS_GEOFENCE
+    if armable:
+        health |= mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    return packer.pack(
+        mavlink.MAVLink_sys_status_message,
         sensors,
         sensors,
-        sensors if armable else SENSORS,
+        health,
         0,
         int(battery.voltage_v * 1000.0),
         int(battery.current_a * 100.0),
@@ -167,10 +275,11 @@ def battery_percent(battery: BatteryState) -> int:
     return max(0, min(100, round(battery.remaining * 100.0)))
 
 
-def battery_status(mav: MAV, battery: BatteryState) -> mavlink.MAVLink_message:
+def battery_status(packer: Packer, battery: BatteryState) -> bytes:
     """Cell voltages unknown: the pack voltage in cell 0, the others UINT16_MAX (MAVLink spec)."""
     voltages = [min(int(battery.voltage_v * 1000.0), UINT16_MAX - 1)] + [UINT16_MAX] * 9
-    return mav.battery_status_encode(
+    return packer.pack(
+        mavlink.MAVLink_battery_status_message,
         0,
         mavlink.MAV_BATTERY_FUNCTION_ALL,
         mavlink.MAV_BATTERY_TYPE_LIPO,
@@ -184,12 +293,13 @@ def battery_status(mav: MAV, battery: BatteryState) -> mavlink.MAVLink_message:
 
 
 def global_position_int(
-    mav: MAV, geo: GeoScale, now_s: float, state: VehicleState, home_down_m: float
-) -> mavlink.MAVLink_message:
+    packer: Packer, geo: GeoScale, now_s: float, state: VehicleState, home_down_m: float
+) -> bytes:
     north_m, east_m, down_m = state.position_ned_m
     lat_e7, lon_e7 = geo.lat_lon_e7(north_m, east_m)
     vn, ve, vd = state.velocity_ned_m_s
-    return mav.global_position_int_encode(
+    return packer.pack(
+        mavlink.MAVLink_global_position_int_message,
         time_ms(now_s),
         lat_e7,
         lon_e7,
@@ -202,20 +312,25 @@ def global_position_int(
     )
 
 
-def local_position_ned(
-    mav: MAV, now_s: float, state: VehicleState, origin_ned_m: Vec3
-) -> mavlink.MAVLink_message:
+def local_position_ned(packer: Packer, now_s: float, state: VehicleState, origin_ned_m: Vec3) -> bytes:
     n, e, d = state.position_ned_m
     vn, ve, vd = state.velocity_ned_m_s
-    return mav.local_position_ned_encode(
-        time_ms(now_s), n - origin_ned_m[0], e - origin_ned_m[1], d - origin_ned_m[2], vn, ve, vd
+    return packer.pack(
+        mavlink.MAVLink_local_position_ned_message,
+        time_ms(now_s),
+        n - origin_ned_m[0],
+        e - origin_ned_m[1],
+        d - origin_ned_m[2],
+        vn,
+        ve,
+        vd,
     )
 
 
-def attitude(mav: MAV, now_s: float, state: VehicleState) -> mavlink.MAVLink_message:
+def attitude(packer: Packer, now_s: float, state: VehicleState) -> bytes:
     roll, pitch, yaw = state.attitude_rpy_rad
     p, q, r = state.angular_rate_frd_rad_s
-    return mav.attitude_encode(time_ms(now_s), roll, pitch, yaw, p, q, r)
+    return packer.pack(mavlink.MAVLink_attitude_message, time_ms(now_s), roll, pitch, yaw, p, q, r)
 
 
 def quaternion_wxyz(roll_rad: float, pitch_rad: float, yaw_rad: float) -> tuple[float, float, float, float]:
@@ -231,10 +346,12 @@ def quaternion_wxyz(roll_rad: float, pitch_rad: float, yaw_rad: float) -> tuple[
     )
 
 
-def attitude_quaternion(mav: MAV, now_s: float, state: VehicleState) -> mavlink.MAVLink_message:
+def attitude_quaternion(packer: Packer, now_s: float, state: VehicleState) -> bytes:
     w, x, y, z = quaternion_wxyz(*state.attitude_rpy_rad)
     p, q, r = state.angular_rate_frd_rad_s
-    return mav.attitude_quaternion_encode(time_ms(now_s), w, x, y, z, p, q, r, [0.0, 0.0, 0.0, 0.0])
+    return packer.pack(
+        mavlink.MAVLink_attitude_quaternion_message, time_ms(now_s), w, x, y, z, p, q, r, [0.0, 0.0, 0.0, 0.0]
+    )
 
 
 def ground_speed_m_s(state: VehicleState) -> float:
@@ -250,12 +367,13 @@ def course_cdeg(state: VehicleState) -> int:
     return round(math.degrees(math.atan2(ve, vn)) * 100.0) % 36000
 
 
-def gps_raw_int(mav: MAV, geo: GeoScale, now_s: float, state: VehicleState) -> mavlink.MAVLink_message:
+def gps_raw_int(packer: Packer, geo: GeoScale, now_s: float, state: VehicleState) -> bytes:
     """A perfect 3-D fix (the truth), with a plausible HDOP/VDOP and 12 satellites."""
     north_m, east_m, down_m = state.position_ned_m
     lat_e7, lon_e7 = geo.lat_lon_e7(north_m, east_m)
     alt_mm = int(geo.amsl_m(down_m) * 1000.0)
-    return mav.gps_raw_int_encode(
+    return packer.pack(
+        mavlink.MAVLink_gps_raw_int_message,
         time_us(now_s),
         mavlink.GPS_FIX_TYPE_3D_FIX,
         lat_e7,
@@ -275,11 +393,12 @@ def gps_raw_int(mav: MAV, geo: GeoScale, now_s: float, state: VehicleState) -> m
     )
 
 
-def vfr_hud(mav: MAV, geo: GeoScale, state: VehicleState, throttle: float) -> mavlink.MAVLink_message:
+def vfr_hud(packer: Packer, geo: GeoScale, state: VehicleState, throttle: float) -> bytes:
     """Airspeed = ground speed (no wind); ``throttle`` is the mean ESC command, 0..1."""
     speed_m_s = ground_speed_m_s(state)
     heading_deg = round(math.degrees(state.attitude_rpy_rad[2])) % 360
-    return mav.vfr_hud_encode(
+    return packer.pack(
+        mavlink.MAVLink_vfr_hud_message,
         speed_m_s,
         speed_m_s,
         heading_deg,
@@ -289,15 +408,16 @@ def vfr_hud(mav: MAV, geo: GeoScale, state: VehicleState, throttle: float) -> ma
     )
 
 
-def extended_sys_state(mav: MAV, landed_state: MavLandedState) -> mavlink.MAVLink_message:
-    return mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED, int(landed_state))
+def extended_sys_state(packer: Packer, landed_state: MavLandedState) -> bytes:
+    return packer.pack(
+        mavlink.MAVLink_extended_sys_state_message, mavlink.MAV_VTOL_STATE_UNDEFINED, int(landed_state)
+    )
 
 
-def home_position(
-    mav: MAV, geo: GeoScale, now_s: float, home_ned_m: Vec3, origin_ned_m: Vec3
-) -> mavlink.MAVLink_message:
+def home_position(packer: Packer, geo: GeoScale, now_s: float, home_ned_m: Vec3, origin_ned_m: Vec3) -> bytes:
     lat_e7, lon_e7 = geo.lat_lon_e7(home_ned_m[0], home_ned_m[1])
-    return mav.home_position_encode(
+    return packer.pack(
+        mavlink.MAVLink_home_position_message,
         lat_e7,
         lon_e7,
         int(geo.amsl_m(home_ned_m[2]) * 1000.0),
@@ -312,13 +432,14 @@ def home_position(
     )
 
 
-def system_time(mav: MAV, epoch_unix_s: float, now_s: float) -> mavlink.MAVLink_message:
+def system_time(packer: Packer, epoch_unix_s: float, now_s: float) -> bytes:
     """Unix time = the boot epoch plus *sim* time since boot: the sim's own calendar."""
-    return mav.system_time_encode(int((epoch_unix_s + now_s) * 1e6), time_ms(now_s))
+    return packer.pack(mavlink.MAVLink_system_time_message, int((epoch_unix_s + now_s) * 1e6), time_ms(now_s))
 
 
-def autopilot_version(mav: MAV, system_id: int) -> mavlink.MAVLink_message:
-    return mav.autopilot_version_encode(
+def autopilot_version(packer: Packer, system_id: int) -> bytes:
+    return packer.pack(
+        mavlink.MAVLink_autopilot_version_message,
         CAPABILITIES,
         FLIGHT_SW_VERSION,
         0,
@@ -333,29 +454,29 @@ def autopilot_version(mav: MAV, system_id: int) -> mavlink.MAVLink_message:
     )
 
 
-def mission_current(
-    mav: MAV, seq: int, total: int, mission_state: int, in_mission_mode: bool
-) -> mavlink.MAVLink_message:
+def mission_current(packer: Packer, seq: int, total: int, mission_state: int, in_mission_mode: bool) -> bytes:
     """mission_mode: 1 in a mode that flies the mission, 2 suspended (any other mode); 0 is "unknown"."""
-    return mav.mission_current_encode(seq, total, int(mission_state), 1 if in_mission_mode else 2)
+    return packer.pack(
+        mavlink.MAVLink_mission_current_message, seq, total, int(mission_state), 1 if in_mission_mode else 2
+    )
 
 
-def mission_item_reached(mav: MAV, seq: int) -> mavlink.MAVLink_message:
-    return mav.mission_item_reached_encode(seq)
+def mission_item_reached(packer: Packer, seq: int) -> bytes:
+    return packer.pack(mavlink.MAVLink_mission_item_reached_message, seq)
 
 
 STATUSTEXT_MAX_CHARS = 50
 
 
-def statustext(mav: MAV, severity: int, text: str) -> mavlink.MAVLink_message:
+def statustext(packer: Packer, severity: int, text: str) -> bytes:
     """One STATUSTEXT; longer texts are cut (the SITL's texts are written to fit)."""
     data = text.encode("utf-8", "replace")[:STATUSTEXT_MAX_CHARS]
-    return mav.statustext_encode(int(severity), data)
+    return packer.pack(mavlink.MAVLink_statustext_message, int(severity), data)
 
 
 def obstacle_distance(
-    mav: MAV, now_s: float, distances_m: np.ndarray, min_distance_m: float, max_distance_m: float
-) -> mavlink.MAVLink_message:
+    packer: Packer, now_s: float, distances_m: np.ndarray, min_distance_m: float, max_distance_m: float
+) -> bytes:
     """A north-aligned sweep: sector k at bearing 5k° (MAV_FRAME_LOCAL_NED, angle_offset 0).
 
     Distances are cm, at least min_distance; no hit (inf) is max_distance + 1 (MAVLink spec).
@@ -365,7 +486,8 @@ def obstacle_distance(
     # inf (and anything past max, which the sensor never returns) becomes max + 1
     cm = np.maximum(np.minimum(np.rint(distances_m * 100.0), max_cm + 1), min_cm).astype(np.uint16)
     increment_deg = 360.0 / len(distances_m)
-    return mav.obstacle_distance_encode(
+    return packer.pack(
+        mavlink.MAVLink_obstacle_distance_message,
         time_us(now_s),
         mavlink.MAV_DISTANCE_SENSOR_LASER,
         cm.tolist(),
@@ -378,8 +500,10 @@ def obstacle_distance(
     )
 
 
-def command_ack(mav: MAV, command: int, result: int, target_system: int, target_component: int):
-    return mav.command_ack_encode(command, int(result), 0, 0, target_system, target_component)
+def command_ack(packer: Packer, command: int, result: int, target_system: int, target_component: int):
+    return packer.pack(
+        mavlink.MAVLink_command_ack_message, command, int(result), 0, 0, target_system, target_component
+    )
 
 
 def param_id(raw: bytes | str) -> str:

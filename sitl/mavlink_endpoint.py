@@ -228,6 +228,7 @@ class VehicleEndpoint:
     ) -> None:
         self.system_id = system_id
         self.mav = new_mavlink(system_id, mavlink.MAV_COMP_ID_AUTOPILOT1)
+        self.packer = convert.Packer(self.mav)
         self.counters = InputCounters()
         self.links = [_Link(link, schedule) for link, schedule in links]
         self._autopilot = autopilot
@@ -254,32 +255,40 @@ class VehicleEndpoint:
             self._handlers[name] = self._mission_handler(handler)
         for name, handler in self.params.handlers.items():
             self._handlers[name] = self._param_handler(handler)
-        self._encoders: dict[Stream, Callable[[TelemetrySource, float], mavlink.MAVLink_message | None]] = {
+        self._encoders: dict[Stream, Callable[[TelemetrySource, float], bytes | None]] = {
             Stream.HEARTBEAT: lambda src, now_s: self._heartbeat_message(),
             Stream.SYS_STATUS: lambda src, now_s: convert.sys_status(
-                self.mav, src.battery, self._armable(src)
+                self.packer, src.battery, self._armable(src), self._inside_fence(src)
             ),
-            Stream.SYSTEM_TIME: lambda src, now_s: convert.system_time(self.mav, self._epoch_unix_s, now_s),
-            Stream.GPS_RAW_INT: lambda src, now_s: convert.gps_raw_int(self.mav, self._geo, now_s, src.state),
-            Stream.ATTITUDE: lambda src, now_s: convert.attitude(self.mav, now_s, src.state),
+            Stream.SYSTEM_TIME: lambda src, now_s: convert.system_time(
+                self.packer, self._epoch_unix_s, now_s
+            ),
+            Stream.GPS_RAW_INT: lambda src, now_s: convert.gps_raw_int(
+                self.packer, self._geo, now_s, src.state
+            ),
+            Stream.ATTITUDE: lambda src, now_s: convert.attitude(self.packer, now_s, src.state),
             Stream.ATTITUDE_QUATERNION: lambda src, now_s: convert.attitude_quaternion(
-                self.mav, now_s, src.state
+                self.packer, now_s, src.state
             ),
             Stream.LOCAL_POSITION_NED: lambda src, now_s: convert.local_position_ned(
-                self.mav, now_s, src.state, self._origin_ned_m
+                self.packer, now_s, src.state, self._origin_ned_m
             ),
             Stream.GLOBAL_POSITION_INT: lambda src, now_s: convert.global_position_int(
-                self.mav, self._geo, now_s, src.state, self._home_ned_m()[2]
+                self.packer, self._geo, now_s, src.state, self._home_ned_m()[2]
             ),
             Stream.MISSION_CURRENT: lambda src, now_s: self._mission_current_message(),
-            Stream.VFR_HUD: lambda src, now_s: convert.vfr_hud(self.mav, self._geo, src.state, src.throttle),
-            Stream.BATTERY_STATUS: lambda src, now_s: convert.battery_status(self.mav, src.battery),
-            Stream.AUTOPILOT_VERSION: lambda src, now_s: convert.autopilot_version(self.mav, self.system_id),
+            Stream.VFR_HUD: lambda src, now_s: convert.vfr_hud(
+                self.packer, self._geo, src.state, src.throttle
+            ),
+            Stream.BATTERY_STATUS: lambda src, now_s: convert.battery_status(self.packer, src.battery),
+            Stream.AUTOPILOT_VERSION: lambda src, now_s: convert.autopilot_version(
+                self.packer, self.system_id
+            ),
             Stream.HOME_POSITION: lambda src, now_s: convert.home_position(
-                self.mav, self._geo, now_s, self._home_ned_m(), self._origin_ned_m
+                self.packer, self._geo, now_s, self._home_ned_m(), self._origin_ned_m
             ),
             Stream.EXTENDED_SYS_STATE: lambda src, now_s: convert.extended_sys_state(
-                self.mav, self._autopilot.landed_state
+                self.packer, self._autopilot.landed_state
             ),
             Stream.OBSTACLE_DISTANCE: self._obstacle_distance_message,
         }
@@ -288,19 +297,22 @@ class VehicleEndpoint:
 
     def broadcast(self, message: mavlink.MAVLink_message) -> None:
         """To every peer of every link."""
-        data = message.pack(self.mav)
+        self.broadcast_packed(message.pack(self.mav))
+
+    def broadcast_packed(self, data: bytes) -> None:
+        """A packed packet to every peer of every link."""
         for entry in self.links:
             entry.link.send(data)
 
     def statustext(self, severity: int, text: str) -> None:
-        self.broadcast(convert.statustext(self.mav, severity, text))
+        self.broadcast_packed(convert.statustext(self.packer, severity, text))
 
     def publish(self, source: TelemetrySource, now_s: float, wall_s: float) -> None:
         """Heartbeat (wall time), autopilot events, then every stream due on each link (sim time)."""
         self._now_s = now_s
         self._source = source
         if self._heartbeat.due(wall_s):
-            self.broadcast(self._heartbeat_message())
+            self.broadcast_packed(self._heartbeat_message())
             for entry in self.links:
                 entry.link.forget_silent_peers(wall_s)
         events = self._autopilot.drain_events()
@@ -316,10 +328,10 @@ class VehicleEndpoint:
             for stream in due:
                 data = packed.get(stream)
                 if data is None:
-                    message = self._encoders[stream](source, now_s)
-                    if message is None:
+                    data = self._encoders[stream](source, now_s)
+                    if data is None:
                         continue
-                    data = packed[stream] = message.pack(self.mav)
+                    packed[stream] = data
                 entry.link.send(data)
         if self.missions.uploads_in_flight:
             self.missions.tick(wall_s)
@@ -328,22 +340,24 @@ class VehicleEndpoint:
         if isinstance(event, StatusText):
             self.statustext(int(event.severity), event.text)
         elif isinstance(event, MissionItemReached):
-            self.broadcast(convert.mission_item_reached(self.mav, event.seq))
+            self.broadcast_packed(convert.mission_item_reached(self.packer, event.seq))
         elif isinstance(event, MissionCurrentChanged):
-            self.broadcast(self._mission_current_message())
+            self.broadcast_packed(self._mission_current_message())
         elif isinstance(event, HomeChanged):
-            self.broadcast(self._encoders[Stream.HOME_POSITION](self._source, self._now_s))
+            self.broadcast_packed(self._encoders[Stream.HOME_POSITION](self._source, self._now_s))
         elif isinstance(event, ModeChanged | Armed | Disarmed):
-            self.broadcast(self._heartbeat_message())  # clients see the change without a heartbeat's wait
+            self.broadcast_packed(
+                self._heartbeat_message()
+            )  # clients see the change without a heartbeat's wait
 
-    def _heartbeat_message(self) -> mavlink.MAVLink_message:
+    def _heartbeat_message(self) -> bytes:
         ap = self._autopilot
-        return convert.heartbeat(self.mav, ap.mode, ap.armed, ap.system_status)
+        return convert.heartbeat(self.packer, ap.mode, ap.armed, ap.system_status)
 
-    def _mission_current_message(self) -> mavlink.MAVLink_message:
+    def _mission_current_message(self) -> bytes:
         ap = self._autopilot
         return convert.mission_current(
-            self.mav,
+            self.packer,
             ap.mission_current,
             len(ap.mission),
             ap.mission_state,
@@ -354,7 +368,7 @@ class VehicleEndpoint:
         if source.sweep_m is None:
             return None
         return convert.obstacle_distance(
-            self.mav, now_s, source.sweep_m, source.range_min_m, source.range_max_m
+            self.packer, now_s, source.sweep_m, source.range_min_m, source.range_max_m
         )
 
     def _armable(self, source: TelemetrySource) -> bool:
@@ -363,6 +377,15 @@ class VehicleEndpoint:
             self._autopilot.system_status != MavState.EMERGENCY
             and source.battery.remaining > self._params.get("BAT_LOW_THR")
         )
+
+    def _inside_fence(self, source: TelemetrySource) -> bool:
+        """SYS_STATUS's geofence health: the vehicle inside the autopilot's fence (or none set).
+
+        Derived from the fence and the position, the same test the autopilot's geofence failsafe
+        makes, because the autopilot keeps its breach flag private.
+        """
+        fence = self._autopilot.fence
+        return fence is None or fence.contains(source.state.position_ned_m)
 
     def _home_ned_m(self) -> Vec3:
         return self._autopilot.home.position_ned_m
@@ -467,7 +490,7 @@ class VehicleEndpoint:
 
     def handle_command_long(self, msg, peer, send, entry, wall_s) -> bool:
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-        return self._command(int(msg.command), params, mavlink.MAV_FRAME_GLOBAL, peer, send, entry)
+        return self._command(int(msg.command), params, mavlink.MAV_FRAME_GLOBAL, peer, entry)
 
     def handle_command_int(self, msg, peer, send, entry, wall_s) -> bool:
         """COMMAND_INT -> COMMAND_LONG semantics: x/y [1e-7 deg] to degrees for global frames."""
@@ -475,21 +498,22 @@ class VehicleEndpoint:
         if msg.frame in _GLOBAL_FRAMES:
             x, y = x * 1e-7, y * 1e-7
         params = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
-        return self._command(int(msg.command), params, int(msg.frame), peer, send, entry)
+        return self._command(int(msg.command), params, int(msg.frame), peer, entry)
 
-    def _command(self, command: int, params: tuple[float, ...], frame: int, peer, send, entry: _Link) -> bool:
-        replies: list[mavlink.MAVLink_message] = []
+    def _command(self, command: int, params: tuple[float, ...], frame: int, peer, entry: _Link) -> bool:
+        replies: list[bytes] = []
         result = self._telemetry_command(command, params, replies, entry)
         if result is None:
             outcome = self._autopilot.handle_command(command, params, self._now_s, frame)
             result = int(outcome.result)
-        send(convert.command_ack(self.mav, command, result, peer[1], peer[2]))
-        for reply in replies:
-            send(reply)
+        link, address = entry.link, peer[0]
+        link.send_to(convert.command_ack(self.packer, command, result, peer[1], peer[2]), address)
+        for data in replies:
+            link.send_to(data, address)
         return result == mavlink.MAV_RESULT_ACCEPTED
 
     def _telemetry_command(
-        self, command: int, params: tuple[float, ...], replies: list[mavlink.MAVLink_message], entry: _Link
+        self, command: int, params: tuple[float, ...], replies: list[bytes], entry: _Link
     ) -> int | None:
         """The commands about telemetry and mission bookkeeping (their answers, sent after the
         ACK, go to ``replies``); None: the autopilot's to answer."""
@@ -504,7 +528,9 @@ class VehicleEndpoint:
             stream = Stream(int(params[0]))
             period_s = entry.schedule.period_s(stream) if stream in self._encoders else math.inf
             interval_us = -1 if math.isinf(period_s) else int(period_s * 1e6)
-            replies.append(self.mav.message_interval_encode(int(stream), interval_us))
+            replies.append(
+                self.packer.pack(mavlink.MAVLink_message_interval_message, int(stream), interval_us)
+            )
             return mavlink.MAV_RESULT_ACCEPTED
         if command in (_CMD_REQUEST_MESSAGE, _CMD_REQUEST_CAPABILITIES, _CMD_GET_HOME_POSITION):
             if command == _CMD_REQUEST_CAPABILITIES:
@@ -517,10 +543,10 @@ class VehicleEndpoint:
                 return mavlink.MAV_RESULT_DENIED
             if msg_id not in Stream._value2member_map_ or self._source is None:
                 return mavlink.MAV_RESULT_UNSUPPORTED
-            message = self._encoders[Stream(msg_id)](self._source, self._now_s)
-            if message is None:
+            data = self._encoders[Stream(msg_id)](self._source, self._now_s)
+            if data is None:
                 return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
-            replies.append(message)
+            replies.append(data)
             return mavlink.MAV_RESULT_ACCEPTED
         if command == _CMD_DO_SET_MISSION_CURRENT:
             if not math.isfinite(params[0]):

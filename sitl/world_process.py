@@ -39,6 +39,7 @@ from maps.world import World, load_world
 from sitl.autopilot import Autopilot, FenceBox
 from sitl.clock import BACK_FRACTION, SimClock
 from sitl.collisions import HeightField, check_collisions
+from sitl.control import ControlParams
 from sitl.energy import BatteryState
 from sitl.mav_enums import MavSeverity
 from sitl.mavlink_convert import GeoScale
@@ -55,6 +56,27 @@ SPAWN_SPACING_M = 5.0  # vehicles start on a grid this far apart around the base
 FENCE_CEILING_ABOVE_FLIGHT_M = 100.0  # geofence ceiling = flight altitude + this
 SLOW_REPORT_WALL_S = 30.0  # while behind, say so (log + STATUSTEXT) at most this often
 OFFBOARD_LOSS_WALL_S = 0.25  # COM_OF_LOSS_T default: at least this much wall time (see _speedup_defaults)
+
+
+CONTROL_LIMIT_PARAMS = ("MPC_XY_VEL_MAX", "MPC_Z_VEL_MAX_UP", "MPC_Z_VEL_MAX_DN", "MPC_TILTMAX_AIR")
+"""Parameters that set the controller's limits (``ControlParams``), not only the autopilot's."""
+
+
+def control_params_of(params: ParamSet) -> ControlParams:
+    """The controller's limits from a vehicle's parameters, the gains at their defaults.
+
+    Without this the cascade clipped at its own fixed defaults, so a client raising
+    MPC_XY_VEL_MAX got an autopilot asking for more than the controller would fly.
+    MPC_TILTMAX_AIR [deg] is used when the parameter set has it.
+    """
+    limits = {
+        "max_speed_xy_m_s": params.get("MPC_XY_VEL_MAX"),
+        "max_climb_m_s": params.get("MPC_Z_VEL_MAX_UP"),
+        "max_descent_m_s": params.get("MPC_Z_VEL_MAX_DN"),
+    }
+    if "MPC_TILTMAX_AIR" in params:
+        limits["max_tilt_rad"] = math.radians(params.get("MPC_TILTMAX_AIR"))
+    return ControlParams(**limits)
 
 
 @dataclass(frozen=True)
@@ -205,7 +227,13 @@ class WorldProcess:
         config = self.config
         params = ParamSet({**self._speedup_defaults(), **dict(config.params)})
         vehicle = SimVehicle(
-            self.world.origin, start_ned_m, 0.0, -start_ned_m[2], config.physics_hz, config.control_hz
+            self.world.origin,
+            start_ned_m,
+            0.0,
+            -start_ned_m[2],
+            config.physics_hz,
+            config.control_hz,
+            control_params=control_params_of(params),
         )
         origin_ned_m = vehicle.state.position_ned_m
         autopilot = Autopilot(params, self.world.origin, origin_ned_m, self._fence())
@@ -273,8 +301,11 @@ class WorldProcess:
         return max(round(self.config.physics_hz / rate_hz), 1)
 
     def _on_param_change(self, slot: VehicleSlot, name: str, value: float) -> None:
-        """Sensor parameters take effect at once; the autopilot reads its own on every use."""
-        if name in ("SIM_RANGE_M", "SIM_RANGE_NOISE"):
+        """Sensor and controller-limit parameters take effect at once; the autopilot reads its own
+        on every use."""
+        if name in CONTROL_LIMIT_PARAMS:
+            slot.vehicle.control_params = control_params_of(slot.params)
+        elif name in ("SIM_RANGE_M", "SIM_RANGE_NOISE"):
             slot.rangefinder = self._rangefinder(slot.params, slot.index)
         elif name == "SIM_RANGE_HZ":
             slot.sweep_every_steps = self._steps_per(value)

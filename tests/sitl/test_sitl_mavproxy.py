@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import queue
+import re
 import shutil
 import signal
 import subprocess
@@ -87,8 +88,10 @@ def test_mavproxy_reads_params_and_round_trips_a_mission(port_block, tmp_path):
     console = Console(mavproxy)
     try:
         console.expect("Detected vehicle 1:1", 20)
-        received = console.expect("Received", 20)  # "Received 25 parameters"
-        count = int(received.split()[1])
+        received = None
+        while received is None:  # "Received 25 parameters", maybe after the prompt or another line
+            received = re.search(r"Received (\d+) parameters", console.expect("Received", 20))
+        count = int(received.group(1))
         assert count >= 20
         console.send("param show MPC_XY_CRUISE")
         assert console.expect("MPC_XY_CRUISE", 5).split()[-1] == "5.0"

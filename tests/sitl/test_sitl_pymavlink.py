@@ -12,6 +12,7 @@ import socket
 import threading
 import time
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -298,6 +299,48 @@ def test_parameters_read_by_list_name_and_index_and_refused_sets_keep_the_old_va
         echo = gcs.wait_type(1, "PARAM_VALUE", where=lambda m: m.param_id == "GF_ACTION")
         assert np.array([echo.param_value], dtype=np.float32).view(np.int32)[0] == 3
         assert process.slots[0].params.get("GF_ACTION") == 3
+
+
+def test_a_raised_velocity_limit_reaches_the_controller(port_block):
+    with sitl_and_gcs(port_block, params=(("MPC_Z_VEL_MAX_UP", 4.0),)) as (process, gcs, _):
+        vehicle = process.slots[0].vehicle
+        assert vehicle.control_params.max_climb_m_s == 4.0  # from the parameter set at start
+        assert vehicle.control_params.max_speed_xy_m_s == 12.0
+        gcs.wait_type(1, "HEARTBEAT")
+        gcs.send(1, gcs.mav.param_set_encode(1, 1, b"MPC_XY_VEL_MAX", 16.0, mavlink.MAV_PARAM_TYPE_REAL32))
+        gcs.wait_type(1, "PARAM_VALUE", where=lambda m: m.param_id == "MPC_XY_VEL_MAX")
+        deadline = time.monotonic() + 2.0
+        while vehicle.control_params.max_speed_xy_m_s != 16.0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert vehicle.control_params.max_speed_xy_m_s == 16.0
+        assert vehicle.control_params.max_climb_m_s == 4.0
+
+
+def test_sys_status_reports_the_geofence_unhealthy_outside_it(port_block):
+    """Stepped by hand: the vehicle is put north of the world (outside the fence) between steps,
+    and the SYS_STATUS asked for in that step is built from that position."""
+    companion_base, gcs_port = port_block(1), port_block(1)
+    config = SitlConfig(world=bundled_world("small"), speedup=math.inf, companion_port_base=companion_base,
+                        gcs_port=gcs_port)  # fmt: skip
+    gcs = Gcs(gcs_port)
+    process = WorldProcess(config)
+    try:
+        process.step()
+        inside = gcs.wait_type(1, "SYS_STATUS")
+        assert inside.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_GEOFENCE
+        slot = process.slots[0]
+        _, east_m, down_m = slot.state.position_ned_m
+        slot.state = replace(slot.state, position_ned_m=(50.0, east_m, down_m))
+        request = gcs.mav.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 1, 0, 0, 0, 0, 0, 0)
+        gcs.send(1, request)
+        time.sleep(0.05)
+        process.step()
+        outside = gcs.wait_type(1, "SYS_STATUS")
+        assert not outside.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_GEOFENCE
+        assert outside.onboard_control_sensors_present & mavlink.MAV_SYS_STATUS_GEOFENCE
+    finally:
+        process.close()
+        gcs.close()
 
 
 def collect(gcs: Gcs, sysid: int, msg_type: str, wall_s: float) -> list:

@@ -156,7 +156,7 @@ def test_obstacle_distance_encoding_uses_max_plus_one_for_no_hit():
     mav = new_mavlink(1, 1)
     distances = np.full(72, np.inf)
     distances[0], distances[18], distances[36] = 12.345, 0.05, 59.99
-    message = convert.obstacle_distance(mav, 1.5, distances, 0.2, 60.0)
+    message = mav.decode(bytearray(convert.obstacle_distance(convert.Packer(mav), 1.5, distances, 0.2, 60.0)))
     assert message.distances[0] == 1234 or message.distances[0] == 1235
     assert message.distances[18] == 20  # nearer than min reads min
     assert message.distances[36] == 5999
