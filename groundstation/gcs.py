@@ -38,6 +38,7 @@ from groundstation.app.picture import TeamPicture
 from groundstation.app.station import Station
 from groundstation.app.team_feed import TeamFeed
 from groundstation.commands import build_registry
+from groundstation.launcher_watch import scenario_grid_spec
 from groundstation.mavlink_monitor import MavlinkMonitor, MavlinkUrlError
 from groundstation.recorder import Recorder
 from groundstation.replay import Recording, RecordingError, Replayer, load_recording
@@ -74,15 +75,17 @@ class GcsConfig:
 
 
 def scenario_spec(path: Path) -> GridSpec:
-    """The team's grid over a scenario's area (as the companions build it)."""
-    scenario = load_scenario(path)
-    area, cell = scenario.area, scenario.cell_size_m
-    return GridSpec(
-        round(area.height_m / cell), round(area.width_m / cell), cell, (area.x_min_m, area.y_min_m)
-    )
+    """The team's grid over a scenario's area, by the companions' own rule (whole cells, ceil).
+
+    Taken from the launcher's copy of ``companion.runtime.grid_spec`` (which would import MAVSDK):
+    a grid one cell off the companions' (``round`` did that for areas not a whole number of cells
+    wide) makes the merge reject every tile.
+    """
+    return scenario_grid_spec(load_scenario(path))
 
 
 def world_spec(text: str) -> GridSpec:
+    """The grid of a world folder or bundled world name (``skyscout run --world`` maps the whole world)."""
     path = Path(text)
     return load_world(path if path.is_dir() else bundled_world(text)).grid_spec
 

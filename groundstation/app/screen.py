@@ -146,13 +146,24 @@ class GcsApp(App):
         )
 
     def on_mount(self) -> None:
-        self.set_interval(1.0 / self.tick_hz, self.station.tick)
+        self.set_interval(1.0 / self.tick_hz, self.tick)
         self.set_interval(1.0 / self.redraw_hz, self.redraw)
         self.query_one("#command", Input).focus()
         self.redraw()
 
+    def tick(self) -> None:
+        """Poll the sources, while the app runs (see :meth:`redraw`)."""
+        if self.is_running:
+            self.station.tick()
+
     def redraw(self) -> None:
-        """Draw every view from the picture (the whole screen's content)."""
+        """Draw every view from the picture (the whole screen's content).
+
+        Nothing once the app has begun to shut down: textual removes the screen's panes before it
+        stops the app's timers, and a redraw that fired in between failed on the missing panes.
+        """
+        if not self.is_running:
+            return
         station, now_s = self.station, self.station.clock()
         picture = station.picture
         width = max(self.size.width, 20)

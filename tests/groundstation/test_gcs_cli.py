@@ -9,6 +9,7 @@ import os
 import socket
 import threading
 import time
+from pathlib import Path
 
 import pytest
 import zenoh
@@ -25,6 +26,7 @@ from groundstation.mavlink_monitor import MavlinkMonitor, MavlinkUrlError, mode_
 from maps.grid import GridSpec
 
 pytestmark = pytest.mark.timeout(30)
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_flags_and_their_refusals(capsys):
@@ -162,3 +164,13 @@ def test_override_unanswered_is_retried_then_reported(udp_port):
     picture, autopilot = run_override(udp_port, None, 3.4)
     assert [c.confirmation for c in autopilot.commands] == [0, 1, 2]
     assert any("no ACK after 3 tries" in e.text for e in picture.events)
+
+
+def test_scenario_grid_is_the_companions(tmp_path):
+    """An area that is not a whole number of cells wide: the last partial cell is kept, as the companions
+    keep it (``companion.runtime.grid_spec``), so the ground station's merge accepts their tiles."""
+    text = (ROOT / "companion" / "scenarios" / "small.yaml").read_text()
+    scenario = tmp_path / "odd.yaml"
+    scenario.write_text(text.replace("x_max: 600, y_max: 600", "x_max: 512, y_max: 437"))
+    config = config_from_args(build_parser().parse_args(["--scenario", str(scenario), "--mavlink", "none"]))
+    assert (config.spec.rows, config.spec.cols, config.spec.origin_xy_m) == (88, 103, (0.0, 0.0))

@@ -113,11 +113,19 @@ def sitl(gcs_port: int, companion_base: int, tmp_path: Path):
         log.close()
 
 
-async def until(pilot, predicate, timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + SLACK * timeout_s
+async def until(pilot, predicate, timeout_s: float, what: str, seen=None) -> None:
+    """Wait for ``predicate`` (the very condition a test asserts), ``SLACK × timeout_s`` at most.
+
+    Screen contents are asserted this way too, never after a fixed pause: the table, the progress
+    bar and the map are redrawn at ``redraw_hz``, and on a loaded machine a redraw can come late.
+    ``seen()``, if given, says what was there instead when the wait runs out.
+    """
+    limit_s = SLACK * timeout_s
+    deadline = time.monotonic() + limit_s
     while not predicate():
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+            instead = f"; seen: {seen()}" if seen is not None else ""
+            raise AssertionError(f"timed out after {limit_s:g} s waiting for {what}{instead}")
         await pilot.pause(0.1)
 
 
@@ -135,7 +143,7 @@ def test_live_team_sitl_commands_and_recording(tcp_port, udp_port, port_block, t
     with (
         router(tcp_port) as endpoint,
         synthetic_team(endpoint, spec, inbox_agent=1) as (team, received),
-        sitl(udp_port, port_block(VEHICLES), tmp_path),
+        sitl(udp_port, port_block(VEHICLES), tmp_path) as sitl_process,
     ):
         config = GcsConfig(
             zenoh_config.client(endpoint),
@@ -150,30 +158,54 @@ def test_live_team_sitl_commands_and_recording(tcp_port, udp_port, port_block, t
                 app = GcsApp(station, build_registry(), "test", tick_hz=20.0, redraw_hz=5.0)
                 async with app.run_test(size=(200, 60)) as pilot:
                     picture = station.picture
+
+                    def everyone_heard() -> bool:
+                        if sitl_process.poll() is not None:
+                            log = (tmp_path / "sitl.log").read_text(errors="replace")[-2000:]
+                            raise AssertionError(f"the SITL exited ({sitl_process.returncode}):\n{log}")
+                        return len(station.monitor.addresses) == VEHICLES and len(picture.reports) == VEHICLES
+
+                    def heard() -> str:
+                        return f"MAVLink {sorted(station.monitor.addresses)}, Zenoh {sorted(picture.reports)}"
+
+                    await until(pilot, everyone_heard, 30.0, "3 UAVs on MAVLink and Zenoh", heard)
+
+                    def table_shows_everyone() -> bool:
+                        table = app.query_one("#team").plain()
+                        labels = [f"{sysid}/{sysid - 1}" for sysid in range(1, VEHICLES + 1)]
+                        return all(label in table for label in [*labels, "QUADROTOR", "GoToFrontier"])
+
                     await until(
                         pilot,
-                        lambda: (
-                            len(station.monitor.addresses) == VEHICLES and len(picture.reports) == VEHICLES
-                        ),
-                        30.0,
-                        "3 UAVs on MAVLink and Zenoh",
+                        table_shows_everyone,
+                        10.0,
+                        "every UAV's row in the team table",
+                        lambda: app.query_one("#team").plain(),
                     )
-                    await pilot.pause(0.5)
-                    table = app.query_one("#team").plain()
-                    for sysid in range(1, VEHICLES + 1):
-                        assert f"{sysid}/{sysid - 1}" in table
-                    assert "QUADROTOR" in table and "GoToFrontier" in table
 
                     first = picture.progress(station.clock()).coverage_frac
                     await until(
                         pilot,
                         lambda: picture.progress(station.clock()).coverage_frac > first + 0.02,
                         15.0,
-                        "coverage to grow",
+                        f"coverage to grow from {first:.3f}",
+                        lambda: f"{picture.progress(station.clock()).coverage_frac:.3f}",
                     )
-                    assert "█" in app.query_one("#progress").plain()
-                    map_text = app.last_map.plain()
-                    assert all(label in map_text for label in ("1", "2", "3")) and "✚" in map_text
+                    await until(
+                        pilot, lambda: "█" in app.query_one("#progress").plain(), 10.0, "the progress bar"
+                    )
+
+                    def map_shows_the_team() -> bool:
+                        text = app.last_map.plain() if app.last_map is not None else ""
+                        return all(label in text for label in ("1", "2", "3", "✚"))
+
+                    await until(
+                        pilot,
+                        map_shows_the_team,
+                        10.0,
+                        "the UAVs' ids and goals on the map",
+                        lambda: app.last_map.plain() if app.last_map is not None else "no map drawn",
+                    )
 
                     team.malformed("agent/2/state", b"{this is not json")
                     await until(
@@ -226,7 +258,12 @@ def test_live_team_sitl_commands_and_recording(tcp_port, udp_port, port_block, t
                     )
 
                     await type_line(pilot, "land 9")
-                    assert "no UAV 9" in events_text(station, EventKind.WARNING)
+                    await until(
+                        pilot,
+                        lambda: "no UAV 9" in events_text(station, EventKind.WARNING),
+                        5.0,
+                        "the refusal of a command to an unknown UAV",
+                    )
                     assert len(picture.rows(station.clock())) == VEHICLES
 
         asyncio.run(drive())

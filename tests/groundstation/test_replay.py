@@ -71,8 +71,10 @@ def test_replay_reproduces_the_final_map_in_the_same_views(tcp_port, udp_port, t
                 while not replayer.finished.is_set() and time.monotonic() < deadline:
                     await pilot.pause(0.1)
                 assert replayer.finished.is_set(), "the replay did not finish"
-                await pilot.pause(0.5)
                 picture = station.picture
+                deadline = time.monotonic() + 10.0  # the last tiles may still be on their way
+                while not np.array_equal(picture.cells, final) and time.monotonic() < deadline:
+                    await pilot.pause(0.1)
                 assert np.array_equal(picture.cells, final), (
                     f"{np.count_nonzero(picture.cells != final)} cells differ from the recorded final map"
                 )
@@ -82,6 +84,9 @@ def test_replay_reproduces_the_final_map_in_the_same_views(tcp_port, udp_port, t
                 assert all(f"{s}/{s - 1}" in app.query_one("#team").plain() for s in (1, 2, 3))
                 assert not app.run_command("rtl all")
                 assert "replay" in picture.events[-2].text
+            redraws = app.redraws
+            app.redraw()  # a redraw timer firing during shutdown: the panes are gone, nothing is drawn
+            assert app.redraws == redraws
 
     asyncio.run(drive())
 
