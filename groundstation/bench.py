@@ -309,7 +309,7 @@ def _bench_app(
     endpoint: str | None,
     mavlink_port: int | None,
 ) -> dict:
-    from groundstation.app.picture import AgentReport, Goal, TeamPicture, Telemetry
+    from groundstation.app.picture import Goal, TeamPicture, Telemetry
     from groundstation.app.screen import GcsApp
     from groundstation.app.station import Station
     from groundstation.app.team_feed import TeamFeed
@@ -322,19 +322,10 @@ def _bench_app(
         picture = TeamPicture(BENCH_SPEC)
         picture.apply_cells(np.random.default_rng(0).integers(0, 3, (400, 400)).astype(np.uint8))
         for i in range(agents):
-            picture.apply_report(
-                AgentReport(
-                    i,
-                    1000,
-                    300.0 + 250 * i,
-                    900.0,
-                    40.0,
-                    (7.0, 7.0, 0.0),
-                    "AUTO_MISSION",
-                    "Mapping.GoToFrontier",
-                    1.0,
-                    0.9,
-                    1.0,
+            picture.apply_state(
+                AgentState(
+                    i, 1000, 0.0, 0.0, 40.0, 300.0 + 250 * i, 900.0, (7.0, 7.0, 0.0), "AUTO_MISSION",
+                    "Mapping.GoToFrontier", 1.0, 0.9, 1.0,
                 ),
                 time.monotonic(),
             )

@@ -6,9 +6,10 @@ monitor, a replay), one model and several views. This module is the model: a
 :meth:`apply_telemetry`, ...) and that views read through :meth:`rows`, :meth:`progress`,
 :attr:`events` and :meth:`snapshot`. It does no I/O and imports neither zenoh nor pymavlink,
 so it can be built and tested with hand-made updates, and the recorder's replay drives it
-exactly as the live sources do. The rejected alternative, widgets that read TeamLink and
-pymavlink objects directly, ties every view to live connections and makes them untestable
-without a running team.
+exactly as the live sources do. A companion's state is kept as the protocol's own
+:class:`~companion.protocol.AgentState` (a pure frozen dataclass), not as a copy of its fields.
+The rejected alternative, widgets that read TeamLink and pymavlink objects directly, ties every
+view to live connections and makes them untestable without a running team.
 
 Joining the two worlds: a UAV is its MAVLink system id; its companion's agent id is
 ``sysid - 1`` (DESIGN.md, "Processes"). Times: ``now_s`` is the ground station's monotonic
@@ -30,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from companion.protocol import AgentState
 from maps.grid import CellState, GridSpec, OccupancyGrid
 
 LINK_LOST_AFTER_S = 3.0  # a MAVLink or Zenoh source silent this long is reported lost
@@ -90,29 +92,6 @@ class Telemetry:
     lat_deg: float | None = None
     lon_deg: float | None = None
     time_boot_ms: int | None = None
-
-
-@dataclass(frozen=True)
-class AgentReport:
-    """What one companion published over Zenoh (a decoded ``AgentState``, in the model's terms)."""
-
-    agent_id: int
-    sim_time_ms: int
-    x_m: float
-    y_m: float
-    alt_m: float
-    vel_ned_m_s: tuple[float, float, float]
-    mode: str
-    context: str
-    fuel_frac: float
-    battery_frac: float
-    health_frac: float
-    subcontext: str | None = None
-    armed: bool | None = None
-    goal_xy_m: tuple[float, float] | None = None
-    path_xy_m: tuple[tuple[float, float], ...] = ()
-    distance_m: float | None = None  # flown since take-off, as the companion counts it
-    status: str = ""
 
 
 @dataclass(frozen=True)
@@ -196,11 +175,10 @@ class TeamPicture:
 
     spec: GridSpec
     telemetry: dict[int, Telemetry] = field(default_factory=dict)
-    reports: dict[int, AgentReport] = field(default_factory=dict)
+    reports: dict[int, AgentState] = field(default_factory=dict)  # by agent id, the newest
     report_received_s: dict[int, float] = field(default_factory=dict)
     goals: dict[int, Goal] = field(default_factory=dict)
     members: set[int] = field(default_factory=set)
-    distance_m: dict[int, float] = field(default_factory=dict)
     tracks: dict[int, deque] = field(default_factory=dict)
     events: deque = field(default_factory=lambda: deque(maxlen=EVENT_HISTORY))
     sim_time_ms: int = 0
@@ -221,9 +199,9 @@ class TeamPicture:
     def warn(self, now_s: float, text: str, sysid: int | None = None) -> None:
         self.log(now_s, EventKind.WARNING, text, sysid)
 
-    def apply_report(self, report: AgentReport, now_s: float) -> None:
-        """A companion's state: context switches, distance flown, damage and battery warnings."""
-        agent, sysid = report.agent_id, sysid_of_agent(report.agent_id)
+    def apply_state(self, report: AgentState, now_s: float) -> None:
+        """A companion's state: context switches, its track, damage and battery warnings."""
+        agent, sysid = report.sender, sysid_of_agent(report.sender)
         held = self.reports.get(agent)
         if held is not None and held.sim_time_ms > report.sim_time_ms:
             return
@@ -231,9 +209,6 @@ class TeamPicture:
         if held is None or held.context != report.context:
             before = "—" if held is None else held.context
             self.log(now_s, EventKind.CONTEXT, f"UAV {sysid}: context {before} → {report.context}", sysid)
-        if held is not None:
-            step_m = math.hypot(report.x_m - held.x_m, report.y_m - held.y_m)
-            self.distance_m[agent] = self.distance_m.get(agent, 0.0) + step_m
         self.tracks.setdefault(agent, deque(maxlen=TRACK_POINTS)).append((report.x_m, report.y_m))
         if report.health_frac < self._damaged.get(agent, 1.0):
             self.warn(now_s, f"UAV {sysid}: damaged, health {report.health_frac:.0%}", sysid)
@@ -376,9 +351,6 @@ class TeamPicture:
         major, sub = split_context(r.context) if r else ("", "")
         if r is not None and r.subcontext:
             sub = r.subcontext
-        distance_m = (
-            r.distance_m if r is not None and r.distance_m is not None else self.distance_m.get(agent, 0.0)
-        )
         speed = (
             t.ground_speed_m_s
             if t and t.ground_speed_m_s is not None
@@ -410,7 +382,7 @@ class TeamPicture:
             context=major,
             sub_context=sub,
             goal=self.goals.get(agent),
-            distance_m=distance_m,
+            distance_m=r.distance_m if r else 0.0,
             heading_deg=heading,
             xy_m=None if r is None else (r.x_m, r.y_m),
             status=r.status if r else "",

@@ -25,7 +25,7 @@ from companion import protocol
 from companion.protocol import FipaMessage, Performative
 from companion.team import TeamLink, TeamLinkConfig
 from companion.zenoh_config import ZenohSettings
-from groundstation.app.picture import AgentReport, Goal, TeamPicture, agent_of_sysid
+from groundstation.app.picture import Goal, TeamPicture, agent_of_sysid
 from groundstation.commands import TeamAction
 from maps.grid import GridSpec
 
@@ -49,28 +49,6 @@ class _WarningTap(logging.Handler):
         with self._lock:
             lines, self._lines = self._lines, []
         return lines
-
-
-def report_of(state: protocol.AgentState) -> AgentReport:
-    return AgentReport(
-        state.sender,
-        state.sim_time_ms,
-        state.x_m,
-        state.y_m,
-        state.alt_m,
-        state.vel_ned_m_s,
-        state.mode,
-        state.context,
-        state.fuel_frac,
-        state.battery_frac,
-        state.health_frac,
-        subcontext=state.subcontext,
-        armed=state.armed,
-        goal_xy_m=state.goal_xy_m,
-        path_xy_m=tuple(state.path_xy_m),
-        distance_m=state.distance_m,
-        status=state.status,
-    )
 
 
 class TeamFeed:
@@ -111,7 +89,7 @@ class TeamFeed:
         for agent, state in self.link.states.items():
             if self._reported.get(agent) != state.sim_time_ms:
                 self._reported[agent] = state.sim_time_ms
-                picture.apply_report(report_of(state), now_s)
+                picture.apply_state(state, now_s)
         goals = {
             a: Goal(a, alloc.goal_xy_m, alloc.radius_m, alloc.lease_expiry_ms)
             for a, alloc in self.link.allocations.items()

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.app.picture import AgentReport, TeamPicture
+from companion.protocol import AgentState
+from groundstation.app.picture import TeamPicture
 from groundstation.app.station import Station
 from groundstation.commands import CommandRefused, TeamAction, build_registry, parse_targets
 from maps.export import load_ros_map
@@ -16,9 +17,10 @@ from maps.grid import GridSpec
 def station_with(agents: int = 3, replay: bool = False) -> Station:
     picture = TeamPicture(GridSpec(20, 30, 2.0))
     for agent in range(agents):
-        picture.apply_report(
-            AgentReport(
-                agent, 1000, 5.0 * agent, 4.0, 20.0, (1.0, 0.0, 0.0), "AUTO_MISSION", "Explore", 1.0, 0.9, 1.0
+        picture.apply_state(
+            AgentState(
+                agent, 1000, 0.0, 0.0, 20.0, 5.0 * agent, 4.0, (1.0, 0.0, 0.0), "AUTO_MISSION", "Explore",
+                1.0, 0.9, 1.0,
             ),
             0.0,
         )

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 import pytest
 
+from companion.protocol import AgentState
 from groundstation.app.map_render import HALF_BLOCK, GoalMark, MapView, UavMark, heading_glyph, render_map
 from groundstation.app.picture import (
-    AgentReport,
     EventKind,
     Goal,
     TeamPicture,
@@ -31,9 +32,11 @@ def report(
     context: str = "Explore",
     health: float = 1.0,
     battery: float = 0.9,
-) -> AgentReport:
-    return AgentReport(
-        agent, t_ms, x, y, 30.0, (3.0, 4.0, 0.0), "AUTO_MISSION", context, 1.0, battery, health
+) -> AgentState:
+    """A companion's state as the protocol carries it; ``distance_m`` is the companion's own count."""
+    return AgentState(
+        agent, t_ms, 0.0, 0.0, 30.0, x, y, (3.0, 4.0, 0.0), "AUTO_MISSION", context, 1.0, battery, health,
+        distance_m=math.hypot(x, y),
     )
 
 
@@ -43,8 +46,8 @@ def kinds(picture: TeamPicture) -> list[EventKind]:
 
 def test_reports_and_telemetry_join_by_system_id():
     picture = TeamPicture(SPEC)
-    picture.apply_report(report(0, 1000, 10.0, 10.0, "Mapping.GoToFrontier"), now_s=1.0)
-    picture.apply_report(report(0, 1500, 13.0, 14.0, "Mapping.GoToFrontier"), now_s=1.5)
+    picture.apply_state(report(0, 1000, 10.0, 10.0, "Mapping.GoToFrontier"), now_s=1.0)
+    picture.apply_state(report(0, 1500, 13.0, 14.0, "Mapping.GoToFrontier"), now_s=1.5)
     picture.apply_telemetry(
         Telemetry(1, 1.2, "QUADROTOR", "AUTO_MISSION", True, 31.0, 5.0, 90.0, 0.8, "3D_FIX", 10)
     )
@@ -52,7 +55,7 @@ def test_reports_and_telemetry_join_by_system_id():
     (row,) = picture.rows(now_s=2.0)
     assert (row.sysid, row.agent_id, row.vehicle_type, row.armed) == (1, 0, "QUADROTOR", True)
     assert (row.context, row.sub_context) == ("Mapping", "GoToFrontier")
-    assert row.distance_m == pytest.approx(5.0)
+    assert row.distance_m == pytest.approx(math.hypot(13.0, 14.0))  # the newest state's
     assert row.mavlink_age_s == pytest.approx(0.8) and row.zenoh_age_s == pytest.approx(0.5)
     assert row.gps == "3D_FIX 10" and row.goal.goal_xy_m == (100.0, 50.0)
     assert picture.sim_time_ms == 1500
@@ -60,9 +63,9 @@ def test_reports_and_telemetry_join_by_system_id():
 
 def test_events_for_context_switches_allocations_releases_and_stale_states():
     picture = TeamPicture(SPEC)
-    picture.apply_report(report(1, 1000, 0, 0, "Explore"), 0.0)
-    picture.apply_report(report(1, 2000, 0, 0, "ReturnHome"), 0.1)
-    picture.apply_report(report(1, 1500, 0, 0, "Stale"), 0.2)  # older than the held one: ignored
+    picture.apply_state(report(1, 1000, 0, 0, "Explore"), 0.0)
+    picture.apply_state(report(1, 2000, 0, 0, "ReturnHome"), 0.1)
+    picture.apply_state(report(1, 1500, 0, 0, "Stale"), 0.2)  # older than the held one: ignored
     picture.apply_goals({1: Goal(1, (5.0, 5.0), 10.0, 5000)}, 0.3)
     picture.apply_goals({}, 0.4)
     assert kinds(picture) == [EventKind.CONTEXT, EventKind.CONTEXT, EventKind.ALLOCATION, EventKind.RELEASE]
@@ -71,9 +74,9 @@ def test_events_for_context_switches_allocations_releases_and_stale_states():
 
 def test_warnings_for_damage_low_battery_lost_links_and_drops_fire_once():
     picture = TeamPicture(SPEC)
-    picture.apply_report(report(0, 1000, 0, 0, health=1.0, battery=0.5), 0.0)
-    picture.apply_report(report(0, 2000, 0, 0, health=0.6, battery=0.1), 0.5)
-    picture.apply_report(report(0, 3000, 0, 0, health=0.6, battery=0.1), 1.0)
+    picture.apply_state(report(0, 1000, 0, 0, health=1.0, battery=0.5), 0.0)
+    picture.apply_state(report(0, 2000, 0, 0, health=0.6, battery=0.1), 0.5)
+    picture.apply_state(report(0, 3000, 0, 0, health=0.6, battery=0.1), 1.0)
     picture.apply_traffic(1.0, {"map": {"rx_bytes": 0, "rx_msgs": 0}}, dropped=2)
     picture.apply_traffic(1.1, {"map": {"rx_bytes": 0, "rx_msgs": 0}}, dropped=2)
     picture.check_links(now_s=10.0)
@@ -89,7 +92,7 @@ def test_coverage_eta_and_traffic_rates():
     cells = np.zeros((SPEC.rows, SPEC.cols), dtype=np.uint8)
     for step, t_ms in enumerate((10_000, 20_000)):
         cells[: 10 * (step + 1)] = CellState.FREE
-        picture.apply_report(report(0, t_ms, 0, 0), now_s=step)
+        picture.apply_state(report(0, t_ms, 0, 0), now_s=step)
         picture.apply_cells(cells.copy())
         picture.apply_traffic(step, {"map": {"rx_bytes": 1000 * step, "rx_msgs": 10 * step}}, 0)
     progress = picture.progress(now_s=1.0)
@@ -105,7 +108,7 @@ def test_snapshot_is_json_with_every_vehicle():
 
     picture = TeamPicture(SPEC)
     for agent in range(3):
-        picture.apply_report(report(agent, 1000, 10.0 * agent, 0), 0.0)
+        picture.apply_state(report(agent, 1000, 10.0 * agent, 0), 0.0)
     snapshot = json.loads(json.dumps(picture.snapshot(now_s=0.5)))
     assert [v["sysid"] for v in snapshot["vehicles"]] == [1, 2, 3]
     assert snapshot["map"]["rows"] == SPEC.rows and snapshot["coverage"] == 0.0
