@@ -174,6 +174,7 @@ class Companion:
         self._alt_tolerance_m = 3.0
         self._lost_since_s: float | None = None
         self._vehicle_lost = False
+        self._team_lost_since_s: float | None = None  # sim time the team link went down
         self._claim_renew_ms: int | None = None
         self._last_chain: tuple[str, ...] = ()  # the state names it after the mission ended
         self._sensor = SensorModel(max_range_m=scenario.sensor_range_m)
@@ -280,6 +281,23 @@ class Companion:
                 self.team.mark_changed(bounds)
             self.sweeps_used += 1
 
+    def _team_link_facts(self) -> dict:
+        """``link_ok`` and ``link_lost_s`` (sim seconds down) for the LostLink context.
+
+        Sim time, because the mission's timeout is a flight decision (how long to hold without the
+        team) and the autopilot's clock keeps running while Zenoh is down.
+        """
+        now_s = self._now_s()
+        if self.team.connected:
+            if self._team_lost_since_s is not None:
+                log.warning("team link back after %.1f s sim", now_s - self._team_lost_since_s)
+            self._team_lost_since_s = None
+            return {"link_ok": True, "link_lost_s": 0.0}
+        if self._team_lost_since_s is None:
+            self._team_lost_since_s = now_s
+            log.warning("team link lost: no Zenoh router or peer reachable")
+        return {"link_ok": False, "link_lost_s": now_s - self._team_lost_since_s}
+
     def _watch_vehicle_link(self) -> bool:
         """Track a lost vehicle link (wall time); True when the link was just lost, came back, or
         has now been lost long enough to fail the mission."""
@@ -367,8 +385,7 @@ class Companion:
             "battery": float(battery),
             "distance_to_base_m": math.dist(situation.own_xy_m, self._base_xy_m),
             "vehicle_lost": self._vehicle_lost,
-            "link_ok": self.team.is_open,
-            "link_lost_s": 0.0,
+            **self._team_link_facts(),
             "team_done": self.team_done,
             "frontier_available": self.planner.frontier_available,
             "goal_selected": plan is not None,

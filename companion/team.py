@@ -253,6 +253,19 @@ class TeamLink:
         self._session.close()
         self._session = None
 
+    @property
+    def connected(self) -> bool:
+        """True while the session reaches the team: a router (client mode) or a router or peer.
+
+        Zenoh re-connects by itself after a router restart, so this can turn True again; the
+        companion feeds it to its LostLink context. Asks the session each time (a few µs), so
+        call it at the agent's rate, not per sample.
+        """
+        if self._session is None:
+            return False
+        info = self._session.info
+        return any(True for _ in info.routers_zid()) or any(True for _ in info.peers_zid())
+
     def __enter__(self) -> TeamLink:
         return self.open()
 

@@ -63,8 +63,9 @@ def wait_for_line(log_path: Path, text: str, timeout_s: float) -> None:
 
 
 def fly_short_mission(tmp_path: Path, speedup: float, port_block, wait_for_exit: bool,
-                      pause_sitl_s: float = 0.0) -> dict:
-    """Fly the short mission; with ``pause_sitl_s``, freeze the SITL (SIGSTOP) that long once exploring."""
+                      pause_sitl_s: float = 0.0, pause_router_s: float = 0.0) -> dict:
+    """Fly the short mission; with ``pause_sitl_s`` (``pause_router_s``), freeze the SITL (the Zenoh
+    router) with SIGSTOP that long once exploring."""
     tcp = socket.socket()
     tcp.bind(("127.0.0.1", 0))
     endpoint = f"tcp/127.0.0.1:{tcp.getsockname()[1]}"
@@ -102,6 +103,11 @@ def fly_short_mission(tmp_path: Path, speedup: float, port_block, wait_for_exit:
                     statuses.append(observer.states[0].status)
                     os.kill(sitl.process.pid, signal.SIGCONT)
                     pause_sitl_s = 0.0
+                if pause_router_s and statuses[-1:] == ["exploring"]:
+                    os.kill(router.process.pid, signal.SIGSTOP)
+                    time.sleep(pause_router_s)
+                    os.kill(router.process.pid, signal.SIGCONT)
+                    pause_router_s = 0.0
                 if wait_for_exit and companion.process.poll() is not None:
                     break
                 if not wait_for_exit and statuses and statuses[-1] == "done":
@@ -178,3 +184,15 @@ def test_a_vehicle_link_lost_for_good_fails_the_mission_with_exit_3(tmp_path, po
     assert "exploring" in result["statuses"] and result["final"].status == "failed"
     log = (tmp_path / "logs" / "companion.log").read_text()
     assert "vehicle link lost for 10 s: the mission fails" in log and "mission failed" in log
+
+
+def test_a_lost_team_link_holds_in_lost_link_and_the_mission_resumes_when_it_is_back(tmp_path, port_block):
+    """A frozen router: the companion's session loses it after one link lease (1 s wall), the LostLink
+    context holds, and when the router answers again the mission goes on to done. Speed-up 5 keeps the
+    outage (~4 s wall, ~20 s sim) under the mission's 30 s sim give-up time."""
+    result = fly_short_mission(tmp_path, 5.0, port_block, wait_for_exit=True, pause_router_s=4.0)
+    log = (tmp_path / "logs" / "companion.log").read_text()
+    assert "team link lost" in log and "team link back" in log
+    assert "LostLink" in log[log.index("team link lost"):]
+    check_mission(result)
+    assert result["exit"] == 0
