@@ -216,13 +216,13 @@ class Companion:
         """Base, cruise altitude above home, the agent and the executor, from the first position."""
         scenario = self.config.scenario
         self._base_xy_m = self._xy(home)
-        cruise_amsl_m = self.geo.alt0_m + scenario.flight_altitude_m
+        cruise_amsl_m = self.geo.alt0_m + scenario.cruise_altitude_m(self.config.agent_id)
         self._cruise_alt_m = cruise_amsl_m - home.alt_amsl_m
         spec = load_live_mission({"cruise_alt_m": self._cruise_alt_m, "speed_m_s": scenario.speed_m_s})
         self._alt_tolerance_m = float(spec.parameters["alt_tolerance_m"])
         if self._cruise_alt_m < 2 * self._alt_tolerance_m:
             raise CompanionError(
-                f"flight altitude {scenario.flight_altitude_m:g} m above the origin is "
+                f"cruise altitude {scenario.cruise_altitude_m(self.config.agent_id):g} m above the origin is "
                 f"{self._cruise_alt_m:.1f} m above home (home at {home.alt_amsl_m:.1f} m AMSL): "
                 "too low to fly")
         base_radius_m = float(spec.parameters["base_radius_m"])

@@ -115,6 +115,20 @@ class Scenario:
     time_limit_s: float = 7200.0
     team: str = "team"
     world: str | None = None
+    altitude_separation_m: float = 2.0
+
+    def cruise_altitude_m(self, agent_id: int) -> float:
+        """Agent ``agent_id``'s cruise altitude above the origin: its own layer of the team's stack.
+
+        Agents fly ``altitude_separation_m`` apart, in the order of ``agents``, from
+        ``flight_altitude_m`` up, so two paths that cross in the plane pass each other vertically
+        (the SITL's collision rule is 1 m, 3-D). The layers span (N − 1) × the separation, 10 m for
+        six agents at the default: the sweep sees what lies at flight altitude wherever no terrain
+        top falls inside that band. The rejected alternative, deconflicting in the plane from the
+        teammates' 2 Hz states, reacts a second late: 20 m at two 10 m/s closing speeds.
+        """
+        rank = [spec.id for spec in self.agents].index(self.agent(agent_id).id)
+        return self.flight_altitude_m + rank * self.altitude_separation_m
 
     def agent(self, agent_id: int) -> AgentSpec:
         for spec in self.agents:
@@ -134,7 +148,7 @@ class Scenario:
 
 
 _TOP_KEYS = {"schema", "name", "world", "team", "area", "cell_size_m", "flight_altitude_m", "sensor_range_m",
-             "speed_m_s", "agents", "planner", "time_limit_s"}
+             "speed_m_s", "agents", "planner", "time_limit_s", "altitude_separation_m"}
 _AREA_KEYS = {"origin", "bounds_m", "bounds_deg"}
 _BOUNDS_DEG_KEYS = {"lat_min", "lon_min", "lat_max", "lon_max"}
 _ORIGIN_KEYS = {"lat", "lon", "alt_m"}
@@ -190,6 +204,9 @@ def parse_scenario(data: Any, source: Path | None = None) -> Scenario:
         time_limit_s=check.positive(top.get("time_limit_s", 7200.0), "time_limit_s"),
         team=check.key_segment(top.get("team", "team"), "team"),
         world=None if top.get("world") is None else check.string(top["world"], "world"),
+        altitude_separation_m=check.number(
+            top.get("altitude_separation_m", 2.0), "altitude_separation_m", 0.0, 50.0
+        ),
     )
 
 
