@@ -255,13 +255,32 @@ class World:
         Outside the image the nearest edge pixel's height is used: the terrain goes on, and
         the geofence, not a cliff, keeps vehicles inside.
         """
-        col, row = self._clamped_pixel(x_m, y_m)
-        return float(self.top_height_m[row, col])
+        return self.heights_at_xy(x_m, y_m)[1]
 
     def ground_height_at_xy(self, x_m: float, y_m: float) -> float:
         """Height of the ground under ``(x, y)`` [m above origin alt] (buildings excluded)."""
-        col, row = self._clamped_pixel(x_m, y_m)
-        return float(self.ground_height_m[row, col])
+        return self.heights_at_xy(x_m, y_m)[0]
+
+    def heights_at_xy(self, x_m: float, y_m: float) -> tuple[float, float]:
+        """``(ground, top)`` heights under one point [m above origin alt], edge pixels outside.
+
+        Plain Python on flat lists (about 0.5 µs), not numpy (about 10 µs for one point): the
+        SITL asks for every vehicle on every physics step. The cell is ``floor(x / cell)`` as in
+        ``GridSpec.cell_of_xy``, so both paths pick the same pixel.
+        """
+        ground, top, rows, cols = self._scalar_heights
+        cell_m = self.cell_size_m
+        col = math.floor(x_m / cell_m)
+        row = math.floor(y_m / cell_m)
+        col = 0 if col < 0 else (cols - 1 if col >= cols else col)
+        row = 0 if row < 0 else (rows - 1 if row >= rows else row)
+        index = row * cols + col
+        return ground[index], top[index]
+
+    @cached_property
+    def _scalar_heights(self) -> tuple[list[float], list[float], int, int]:
+        """Ground and top heights as flat row-major lists, with rows and cols, for ``heights_at_xy``."""
+        return self.ground_height_m.ravel().tolist(), self.top_height_m.ravel().tolist(), self.rows, self.cols
 
     def occupied_at(self, alt_m: float) -> np.ndarray:
         """Cells whose terrain or building top reaches ``alt_m`` [m above origin alt]; bool (rows, cols)."""
@@ -313,10 +332,6 @@ class World:
     def longest_free_path_m(self) -> float:
         """D of the coverage bound: the longest free-space path from the base to a mappable cell [m]."""
         return float(np.max(self.free_path_distance_m[self.mappable]))
-
-    def _clamped_pixel(self, x_m: float, y_m: float) -> tuple[int, int]:
-        col, row = self.pixel_of_xy(x_m, y_m)
-        return min(max(col, 0), self.cols - 1), min(max(row, 0), self.rows - 1)
 
 
 def reachable_free_cells(occupied: np.ndarray, start_rc: tuple[int, int]) -> np.ndarray:

@@ -18,47 +18,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
-import numpy as np
-
 from sitl.state import VehicleState
 
 OBSTACLE_MARGIN_M = 0.5  # how far below a cell's top a vehicle must be to count as inside it
 HARD_TOUCHDOWN_M_S = 3.0  # vertical speed at ground contact that breaks the vehicle
 VEHICLE_SEPARATION_M = 1.0  # closer than this (3-D) and two quadrotors' rotors meet
-
-
-class HeightField:
-    """Fast scalar lookups of a world's ground and top heights [m above origin] in the world frame.
-
-    ``World.top_height_at_xy`` goes through numpy for one point (about 10 µs); the world
-    process asks twice per vehicle per physics step, so this keeps the rows as Python lists
-    (about 0.3 µs). Outside the image the nearest edge pixel answers, as in ``World``.
-    """
-
-    def __init__(self, ground_height_m: np.ndarray, top_height_m: np.ndarray, cell_size_m: float) -> None:
-        self._ground = ground_height_m.ravel().tolist()
-        self._top = top_height_m.ravel().tolist()
-        self._rows, self._cols = top_height_m.shape
-        self._inv_cell = 1.0 / cell_size_m
-
-    def _index(self, x_m: float, y_m: float) -> int:
-        # int() truncates towards zero, which differs from floor only below 0: clamped to 0 anyway
-        col = int(x_m * self._inv_cell)
-        row = int(y_m * self._inv_cell)
-        col = 0 if col < 0 else (self._cols - 1 if col >= self._cols else col)
-        row = 0 if row < 0 else (self._rows - 1 if row >= self._rows else row)
-        return row * self._cols + col
-
-    def ground_m(self, x_m: float, y_m: float) -> float:
-        return self._ground[self._index(x_m, y_m)]
-
-    def top_m(self, x_m: float, y_m: float) -> float:
-        return self._top[self._index(x_m, y_m)]
-
-    def heights_m(self, x_m: float, y_m: float) -> tuple[float, float]:
-        """(ground, top) under one point, one lookup."""
-        index = self._index(x_m, y_m)
-        return self._ground[index], self._top[index]
 
 
 class CollisionKind(Enum):
@@ -85,7 +49,7 @@ def check_collisions(
     """Crashes of this step; ``previous`` are the states one step earlier (touchdown speed).
 
     ``tops_m[i]`` is the world's terrain-or-building top [m above origin] of the cell vehicle i
-    is in now (``HeightField.heights_m``); states are world NED.
+    is in now (``World.heights_at_xy``); states are world NED.
     """
     crashes: list[Collision] = []
     crashed: set[int] = set()

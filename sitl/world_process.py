@@ -38,7 +38,7 @@ import numpy as np
 from maps.world import World, load_world
 from sitl.autopilot import Autopilot, FenceBox
 from sitl.clock import BACK_FRACTION, SimClock
-from sitl.collisions import HeightField, check_collisions
+from sitl.collisions import check_collisions
 from sitl.control import ControlParams
 from sitl.energy import BatteryState
 from sitl.mav_enums import MavSeverity
@@ -155,9 +155,6 @@ class WorldProcess:
     ) -> None:
         self.config = config
         self.world = world if world is not None else load_world(config.world)
-        self.heights = HeightField(
-            self.world.ground_height_m, self.world.top_height_m, self.world.cell_size_m
-        )
         self.geo = GeoScale.of(self.world.origin)
         self.clock = SimClock(1.0 / config.physics_hz, config.speedup, wall_s, sleep)
         self._control_every = max(round(config.physics_hz / config.control_hz), 1)
@@ -193,8 +190,8 @@ class WorldProcess:
             x, y = base_x + dx * SPAWN_SPACING_M, base_y + dy * SPAWN_SPACING_M
             if not (0 <= x < self.world.width_m and 0 <= y < self.world.height_m):
                 continue
-            ground_m = self.heights.ground_m(x, y)
-            if self.heights.top_m(x, y) > ground_m + 0.01:
+            ground_m, top_m = self.world.heights_at_xy(x, y)
+            if top_m > ground_m + 0.01:
                 continue  # a building stands there
             points.append((-y, x, ground_m))
             if len(points) == count:
@@ -277,7 +274,7 @@ class WorldProcess:
             setpoint=Setpoint(idle=True),
             sweep_every_steps=self._steps_per(params.get("SIM_RANGE_HZ")),
             ground_m=-start_ned_m[2],
-            top_m=self.heights.top_m(start_ned_m[1], -start_ned_m[0]),
+            top_m=self.world.top_height_at_xy(start_ned_m[1], -start_ned_m[0]),
         )
         slot_holder.append(slot)
         log.info(
@@ -325,7 +322,7 @@ class WorldProcess:
             endpoint, link_index = key.data
             endpoint.receive(link_index, now_s, wall_s)
         control_due = steps % self._control_every == 0
-        heights = self.heights
+        heights_at_xy = self.world.heights_at_xy
         for slot in self.slots:
             if slot.crashed:
                 continue
@@ -339,7 +336,7 @@ class WorldProcess:
                 continue
             slot.battery = slot.vehicle.battery
             north_m, east_m, _ = state.position_ned_m
-            slot.ground_m, slot.top_m = heights.heights_m(east_m, -north_m)
+            slot.ground_m, slot.top_m = heights_at_xy(east_m, -north_m)
         self._apply_collisions(now_s)
         for slot in self.slots:
             if steps % slot.sweep_every_steps == 0 and not slot.crashed:

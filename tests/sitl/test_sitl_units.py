@@ -10,9 +10,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from maps.geo import GeoFrame
+from maps.world import bundled_world, load_world
 from sitl import mavlink_convert as convert
 from sitl.clock import MAX_LAG_S, SimClock
-from sitl.collisions import CollisionKind, HeightField, check_collisions
+from sitl.collisions import CollisionKind, check_collisions
 from sitl.mavlink_convert import GeoScale, WireValueError, mavlink
 from sitl.mavlink_endpoint import InputCounters, UdpLink, decode_datagram, new_mavlink
 from sitl.mission import MissionItem
@@ -97,14 +98,30 @@ def state_at(north_m, east_m, down_m, vd_m_s=0.0, on_ground=False) -> VehicleSta
                         on_ground, 0.0)  # fmt: skip
 
 
-HEIGHTS = HeightField(
-    np.zeros((10, 10)), np.where(np.arange(10)[None, :] == 5, 50.0, 0.0) * np.ones((10, 1)), cell_size_m=10.0
-)
+def top(x_m: float, y_m: float) -> float:
+    """A wall 50 m high between x = 50 and 60 m, flat ground elsewhere."""
+    return 50.0 if 50.0 <= x_m < 60.0 else 0.0
+
+
+SMALL = load_world(bundled_world("small"))
+
+
+@given(st.floats(-100.0, 800.0), st.floats(-100.0, 800.0))
+def test_scalar_height_lookup_picks_the_pixel_numpy_picks(x_m, y_m):
+    col, row = SMALL.pixel_of_xy(x_m, y_m)
+    col, row = min(max(col, 0), SMALL.cols - 1), min(max(row, 0), SMALL.rows - 1)
+    ground_m, top_m = SMALL.heights_at_xy(x_m, y_m)
+    assert ground_m == SMALL.ground_height_m[row, col] and top_m == SMALL.top_height_m[row, col]
+
+
+def test_scalar_height_lookup_sees_buildings():
+    rows, cols = np.nonzero(SMALL.top_height_m > SMALL.ground_height_m + 1.0)
+    x_m, y_m = SMALL.xy_of_pixel(int(cols[0]), int(rows[0]))
+    ground_m, top_m = SMALL.heights_at_xy(x_m, y_m)
+    assert top_m > ground_m + 1.0 and top_m == SMALL.top_height_at_xy(x_m, y_m)
 
 
 def test_collisions_with_obstacles_hard_touchdowns_and_each_other():
-    top = HEIGHTS.top_m
-    assert top(55.0, 30.0) == 50.0 and top(45.0, 30.0) == 0.0 and top(-100.0, 1e6) == 0.0
     inside_building = state_at(-30.0, 55.0, -20.0)
     above_building = state_at(-30.0, 55.0, -60.0)
     resting = state_at(-30.0, 20.0, 0.0, on_ground=True)
@@ -130,7 +147,6 @@ def test_collisions_with_obstacles_hard_touchdowns_and_each_other():
         CollisionKind.VEHICLE
     }
     assert check_collisions([a, b], [a, b], [True, False], [0.0] * 2) == []  # a wreck takes no one down
-    assert HEIGHTS.heights_m(55.0, 30.0) == (0.0, 50.0)
 
 
 GEO = GeoScale.of(GeoFrame(28.6024, -81.2001, 30.0))
