@@ -8,6 +8,11 @@ vehicles are armed, taken off and given their mission through the autopilot API 
 client in the loop to steal CPU); measuring starts once they are cruising. ``sweep_ms`` is the
 median cost of one 72-beam sweep at flight altitude over the ``small`` world. The flight
 figures come from ``sitl.flight_bench.measure()``.
+
+``rtf_1_cpu``/``rtf_6_cpu`` divide by the process's CPU time (``time.process_time``) instead:
+on a machine loaded by other work the wall figure measures the queue for a core as much as
+the SITL, the CPU figure mostly the SITL (it still varies by ±20 % with cache and frequency
+contention). The load average is printed beside them.
 """
 
 from __future__ import annotations
@@ -66,7 +71,8 @@ def _square_mission(process: WorldProcess, index: int) -> list[MissionItem]:
 
 
 def real_time_factor(vehicles: int, measure_s: float = MEASURE_S) -> dict:
-    """Flat-out sim seconds per wall second with ``vehicles`` flying missions."""
+    """Flat-out sim seconds per wall second (``rtf``) and per CPU second of this process
+    (``rtf_cpu``) with ``vehicles`` flying missions."""
     base = _free_udp_port_block(vehicles + 1)
     config = SitlConfig(
         world=bundled_world("small"),
@@ -87,11 +93,13 @@ def real_time_factor(vehicles: int, measure_s: float = MEASURE_S) -> dict:
             slot.autopilot.handle_command(MavCmd.MISSION_START, (0.0, 0.0), process.clock.now_s)
         process.run_for(WARMUP_S - 5.0)
         modes = {slot.autopilot.mode for slot in process.slots}
-        start_wall = time.perf_counter()
+        start_wall_s, start_cpu_s = time.perf_counter(), time.process_time()
         process.run_for(measure_s)
-        wall_s = time.perf_counter() - start_wall
+        wall_s = time.perf_counter() - start_wall_s
+        cpu_s = time.process_time() - start_cpu_s
         return {
             "rtf": measure_s / wall_s,
+            "rtf_cpu": measure_s / cpu_s,
             "in_mission": modes == {FlightMode.AUTO_MISSION},
             "crashed": sum(slot.crashed for slot in process.slots),
         }
@@ -118,6 +126,8 @@ def measure(measure_s: float = MEASURE_S) -> dict:
     figures = {
         "rtf_1": round(one["rtf"], 1),
         "rtf_6": round(six["rtf"], 1),
+        "rtf_1_cpu": round(one["rtf_cpu"], 1),
+        "rtf_6_cpu": round(six["rtf_cpu"], 1),
         "rtf_workload": "vehicles flying square missions at MPC_XY_CRUISE, all default streams + sweeps on",
         "rtf_vehicles_in_mission": one["in_mission"] and six["in_mission"],
         "sweep_ms": round(sweep_ms(), 4),

@@ -10,7 +10,8 @@ from sitl import bench
 
 pytestmark = pytest.mark.sitl
 
-KEYS = ("rtf_1", "rtf_6", "sweep_ms", "controller_step_ms", "hover_alt_err_m", "leg_crosstrack_m")
+KEYS = ("rtf_1", "rtf_6", "rtf_1_cpu", "rtf_6_cpu", "sweep_ms", "controller_step_ms", "hover_alt_err_m",
+        "leg_crosstrack_m")  # fmt: skip
 
 
 def test_bench_prints_every_figure_with_vehicles_really_flying(capsys):
@@ -21,3 +22,4 @@ def test_bench_prints_every_figure_with_vehicles_really_flying(capsys):
     # no speed floors: the machine is shared by many suites (factors of 7 were seen at load 20);
     # the targets (100 / 25) are measured by hand, see docs/sitl.md
     assert figures["rtf_1"] > 0 and figures["rtf_6"] > 0
+    assert figures["rtf_1_cpu"] >= figures["rtf_1"] * 0.9  # CPU time cannot exceed wall time (one thread)
