@@ -62,17 +62,23 @@ def check_collisions(
             crashes.append(Collision(i, CollisionKind.OBSTACLE, f"crashed into obstacle (top {top_m:.0f} m)"))
             crashed.add(i)
             continue
+        if not state.on_ground or before.on_ground:
+            continue  # no touchdown this step
         sink_m_s = max(before.velocity_ned_m_s[2], state.velocity_ned_m_s[2])
-        if state.on_ground and not before.on_ground and sink_m_s > HARD_TOUCHDOWN_M_S:
+        if sink_m_s > HARD_TOUCHDOWN_M_S:
             crashes.append(
                 Collision(i, CollisionKind.HARD_TOUCHDOWN, f"hard touchdown at {sink_m_s:.1f} m/s")
             )
             crashed.add(i)
-    flying = [(i, states[i].position_ned_m) for i in range(len(states)) if active[i]]
-    for n, (i, a) in enumerate(flying):
-        for j, b in flying[n + 1 :]:
-            dn, de, dd = a[0] - b[0], a[1] - b[1], a[2] - b[2]
-            if dn * dn + de * de + dd * dd < VEHICLE_SEPARATION_M**2:
+    flying = [(i, *states[i].position_ned_m) for i in range(len(states)) if active[i]]
+    separation_m, separation2_m2 = VEHICLE_SEPARATION_M, VEHICLE_SEPARATION_M**2
+    for n, (i, a_north_m, a_east_m, a_down_m) in enumerate(flying):
+        for j, b_north_m, b_east_m, b_down_m in flying[n + 1 :]:
+            dn = a_north_m - b_north_m
+            if dn >= separation_m or dn <= -separation_m:  # the usual case: apart along north alone
+                continue
+            de, dd = a_east_m - b_east_m, a_down_m - b_down_m
+            if dn * dn + de * de + dd * dd < separation2_m2:
                 for k, other in ((i, j), (j, i)):
                     if k not in crashed:
                         crashes.append(
