@@ -38,7 +38,7 @@ from sitl.energy import BatteryState
 from sitl.mav_enums import FlightMode, MavState
 from sitl.mavlink_convert import GeoScale, WireValueError, mavlink
 from sitl.mission import MissionCurrentChanged, MissionItemReached
-from sitl.mission_protocol import MissionProtocol
+from sitl.mission_protocol import MissionProtocol, PeerKey
 from sitl.param_protocol import ParamProtocol
 from sitl.params import ParamSet
 from sitl.state import Vec3, VehicleState
@@ -47,9 +47,8 @@ from sitl.telemetry import HEARTBEAT_WALL_PERIOD_S, Stream, TelemetrySchedule, W
 Address = tuple[str, int]
 
 MAX_PEERS_PER_LINK = 8  # a link keeps answering this many distinct clients
-PEER_SILENCE_WALL_S = (
-    10.0  # a client silent this long is no longer sent telemetry (clients heartbeat at 1 Hz)
-)
+# a client silent this long [s wall] is no longer sent telemetry (clients heartbeat at 1 Hz)
+PEER_SILENCE_WALL_S = 10.0
 DATAGRAM_MAX_BYTES = 65535
 _V1_MARKER, _V2_MARKER = 0xFE, 0xFD
 _V1_OVERHEAD, _V2_OVERHEAD = 8, 12  # header + checksum
@@ -123,7 +122,7 @@ class UdpLink:
         self.default_peer = default_peer
         self.peers: list[Address] = [default_peer]
         self._heard_wall_s: dict[Address, float] = {}
-        self.send_errors = 0
+        self.socket_errors = 0  # sends and receives the OS refused (no listener, ICMP)
 
     def learn_peer(self, address: Address, wall_s: float) -> None:
         """Answer ``address`` from now on (it sent us valid MAVLink)."""
@@ -147,13 +146,13 @@ class UdpLink:
             try:
                 self.sock.sendto(data, peer)
             except OSError:
-                self.send_errors += 1
+                self.socket_errors += 1
 
     def send_to(self, data: bytes, address: Address) -> None:
         try:
             self.sock.sendto(data, address)
         except OSError:
-            self.send_errors += 1
+            self.socket_errors += 1
 
     def receive(self) -> list[tuple[bytes, Address]]:
         """Every datagram waiting on the socket (non-blocking)."""
@@ -164,7 +163,7 @@ class UdpLink:
             except (BlockingIOError, InterruptedError):
                 return datagrams
             except OSError:
-                self.send_errors += 1  # ICMP "port unreachable" surfacing on recv
+                self.socket_errors += 1  # ICMP "port unreachable" surfacing on recv
                 return datagrams
 
     def close(self) -> None:
@@ -184,8 +183,15 @@ class TelemetrySource(Protocol):
 
 @dataclass
 class _Link:
+    """One of a vehicle's links with its own telemetry schedule."""
+
     link: UdpLink
     schedule: TelemetrySchedule
+
+
+Send = Callable[[mavlink.MAVLink_message], None]  # a reply to the peer that sent the message
+Handler = Callable[[mavlink.MAVLink_message, PeerKey, Send, _Link, float], bool | None]
+"""``handle_<message>(msg, peer, send, link, wall_s)``; False counts the message as rejected."""
 
 
 # Commands the endpoint answers itself (telemetry and mission bookkeeping); the rest go to the autopilot.
@@ -242,7 +248,7 @@ class VehicleEndpoint:
         self._source: TelemetrySource | None = None
         self.missions = MissionProtocol(self.mav, autopilot, self.statustext)
         self.params = ParamProtocol(self.mav, params, self.broadcast, self.statustext, on_param_change)
-        self._handlers: dict[str, Callable] = {
+        self._handlers: dict[str, Handler] = {
             "HEARTBEAT": self.handle_heartbeat,
             "COMMAND_LONG": self.handle_command_long,
             "COMMAND_INT": self.handle_command_int,
@@ -449,13 +455,19 @@ class VehicleEndpoint:
         if handled is False:
             self.counters.rejected += 1
 
-    def _mission_handler(self, handler):
+    def _mission_handler(
+        self, handler: Callable[[mavlink.MAVLink_message, PeerKey, Send, float], None]
+    ) -> Handler:
+        """The mission protocol's handler in the one dispatch signature (it needs no link)."""
+
         def handle(msg, peer, send, entry, wall_s):
             handler(msg, peer, send, wall_s)
 
         return handle
 
-    def _param_handler(self, handler):
+    def _param_handler(self, handler: Callable[[mavlink.MAVLink_message, Send], bool]) -> Handler:
+        """The parameter protocol's handler in the one dispatch signature (it needs only ``send``)."""
+
         def handle(msg, peer, send, entry, wall_s):
             return handler(msg, send)
 
