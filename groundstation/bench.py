@@ -35,7 +35,7 @@ import numpy as np
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion import zenoh_config
+from companion import protocol, zenoh_config
 from companion.protocol import AgentState, Intent
 from companion.team import TeamLink, TeamLinkConfig
 from companion.zenoh_config import ZenohSettings
@@ -201,19 +201,13 @@ class SyntheticTeam:
 
         if self._raw is None:
             self._raw = zenoh.open(self.settings.to_config())
-        self._raw.put(f"skyscout/{self.team}/{key_suffix}", payload)
+        self._raw.put(f"{protocol.team_prefix(self.team)}/{key_suffix}", payload)
 
     def _sweep(self, link: TeamLink, x_m: float, y_m: float) -> None:
-        spec, res = self.spec, self.spec.resolution_m
-        reach = math.ceil(SWEEP_RADIUS_M / res)
-        col = int((x_m - spec.origin_xy_m[0]) / res)
-        row = int((y_m - spec.origin_xy_m[1]) / res)
-        bounds = CellBounds(
-            max(row - reach, 0),
-            min(row + reach + 1, spec.rows),
-            max(col - reach, 0),
-            min(col + reach + 1, spec.cols),
-        )
+        spec = self.spec
+        reach = math.ceil(SWEEP_RADIUS_M / spec.resolution_m)
+        row, col = (int(v) for v in spec.cell_of_xy(x_m, y_m))
+        bounds = spec.clip(CellBounds(row - reach, row + reach + 1, col - reach, col + reach + 1))
         if bounds.empty:
             return
         rows, cols = np.ogrid[bounds.row0 : bounds.row1, bounds.col0 : bounds.col1]

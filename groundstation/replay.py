@@ -23,6 +23,7 @@ from pathlib import Path
 
 import zenoh
 
+from companion import protocol
 from companion.zenoh_config import ZenohSettings
 from groundstation.recorder import (
     FINAL_MAP,
@@ -39,6 +40,7 @@ MAVLINK1_MAGIC, MAVLINK2_MAGIC = 0xFE, 0xFD
 MAVLINK2_SIGNED = 0x01
 SIGNATURE_BYTES = 13
 MAX_WAIT_S = 0.5  # longest single sleep, so stop() is prompt
+LISTENER_TIMEOUT_S = 10.0  # longest wait for the ground station's subscriber before playing anyway
 
 
 class RecordingError(ValueError):
@@ -147,7 +149,7 @@ class Replayer:
         speed: float,
         zenoh_settings: ZenohSettings,
         mavlink_target: tuple[str, int] | None,
-        start_delay_s: float = 0.3,
+        listener_timeout_s: float = LISTENER_TIMEOUT_S,
     ) -> None:
         if not speed > 0:
             raise ValueError(f"replay speed must be > 0, got {speed}")
@@ -155,7 +157,7 @@ class Replayer:
         self.speed = speed
         self.zenoh_settings = zenoh_settings
         self.mavlink_target = mavlink_target
-        self.start_delay_s = start_delay_s
+        self.listener_timeout_s = listener_timeout_s
         self.finished = threading.Event()
         self.sent_team = 0
         self.sent_packets = 0
@@ -182,7 +184,7 @@ class Replayer:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             with zenoh.open(self.zenoh_settings.to_config()) as session:
-                self._stop.wait(self.start_delay_s)
+                self._await_listener(session)
                 wall0, t0 = time.monotonic(), None
                 for t_us, source, _, item in self._timeline():
                     t0 = t_us if t0 is None else t0
@@ -204,10 +206,27 @@ class Replayer:
             sock.close()
             self.finished.set()
 
+    def _await_listener(self, session: zenoh.Session) -> None:
+        """Wait (bounded) until a subscriber to the team's keys is routed, before the first sample.
+
+        A fixed start delay lost the first samples when the ground station's subscriptions reached
+        the router late on a loaded machine, and a tile sent once and lost is a hole in the replayed
+        map; the publisher's matching status says when someone listens.
+        """
+        probe = session.declare_publisher(f"{protocol.team_prefix(self.recording.team)}/**")
+        try:
+            deadline = time.monotonic() + self.listener_timeout_s
+            while not probe.matching_status.matching and time.monotonic() < deadline:
+                if self._stop.wait(0.02):
+                    return
+        finally:
+            probe.undeclare()
+
     @staticmethod
     def _play(session: zenoh.Session, record: TeamRecord, tokens: dict[str, object]) -> None:
+        """Re-publish one record; puts block rather than drop, since a replay must lose nothing."""
         if record.kind == RecordKind.PUT:
-            session.put(record.key, record.payload)
+            session.put(record.key, record.payload, congestion_control=zenoh.CongestionControl.BLOCK)
         elif record.kind == RecordKind.JOIN and record.key not in tokens:
             tokens[record.key] = session.liveliness().declare_token(record.key)
         elif record.kind == RecordKind.LEAVE and record.key in tokens:
