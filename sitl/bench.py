@@ -2,12 +2,13 @@
 
 ``rtf_N`` is sim seconds per wall second of the whole world process, flat out (no pacing),
 with N vehicles each flying a square mission at cruise speed and every stream on: the
-default telemetry of both links (sent over UDP to ports nobody listens on, which costs the
-same sendto calls), OBSTACLE_DISTANCE at SIM_RANGE_HZ and the range sweeps behind it. The
-vehicles are armed, taken off and given their mission through the autopilot API directly (no
-client in the loop to steal CPU); measuring starts once they are cruising. ``sweep_ms`` is the
-median cost of one 72-beam sweep at flight altitude over the ``small`` world. The flight
-figures come from ``sitl.flight_bench.measure()``.
+default telemetry of both links (sent over UDP to ports nobody listens on: the same sendto
+calls, slightly dearer than to a listener as the kernel answers with ICMP), OBSTACLE_DISTANCE
+at SIM_RANGE_HZ and the range sweeps behind it. The vehicles are armed, taken off and given
+their mission through the autopilot API directly (no client in the loop to steal CPU);
+measuring starts once they are cruising. ``sweep_ms`` is the median cost of one 72-beam sweep
+at flight altitude over the ``small`` world. The flight figures come from
+``sitl.flight_bench.measure()``.
 
 ``rtf_1_cpu``/``rtf_6_cpu`` divide by the process's CPU time (``time.process_time``) instead:
 on a machine loaded by other work the wall figure measures the queue for a core as much as
