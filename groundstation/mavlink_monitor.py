@@ -40,6 +40,8 @@ MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 PX4_MAIN_AUTO = 4
 PX4_SUB_LOITER, PX4_SUB_MISSION = 3, 4
 
+# PX4's custom_mode (px4_custom_mode.h), written out here rather than taken from sitl.mav_enums:
+# the ground station flies real PX4s too and does not depend on the simulator.
 PX4_MODES = {  # (main, sub) of PX4's custom_mode -> the name PX4's ground stations show
     (1, 0): "MANUAL",
     (2, 0): "ALTCTL",
@@ -100,10 +102,11 @@ def _enum_name(enum: str, value: int, prefix: str) -> str:
 
 @dataclass
 class _Pending:
+    """A COMMAND_LONG sent and not yet settled by its COMMAND_ACK (or by running out of tries)."""
+
     sysid: int
     command: int
     params: tuple[float, ...]
-    action: TeamAction
     sent_s: float
     tries: int = 1
 
@@ -230,7 +233,7 @@ class MavlinkMonitor:
                 lines.append(f"UAV {sysid}: not heard on MAVLink, {name} not sent")
                 continue
             self.pending = [p for p in self.pending if not (p.sysid == sysid and p.command == command)]
-            self.pending.append(_Pending(sysid, command, params, action, self.clock()))
+            self.pending.append(_Pending(sysid, command, params, self.clock()))
             self._send_command(sysid, command, params, confirmation=0)
             lines.append(f"UAV {sysid}: {name} sent over MAVLink, waiting for its ACK")
         targets = ", ".join(map(str, sysids))
