@@ -216,10 +216,12 @@ def time_ms(now_s: float) -> int:
 
 
 def time_us(now_s: float) -> int:
+    """time_usec (uint64) from sim seconds."""
     return int(now_s * 1e6)
 
 
 def heading_cdeg(yaw_rad: float) -> int:
+    """Yaw [rad, from north clockwise] -> heading [cdeg] in 0..35999."""
     return round(math.degrees(yaw_rad) * 100.0) % 36000
 
 
@@ -295,6 +297,7 @@ def battery_status(packer: Packer, battery: BatteryState) -> bytes:
 def global_position_int(
     packer: Packer, geo: GeoScale, now_s: float, state: VehicleState, home_down_m: float
 ) -> bytes:
+    """alt [mm AMSL]; relative_alt [mm] above home (``home_down_m``, world NED); velocities [cm/s]."""
     north_m, east_m, down_m = state.position_ned_m
     lat_e7, lon_e7 = geo.lat_lon_e7(north_m, east_m)
     vn, ve, vd = state.velocity_ned_m_s
@@ -313,6 +316,7 @@ def global_position_int(
 
 
 def local_position_ned(packer: Packer, now_s: float, state: VehicleState, origin_ned_m: Vec3) -> bytes:
+    """Position [m] relative to the vehicle's local origin (``origin_ned_m``, world NED), velocity [m/s]."""
     n, e, d = state.position_ned_m
     vn, ve, vd = state.velocity_ned_m_s
     return packer.pack(
@@ -500,7 +504,10 @@ def obstacle_distance(
     )
 
 
-def command_ack(packer: Packer, command: int, result: int, target_system: int, target_component: int):
+def command_ack(
+    packer: Packer, command: int, result: int, target_system: int, target_component: int
+) -> bytes:
+    """COMMAND_ACK to the sender (progress and result_param2 0: every command completes at once)."""
     return packer.pack(
         mavlink.MAVLink_command_ack_message, command, int(result), 0, 0, target_system, target_component
     )
