@@ -4,14 +4,17 @@ Inside the SITL positions are world NED metres (``sitl/state.py``), time is sim 
 angles radians. On the wire they are lat/lon in 1e-7 degrees, millimetres AMSL, cm/s,
 centidegrees, microseconds since boot, and each vehicle's LOCAL_POSITION_NED is relative to
 its own local origin (where it booted; PX4's EKF origin, which is also its first home). The
-encoders take a pymavlink ``MAVLink`` object and plain values and return the message, so the
-endpoint only decides *when* to send; the decoders turn incoming fields into SI dataclasses
+telemetry encoders (heartbeat .. command_ack) take a ``Packer`` and plain values and return the
+packed bytes; the protocol replies (mission items, parameters, TIMESYNC, FTP) take a pymavlink
+``MAVLink`` object and return the message, as they are rare. Either way the endpoint only
+decides *when* to send. The decoders turn incoming fields into SI dataclasses
 and raise ``WireValueError`` (counted by the endpoint, never fatal) on values that make no
 sense (NaN positions, unknown frames).
 
 ``GeoScale`` caches the metres-per-degree of the world origin: ``GeoFrame`` recomputes them
 with trigonometry and numpy on every call, which would cost more than the rest of a
-telemetry message at the rates a fast sim sends.
+telemetry message at the rates a fast sim sends. ``Packer`` exists for the same reason (see
+its docstring); pymavlink stays the reference its test compares against and the decoder.
 """
 
 from __future__ import annotations
