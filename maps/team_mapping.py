@@ -26,18 +26,27 @@ STARVED means there are some, but teammates hold them all.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 from enum import Enum
 
 import numpy as np
 
 from maps import allocation as alloc
+from maps import coverage
 from maps.allocation import Allocation, AllocationMode
 from maps.costs import InflationParams, ThesisCostParams, inflation_cost, release_start, thesis_cost
-from maps.frontiers import Frontier, detect_frontiers
+from maps.frontiers import Frontier, detect_frontiers, expected_gain
 from maps.grid import GridSpec
-from maps.paths import cell_centres_xy_m, cell_of_xy, simplify_path
-from maps.search import cost_to_all
+from maps.paths import blocked_cells, cell_centres_xy_m, cell_of_xy, line_of_sight, simplify_path
+from maps.search import CostField, cost_to_all
+
+
+class Strategy(Enum):
+    """What an agent goes for: coverage lanes then frontiers (``maps.coverage``), or frontiers only."""
+
+    COVERAGE = "coverage"
+    FRONTIER = "frontier"
 
 
 class Selection(Enum):
@@ -75,6 +84,12 @@ class MappingParams:
     regions unsplit as the thesis does. ``escape_cost``: cost factor to leave a safety margin the
     vehicle is already in. ``path_tolerance``: the share of extra path cost a waypoint shortcut may
     add (``maps.paths.simplify_path``). ``lease_ms``: how long an announced claim holds [sim ms].
+
+    Coverage (``strategy``, ``maps.coverage``): ``team_size`` splits the lanes (``None``: the highest
+    agent id heard + 1), lanes ``lane_spacing_factor × 2 × sensor_range_m`` apart, a segment pending
+    while more than ``lane_min_unknown_share`` of its rectangle is unknown; a run goes on along the
+    lane up to ``lane_run_m``; helping in a teammate's block keeps ``steal_clearance_m`` from its
+    claims; the frontier clean-up after the lanes needs ``cleanup_min_gain_cells`` of gain.
     """
 
     selection: Selection = Selection.UTILITY
@@ -93,6 +108,13 @@ class MappingParams:
     lease_ms: int = 60_000
     escape_cost: float = 50.0
     path_tolerance: float = 0.05
+    strategy: Strategy = Strategy.FRONTIER
+    team_size: int | None = None
+    lane_spacing_factor: float = 0.9
+    lane_min_unknown_share: float = 0.1
+    lane_run_m: float = 300.0
+    steal_clearance_m: float = 250.0
+    cleanup_min_gain_cells: float = 3.0
 
     def __post_init__(self) -> None:
         for name, value, ok in (("sensor_range_m", self.sensor_range_m, self.sensor_range_m > 0),
@@ -110,6 +132,7 @@ class MappingParams:
             "cost_model": CostModel.THESIS,
             "whole_regions": True,
             "line_of_sight_gain": False,
+            "strategy": Strategy.FRONTIER,
         }
         settings.update(overrides)
         return cls(**settings)
@@ -178,6 +201,11 @@ def decide(
     cost = release_start(cost_map(states, probability, spec, params), states, start_rc, params.escape_cost)
     cost_field = cost_to_all(cost, spec, start_rc)
     own, teammates = alloc.split_allocations(allocations, own_id, now_ms)
+    if params.strategy is Strategy.COVERAGE:
+        lane_decision = _coverage_decision(states, spec, cost, cost_field, own_id, teammates, params, now_ms)
+        if lane_decision is not None:
+            return lane_decision
+        params = replace(params, min_gain_cells=params.cleanup_min_gain_cells)
     claims = alloc.winning_claims(own, teammates)
     weight = None
     if params.allocation is AllocationMode.OURS and claims:
@@ -215,3 +243,112 @@ def decide(
         allocation=claim,
         frontier=chosen,
     )
+
+
+def _team_size(own_id: int, teammates: list[Allocation], params: MappingParams) -> int:
+    heard = max([own_id, *(claim.agent_id for claim in teammates)]) + 1
+    return max(params.team_size or 1, heard)
+
+
+def _coverage_decision(
+    states: np.ndarray,
+    spec: GridSpec,
+    cost: np.ndarray,
+    field: CostField,
+    own_id: int,
+    teammates: list[Allocation],
+    params: MappingParams,
+    now_ms: int,
+) -> Decision | None:
+    """The next lane run for ``own_id`` (``maps.coverage``), or None when no pending segment is left."""
+    layout = coverage.lane_layout(spec, params.sensor_range_m, params.lane_spacing_factor)
+    unknown = coverage.unknown_per_segment(states, layout)
+    along, across = np.diff(layout.segment_edges), np.diff(layout.lane_edges)
+    min_unknown = params.lane_min_unknown_share * float(np.median(across) * np.median(along))
+    pending = unknown > min_unknown
+    if not pending.any():
+        return None
+    blocks = coverage.lane_blocks(layout.lanes, _team_size(own_id, teammates, params))
+    block = blocks[min(own_id, len(blocks) - 1)]
+    min_move_cells = 0.5 * float(min(along.min(), across.min()))
+    own_lanes = np.zeros(layout.lanes, dtype=bool)
+    own_lanes[block.start:block.stop] = True
+    for helping in (False, True):
+        lanes_mask = ~own_lanes if helping else own_lanes
+        chosen = _nearest_segment(states, pending & lanes_mask[:, None], layout, field, min_move_cells,
+                                  teammates if helping else [], params, spec, min_unknown)
+        if chosen is not None:
+            break
+    else:
+        return None
+    (lane, segment), goal_rc = chosen
+    run_rc = _lane_run(pending, layout, lane, segment, goal_rc, field.cost_m, states, spec, params)
+    path_rc = simplify_path(field.path_to(goal_rc), cost, states, spec, params.path_tolerance)
+    cells = [tuple(int(v) for v in rc) for rc in (path_rc[1:] if len(path_rc) > 1 else path_rc)]
+    cells += [rc for rc in run_rc if rc != cells[-1]]
+    waypoints = tuple((float(x), float(y)) for x, y in cell_centres_xy_m(np.array(cells), spec))
+    claim = Allocation(
+        agent_id=own_id,
+        goal_xy_m=waypoints[-1],
+        radius_m=params.sensor_range_m,
+        lease_expiry_ms=now_ms + params.lease_ms,
+        path_cost_m=float(field.cost_m[goal_rc]),
+    )
+    role = "helping in lane" if not own_lanes[lane] else "lane"
+    return Decision(Status.GO, f"coverage: {role} {lane} segment {segment}, run of {len(run_rc)}",
+                    goal_xy_m=waypoints[-1], waypoints_xy_m=waypoints, allocation=claim)
+
+
+def _nearest_segment(states: np.ndarray, pending: np.ndarray, layout: coverage.LaneLayout, field: CostField,
+                     min_move_cells: float, avoid: list[Allocation], params: MappingParams, spec: GridSpec,
+                     min_gain_cells: float) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """The pending segment with the cheapest reachable goal, at least ``min_move_cells`` away.
+
+    A goal must see at least ``min_gain_cells`` unknown cells (line of sight), so that unknown cells
+    no sweep can reach (inside obstacles, behind walls) do not hold an agent at their segment.
+    """
+    start_r, start_c = field.start_rc
+    clearance_m = params.steal_clearance_m
+    ranked = []
+    for lane, segment in np.argwhere(pending):
+        goal = coverage.segment_goal(field.cost_m, layout, int(lane), int(segment))
+        if goal is None or math.hypot(goal[0] - start_r, goal[1] - start_c) < min_move_cells:
+            continue
+        if avoid:
+            goal_xy = spec.xy_of_cell(*goal)
+            if any(math.dist(goal_xy, claim.goal_xy_m) < clearance_m for claim in avoid):
+                continue
+        ranked.append((float(field.cost_m[goal]), int(lane), int(segment), goal))
+    if not ranked:
+        return None
+    ranked.sort()
+    goals = np.array([entry[3] for entry in ranked], dtype=np.int64)
+    gains, _ = expected_gain(states, goals, spec, params.sensor_range_m)
+    for (_, lane, segment, goal), gain in zip(ranked, gains, strict=True):
+        if gain >= min_gain_cells:
+            return (lane, segment), goal
+    return None
+
+
+def _lane_run(pending: np.ndarray, layout: coverage.LaneLayout, lane: int, segment: int,
+              goal_rc: tuple[int, int], cost_m: np.ndarray, states: np.ndarray, spec: GridSpec,
+              params: MappingParams) -> list[tuple[int, int]]:
+    """Cells to fly on from the chosen segment along its lane, while segments stay pending and clear.
+
+    The direction with more consecutive pending segments wins; the run stops at ``lane_run_m``.
+    """
+    segment_m = float(np.mean(np.diff(layout.segment_edges))) * spec.resolution_m
+    most = max(0, int(params.lane_run_m / segment_m))
+    blocked = blocked_cells(cost_m, states)
+    best: list[tuple[int, int]] = []
+    for step in (1, -1):
+        run, here, k = [], goal_rc, segment + step
+        while 0 <= k < layout.segments and pending[lane, k] and len(run) < most:
+            nxt = layout.centre_rc(lane, k)
+            if not np.isfinite(cost_m[nxt]) or not line_of_sight(blocked, here, nxt):
+                break
+            run.append(nxt)
+            here, k = nxt, k + step
+        if len(run) > len(best):
+            best = run
+    return best

@@ -15,10 +15,10 @@ from maps.costs import InflationParams
 from maps.frontiers import frontier_mask
 from maps.grid import CellState, GridSpec
 from maps.paths import cell_of_xy, polyline_clear
-from maps.team_mapping import MappingParams, Selection, Status, decide
+from maps.team_mapping import MappingParams, Selection, Status, Strategy, decide
 
 SPEC = GridSpec(60, 60, 1.0)
-PARAMS = MappingParams(sensor_range_m=8.0)
+PARAMS = MappingParams(strategy=Strategy.FRONTIER, sensor_range_m=8.0)
 
 
 def two_sided_map() -> np.ndarray:
@@ -48,7 +48,7 @@ def test_goes_to_a_frontier_along_collision_free_waypoints():
 def test_greedy_and_lowest_cost_pick_the_near_side():
     states = two_sided_map()
     for selection in (Selection.GREEDY, Selection.LOWEST_COST):
-        params = MappingParams(sensor_range_m=8.0, selection=selection)
+        params = MappingParams(strategy=Strategy.FRONTIER, sensor_range_m=8.0, selection=selection)
         decision = decide(states, None, SPEC, (12.5, 30.5), 0, [], params, 0)
         assert decision.goal_xy_m[0] < 10, selection
 
@@ -59,8 +59,8 @@ def test_utility_trades_gain_against_cost():
     states[:, 58:] = CellState.UNKNOWN  # far side: a whole strip of unknown
     states[:, :4] = CellState.FREE
     states[28:31, 0] = CellState.UNKNOWN  # near side: a tiny hole
-    cheap = MappingParams(sensor_range_m=8.0, utility_lambda_m2_per_m=0.1)
-    costly = MappingParams(sensor_range_m=8.0, utility_lambda_m2_per_m=50.0)
+    cheap = MappingParams(strategy=Strategy.FRONTIER, sensor_range_m=8.0, utility_lambda_m2_per_m=0.1)
+    costly = MappingParams(strategy=Strategy.FRONTIER, sensor_range_m=8.0, utility_lambda_m2_per_m=50.0)
     assert decide(states, None, SPEC, (12.5, 30.5), 0, [], cheap, 0).goal_xy_m[0] > 50
     assert decide(states, None, SPEC, (12.5, 30.5), 0, [], costly, 0).goal_xy_m[0] < 5
 
@@ -98,7 +98,7 @@ def test_starved_when_teammates_hold_every_frontier():
     spec = GridSpec(30, 30, 1.0)
     claim = Allocation(3, (1.5, 15.0), 10.0, lease_expiry_ms=1000, path_cost_m=2.0)
     for allocation in (AllocationMode.OURS, AllocationMode.THESIS):
-        params = MappingParams(sensor_range_m=8.0, allocation=allocation)
+        params = MappingParams(strategy=Strategy.FRONTIER, sensor_range_m=8.0, allocation=allocation)
         decision = decide(states, None, spec, (20.5, 15.5), 0, [claim], params, 0)
         assert decision.status is Status.STARVED, allocation
         assert "[3]" in decision.reason and decision.allocation is None
@@ -144,7 +144,8 @@ def test_any_go_decision_targets_a_reachable_frontier_along_a_clear_route(cells,
     cells[start] = CellState.FREE
     own_xy_m = (start[1] + 0.5, start[0] + 0.5)
     inflation = InflationParams(safety_radius_m=0.5)
-    params = MappingParams(sensor_range_m=6.0, inflation=inflation, min_gain_cells=1.0)
+    params = MappingParams(strategy=Strategy.FRONTIER, sensor_range_m=6.0, inflation=inflation,
+                           min_gain_cells=1.0)
     decision = decide(cells, None, spec, own_xy_m, 0, [], params, 0)
     assert decision.status is not Status.STARVED, "nobody else claims anything"
     if decision.status is Status.DONE:

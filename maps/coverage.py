@@ -1,0 +1,120 @@
+"""Coverage lanes: sweep the known mission area in boustrophedon lanes, split among the team.
+
+The mission area is known (the grid's bounds); only the obstacles in it are not. Chasing
+frontiers flies ~3.6× the distance an ideal sweep needs (long transits, overlap, a tail of small
+leftovers), so the default strategy lays lanes across the area ``spacing_factor × 2r`` apart (the
+swath of a 360° sensor of range r, with overlap), cuts each lane into segments, and calls a
+segment *pending* while its rectangle of the area still holds unknown cells. The lanes are split
+into contiguous blocks, one per agent (agent id order), so no two agents work the same area; an
+agent flies the nearest pending segment of its block (by the Dijkstra cost through unknown
+cells, so it re-routes around obstacles as they appear) and on along the lane as far as the
+segments stay pending and the line stays clear — a run, so it does not stop at every segment.
+An agent whose block is done helps in the others' blocks, away from the teammates' claims; what
+lanes could not see (pockets behind obstacles) is left to the frontier clean-up of
+``maps.team_mapping``.
+
+Everything here is a pure function of the map, so the decision stays stateless: a segment is
+done when the map says so, whoever saw it. Rejected: a lane plan kept by each agent (an index of
+the next lane) — it would disagree with the merged map after a restart, and needs a protocol to
+hand lanes over.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from maps.grid import CellState, GridSpec
+
+
+@dataclass(frozen=True)
+class LaneLayout:
+    """Lanes along the grid's columns (``vertical``: lanes run north–south, one per column band) or rows.
+
+    ``lane_edges``: ``(lanes + 1,)`` cell edges of the lanes across them; ``segment_edges``:
+    ``(segments + 1,)`` cell edges along them.
+    """
+
+    vertical: bool
+    lane_edges: np.ndarray
+    segment_edges: np.ndarray
+
+    @property
+    def lanes(self) -> int:
+        return len(self.lane_edges) - 1
+
+    @property
+    def segments(self) -> int:
+        return len(self.segment_edges) - 1
+
+    def centre_rc(self, lane: int, segment: int) -> tuple[int, int]:
+        """The cell at the centre of a lane segment."""
+        across = int((self.lane_edges[lane] + self.lane_edges[lane + 1]) // 2)
+        along = int((self.segment_edges[segment] + self.segment_edges[segment + 1]) // 2)
+        return (along, across) if self.vertical else (across, along)
+
+    def rectangle(self, lane: int, segment: int) -> tuple[slice, slice]:
+        """Row and column slices of the area a segment stands for."""
+        across = slice(int(self.lane_edges[lane]), int(self.lane_edges[lane + 1]))
+        along = slice(int(self.segment_edges[segment]), int(self.segment_edges[segment + 1]))
+        return (along, across) if self.vertical else (across, along)
+
+
+def lane_layout(spec: GridSpec, sensor_range_m: float, spacing_factor: float = 0.9,
+                segment_m: float | None = None) -> LaneLayout:
+    """Lanes along the longer side, at most ``spacing_factor · 2 · sensor_range_m`` apart, evenly spread.
+
+    Segments are ``segment_m`` long (default half the sensor range).
+    """
+    if not (0 < spacing_factor <= 1 and sensor_range_m > 0):
+        raise ValueError(f"lane_layout: spacing {spacing_factor!r} or range {sensor_range_m!r} out of range")
+    vertical = spec.rows >= spec.cols
+    across_cells, along_cells = (spec.cols, spec.rows) if vertical else (spec.rows, spec.cols)
+    spacing_cells = spacing_factor * 2.0 * sensor_range_m / spec.resolution_m
+    lanes = max(1, math.ceil(across_cells / spacing_cells))
+    segment_cells = max(1.0, (segment_m or sensor_range_m / 2) / spec.resolution_m)
+    segments = max(1, math.ceil(along_cells / segment_cells))
+    return LaneLayout(
+        vertical,
+        np.round(np.linspace(0, across_cells, lanes + 1)).astype(np.int64),
+        np.round(np.linspace(0, along_cells, segments + 1)).astype(np.int64),
+    )
+
+
+def unknown_per_segment(states: np.ndarray, layout: LaneLayout) -> np.ndarray:
+    """Int ``(lanes, segments)``: UNKNOWN cells in each segment's rectangle (one integral image)."""
+    unknown = (states == CellState.UNKNOWN).astype(np.int64)
+    if not layout.vertical:
+        unknown = unknown.T
+    integral = np.zeros((unknown.shape[0] + 1, unknown.shape[1] + 1), dtype=np.int64)
+    integral[1:, 1:] = unknown.cumsum(0).cumsum(1)
+    along, across = layout.segment_edges, layout.lane_edges
+    box = integral[np.ix_(along, across)]
+    counts = box[1:, 1:] - box[:-1, 1:] - box[1:, :-1] + box[:-1, :-1]
+    return counts.T
+
+
+def lane_blocks(lanes: int, team_size: int) -> list[range]:
+    """Contiguous blocks of lane indices, one per agent (agent id order), sizes differing by at most one."""
+    if team_size < 1:
+        raise ValueError(f"lane_blocks: team_size must be positive, got {team_size!r}")
+    edges = np.round(np.linspace(0, lanes, team_size + 1)).astype(int)
+    return [range(int(a), int(b)) for a, b in itertools.pairwise(edges)]
+
+
+def segment_goal(cost_m: np.ndarray, layout: LaneLayout, lane: int, segment: int) -> tuple[int, int] | None:
+    """Where to fly for a segment: its centre cell, or its reachable cell nearest the centre; None if none."""
+    centre = layout.centre_rc(lane, segment)
+    if np.isfinite(cost_m[centre]):
+        return centre
+    rows, cols = layout.rectangle(lane, segment)
+    patch = cost_m[rows, cols]
+    reachable = np.argwhere(np.isfinite(patch))
+    if len(reachable) == 0:
+        return None
+    offsets = reachable + np.array([rows.start - centre[0], cols.start - centre[1]])
+    nearest = reachable[int(np.argmin(np.hypot(offsets[:, 0], offsets[:, 1])))]
+    return int(nearest[0] + rows.start), int(nearest[1] + cols.start)
