@@ -282,12 +282,12 @@ def build_registry() -> CommandRegistry:
             raise CommandRefused("give at most one command name")
         return registry.help_lines(args[0] if args else None)
 
-    flight_help = {
-        TeamAction.PAUSE: "pause: companions stop exploring; autopilots hold position (AUTO_LOITER)",
-        TeamAction.RESUME: "resume: companions explore again; autopilots fly their mission on (AUTO_MISSION)",
-        TeamAction.RTL: "return to launch: companions asked, autopilots commanded (NAV_RETURN_TO_LAUNCH)",
-        TeamAction.LAND: "land where it is: companions asked, autopilots commanded (NAV_LAND)",
-        TeamAction.HOLD: "hold position: companions asked, autopilots switched to AUTO_LOITER",
+    flight_help = {  # what the autopilots are commanded; the companions are sent the same request
+        TeamAction.PAUSE: "pause: autopilots hold position (AUTO_LOITER)",
+        TeamAction.RESUME: "resume: autopilots fly their mission on (AUTO_MISSION)",
+        TeamAction.RTL: "return to launch: autopilots commanded (NAV_RETURN_TO_LAUNCH)",
+        TeamAction.LAND: "land where it is: autopilots commanded (NAV_LAND)",
+        TeamAction.HOLD: "hold position: autopilots switched to AUTO_LOITER",
     }
     registry.register(
         Command(
@@ -303,7 +303,7 @@ def build_registry() -> CommandRegistry:
             Command(
                 action.value,
                 f"{action.value} [N ...|all]",
-                f"{flight_help[action]}; FIPA request on msg/<id> or msg/all",
+                f"{flight_help[action]}; companions sent a FIPA request on msg/<id> or msg/all",
                 _flight_command(action),
                 _complete_targets,
             )

@@ -142,6 +142,10 @@ class Progress:
     dropped: int
 
 
+def _moved_m(held: Goal, goal: Goal) -> float:
+    return math.dist(held.goal_xy_m, goal.goal_xy_m)
+
+
 def split_context(context: str) -> tuple[str, str]:
     """``Major.Sub`` (or ``Major/Sub``) -> (major, sub); companions may publish either form."""
     for separator in (".", "/", ":"):
@@ -190,6 +194,7 @@ class TeamPicture:
     _zenoh_watch: dict[int, _LinkWatch] = field(default_factory=dict)
     _low_battery: set[int] = field(default_factory=set)
     _damaged: dict[int, float] = field(default_factory=dict)
+    _logged_goals: dict[int, Goal] = field(default_factory=dict)  # the allocation last logged per agent
 
     # ------------------------------------------------------------------------------------ updates
 
@@ -218,14 +223,21 @@ class TeamPicture:
         self.report_received_s[agent] = now_s
 
     def apply_goals(self, goals: dict[int, Goal], now_s: float) -> None:
-        """The team's current allocations: log what was allocated, moved or released since last time."""
+        """The team's current allocations: log what was allocated, moved or released since last time.
+
+        A goal still within the claimed radius of the one last logged is the same frontier refined
+        (a live companion nudges it by a few metres every intent) and is not logged again: it
+        flooded the log. ``goals`` always holds the newest ones.
+        """
         for agent, goal in goals.items():
-            held = self.goals.get(agent)
-            if held is None or held.goal_xy_m != goal.goal_xy_m or held.radius_m != goal.radius_m:
+            logged = self._logged_goals.get(agent)
+            if logged is None or logged.radius_m != goal.radius_m or _moved_m(logged, goal) > logged.radius_m:
+                self._logged_goals[agent] = goal
                 x, y = goal.goal_xy_m
                 text = f"UAV {sysid_of_agent(agent)}: allocated ({x:.0f}, {y:.0f}) m, r {goal.radius_m:.0f} m"
                 self.log(now_s, EventKind.ALLOCATION, text, sysid_of_agent(agent))
         for agent in self.goals.keys() - goals.keys():
+            self._logged_goals.pop(agent, None)
             self.log(
                 now_s,
                 EventKind.RELEASE,

@@ -67,8 +67,14 @@ def test_events_for_context_switches_allocations_releases_and_stale_states():
     picture.apply_state(report(1, 2000, 0, 0, "ReturnHome"), 0.1)
     picture.apply_state(report(1, 1500, 0, 0, "Stale"), 0.2)  # older than the held one: ignored
     picture.apply_goals({1: Goal(1, (5.0, 5.0), 10.0, 5000)}, 0.3)
+    picture.apply_goals({1: Goal(1, (11.0, 5.0), 10.0, 6000)}, 0.31)  # refined within its radius: quiet
+    picture.apply_goals({1: Goal(1, (14.0, 5.0), 10.0, 6500)}, 0.32)  # still within 10 m of the logged one
+    picture.apply_goals({1: Goal(1, (20.0, 5.0), 10.0, 7000)}, 0.33)  # drifted 15 m from the logged one
     picture.apply_goals({}, 0.4)
-    assert kinds(picture) == [EventKind.CONTEXT, EventKind.CONTEXT, EventKind.ALLOCATION, EventKind.RELEASE]
+    assert kinds(picture) == [
+        EventKind.CONTEXT, EventKind.CONTEXT, EventKind.ALLOCATION, EventKind.ALLOCATION, EventKind.RELEASE
+    ]
+    assert "(20, 5)" in picture.events[3].text and picture.goals == {}
     assert "Explore → ReturnHome" in picture.events[1].text and picture.reports[1].context == "ReturnHome"
 
 
