@@ -1,8 +1,10 @@
 """The ground station headless (textual pilot) against a live small setup.
 
 A SITL subprocess with 3 vehicles sends MAVLink to the ground station's free port; a Zenoh
-router and a synthetic team of 3 real team links publish states, intents and tiles (the
-companion process does not exist yet). The test drives the screen like a user: the table
+router and a synthetic team of 3 real team links publish states, intents and tiles. Synthetic
+rather than ``skyscout companion``: a companion flies its vehicle and puts it back in
+AUTO_MISSION, which would undo the ``rtl`` this test checks (docs/groundstation.md), and three of
+them would not start within this test's budget. The test drives the screen like a user: the table
 shows every UAV, the map's coverage grows, ``rtl 2`` is a FIPA request to agent 1 and a
 MAVLink override the autopilot acknowledges and flies (HEARTBEAT custom mode AUTO_RTL), a
 malformed team message shows as a warning and nothing else breaks, and the recording it
