@@ -117,7 +117,8 @@ def team_table(rows: Iterable[TeamRow], focus: int | None = None) -> Text:
     return text
 
 
-_RIGHT_ALIGNED = frozenset(i for i, name in enumerate(TEAM_COLUMNS) if name.endswith(("m", "m/s", " s")))
+# Numbers are right-aligned: the columns whose header ends in a unit (not "arm", which ends in "m").
+_RIGHT_ALIGNED = frozenset(i for i, name in enumerate(TEAM_COLUMNS) if name.endswith((" m", " m/s", " s")))
 
 
 def _duration(seconds: float | None) -> str:
