@@ -10,8 +10,10 @@ after every sweep, over a short headless exploration by ``--agents`` UAVs).
 The world is a seeded rooms world from ``maps.worldgen`` (5 m cells). The exploration flies each
 UAV along its waypoints ``--step-m`` metres per sweep, simulating the range sweep by casting beams on
 the ground truth (``TruthSweep``); each UAV keeps its own evidence grid and tile store, and decides
-on the sum of all UAVs' log-odds (a perfect merge). ``--figures DIR`` also renders the cost-map pictures of
-docs/planning.md. The numbers depend on the machine: run it alone for figures worth quoting.
+on the sum of all UAVs' log-odds (a perfect merge). ``--figures DIR`` also renders the cost-map
+pictures of docs/planning.md. ``--explore WORLD --agents N`` instead runs a headless team
+exploration of a bundled world (``maps.exploration``) and prints its mapping time, bound,
+efficiency, distances and coverage. The numbers depend on the machine: run it alone for figures worth quoting.
 """
 
 from __future__ import annotations
@@ -34,8 +36,9 @@ from maps.grid import CellState, GridSpec, OccupancyGrid, classify
 from maps.raycast import BeamCaster
 from maps.search import astar, cost_to_all
 from maps.sensor_model import SensorModel, integrate_sweep
-from maps.team_mapping import MappingParams, Status, decide
+from maps.team_mapping import MappingParams, Status, Strategy, decide, explore_params
 from maps.tiles import Tile, TileStore, TileTraffic, decode_tile, encode_tile, quantize
+from maps.world import bundled_world, load_world
 from maps.worldgen import generate_random_world
 
 SECTORS = 72
@@ -53,6 +56,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--step-m", "--speed", dest="step_m", type=float, default=15.0,
                         help="distance flown per sweep [m] (--speed: the older name)")
     parser.add_argument("--figures", type=Path, default=None, help="also write the docs' PNGs here")
+    parser.add_argument("--explore", metavar="WORLD", default=None,
+                        help="instead: a headless team exploration of a bundled world (maps.exploration)")
+    parser.add_argument("--strategy", choices=[s.value for s in Strategy], default=Strategy.COVERAGE.value,
+                        help="planner strategy of the --explore run")
+    parser.add_argument("--sweep-ms", type=int, default=200,
+                        help="sweep period of the --explore run [sim ms]")
+    parser.add_argument("--max-time-s", type=float, default=6_000.0,
+                        help="time limit of the --explore run [s]")
     return parser
 
 
@@ -239,8 +250,25 @@ def write_figures(folder: Path) -> list[Path]:
     return written
 
 
+def run_explore(args: argparse.Namespace) -> dict:
+    """The ``--explore`` figures: mapping time, bound, efficiency, distances, coverage.
+
+    ``maps.exploration`` is imported here, not at the top: it imports this module's sweep.
+    """
+    from maps.exploration import ExploreConfig
+    from maps.exploration import explore as explore_world
+
+    world = load_world(bundled_world(args.explore))
+    params = explore_params(Strategy(args.strategy), SensorModel().max_range_m, args.agents)
+    config = ExploreConfig(agents=args.agents, sweep_period_ms=args.sweep_ms, max_time_s=args.max_time_s)
+    start = time.process_time()
+    figures = explore_world(world, params, config).figures()
+    figures.update(world=args.explore, strategy=args.strategy, cpu_s=round(time.process_time() - start, 1))
+    return figures
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    print(json.dumps(run(args)))
+    print(json.dumps(run_explore(args) if args.explore else run(args)))
     return 0
 

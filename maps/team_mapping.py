@@ -138,6 +138,14 @@ class MappingParams:
         return cls(**settings)
 
 
+def explore_params(strategy: Strategy, sensor_range_m: float, team_size: int | None = None) -> MappingParams:
+    """The tuned parameters of a strategy (what ``skyscout bench maps --explore`` measured)."""
+    if strategy is Strategy.FRONTIER:
+        return MappingParams(sensor_range_m=sensor_range_m)
+    return MappingParams(strategy=Strategy.COVERAGE, sensor_range_m=sensor_range_m, team_size=team_size,
+                         lane_spacing_factor=0.95, cleanup_min_gain_cells=30.0)
+
+
 @dataclass(frozen=True)
 class Decision:
     """The outcome of one ``decide`` call.
@@ -245,6 +253,9 @@ def decide(
     )
 
 
+_GAIN_RANGE_SHARE = 0.8  # a segment's gain is counted within 0.8 r: the sweep's edge cells are not sure
+
+
 def _team_size(own_id: int, teammates: list[Allocation], params: MappingParams) -> int:
     heard = max([own_id, *(claim.agent_id for claim in teammates)]) + 1
     return max(params.team_size or 1, heard)
@@ -323,7 +334,7 @@ def _nearest_segment(states: np.ndarray, pending: np.ndarray, layout: coverage.L
         return None
     ranked.sort()
     goals = np.array([entry[3] for entry in ranked], dtype=np.int64)
-    gains, _ = expected_gain(states, goals, spec, params.sensor_range_m)
+    gains, _ = expected_gain(states, goals, spec, _GAIN_RANGE_SHARE * params.sensor_range_m)
     for (_, lane, segment, goal), gain in zip(ranked, gains, strict=True):
         if gain >= min_gain_cells:
             return (lane, segment), goal
