@@ -204,6 +204,30 @@ class Packer:
 
 
 _CRC = struct.Struct("<H")
+MAVLINK2_MARKER = 0xFD
+_MAVLINK2_HEADER_LEN = 10
+
+
+def with_sequence(packet: bytes, seq: int) -> bytes:
+    """``packet`` (one unsigned MAVLink 2 packet) with sequence number ``seq`` and its CRC redone.
+
+    A packet is packed once and may go out on several links, but MAVLink counts sequence
+    numbers per link (PX4 does; MAVProxy and QGroundControl measure packet loss from the
+    gaps), so each link stamps its own number as it sends. Anything that is not an unsigned
+    MAVLink 2 packet of a known message is returned unchanged.
+    """
+    if len(packet) < _MAVLINK2_HEADER_LEN + 2 or packet[0] != MAVLINK2_MARKER or packet[2] & 0x01:
+        return packet
+    end = _MAVLINK2_HEADER_LEN + packet[1]
+    msg_id = packet[7] | packet[8] << 8 | packet[9] << 16
+    message_type = mavlink.mavlink_map.get(msg_id)
+    if message_type is None or len(packet) != end + 2:
+        return packet
+    stamped = bytearray(packet)
+    stamped[4] = seq & 0xFF
+    crc = _crc16(bytes(stamped[1:end]) + bytes((message_type.crc_extra,)))
+    stamped[end:] = _CRC.pack(crc)
+    return bytes(stamped)
 
 
 def _crc16(data: bytes) -> int:

@@ -123,6 +123,7 @@ class UdpLink:
         self.peers: list[Address] = [default_peer]
         self._heard_wall_s: dict[Address, float] = {}
         self.socket_errors = 0  # sends and receives the OS refused (no listener, ICMP)
+        self._seq = 0  # this link's MAVLink sequence number (clients measure loss per link)
 
     def learn_peer(self, address: Address, wall_s: float) -> None:
         """Answer ``address`` from now on (it sent us valid MAVLink)."""
@@ -140,8 +141,15 @@ class UdpLink:
                 if address != self.default_peer:
                     self.peers.remove(address)
 
+    def _stamp(self, data: bytes) -> bytes:
+        stamped = convert.with_sequence(data, self._seq)
+        self._seq = (self._seq + 1) & 0xFF
+        return stamped
+
     def send(self, data: bytes) -> None:
-        """To every peer; a peer with no listener is not an error worth more than a count."""
+        """To every peer, with this link's next sequence number; a peer with no listener is not
+        an error worth more than a count."""
+        data = self._stamp(data)
         for peer in self.peers:
             try:
                 self.sock.sendto(data, peer)
@@ -149,6 +157,7 @@ class UdpLink:
                 self.socket_errors += 1
 
     def send_to(self, data: bytes, address: Address) -> None:
+        data = self._stamp(data)
         try:
             self.sock.sendto(data, address)
         except OSError:

@@ -104,3 +104,38 @@ def test_packed_messages_decode_to_what_was_encoded():
     assert decoded.get_srcSystem() == 3 and decoded.get_srcComponent() == 1
     text = mav.decode(bytearray(convert.statustext(packer, 4, "SITL slow")))
     assert text.text == "SITL slow" and text.severity == 4
+
+
+@settings(max_examples=40, deadline=None)
+@given(seq=st.integers(0, 255))
+def test_a_restamped_packet_equals_pymavlink_packing_at_that_sequence(seq):
+    packed_at_zero, theirs_mav = new_mavlink(7, 1), new_mavlink(7, 1)
+    theirs_mav.seq = seq
+    ours = convert.with_sequence(convert.statustext(convert.Packer(packed_at_zero), 4, "restamped"), seq)
+    assert ours == PymavlinkPacker(theirs_mav).pack(mavlink.MAVLink_statustext_message, 4, b"restamped")
+    assert new_mavlink(1, 1).decode(bytearray(ours)).get_seq() == seq
+
+
+def test_each_link_counts_its_own_sequence_numbers():
+    import socket
+
+    from sitl.mavlink_endpoint import UdpLink
+
+    receivers = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
+    for sock in receivers:
+        sock.bind(("127.0.0.1", 0))
+        sock.settimeout(2.0)
+    links = [UdpLink("127.0.0.1", sock.getsockname()) for sock in receivers]
+    packet = convert.mission_item_reached(convert.Packer(new_mavlink(2, 1)), 5)
+    for _ in range(3):
+        links[0].send(packet)  # the companion link sends more than the gcs link
+    links[1].send(packet)
+    links[0].send_to(packet, receivers[0].getsockname())
+    decoder = new_mavlink(255, 190)
+    seqs = [[decoder.decode(bytearray(sock.recv(512))).get_seq() for _ in range(n)]
+            for sock, n in zip(receivers, (4, 1), strict=True)]
+    assert seqs == [[0, 1, 2, 3], [0]]
+    for sock in receivers:
+        sock.close()
+    for link in links:
+        link.sock.close()
