@@ -29,6 +29,7 @@ import json
 import struct
 import threading
 import time
+from enum import StrEnum
 from pathlib import Path
 from typing import IO
 
@@ -47,7 +48,9 @@ FINAL_MAP = "map_final.yaml"
 TLOG_STAMP = struct.Struct(">Q")
 
 
-class RecordKind:
+class RecordKind(StrEnum):
+    """What a ``team.jsonl`` line records: a sample put, or a liveliness token appearing or going."""
+
     PUT = "put"
     JOIN = "join"
     LEAVE = "leave"
@@ -134,7 +137,7 @@ class Recorder:
 
     # ------------------------------------------------------------------------------------ writing
 
-    def write_team(self, kind: str, key: str, payload: bytes, stamp_us: int | None = None) -> None:
+    def write_team(self, kind: RecordKind, key: str, payload: bytes, stamp_us: int | None = None) -> None:
         line = json.dumps(
             {
                 "t_us": int(time.time() * 1e6) if stamp_us is None else stamp_us,
@@ -162,12 +165,6 @@ class Recorder:
             return None
         self._last_snapshot_s = now_s
         return self._write_map(f"map_{sim_time_ms:010d}.yaml", cells)
-
-    def flush(self) -> None:
-        with self._lock:
-            for handle in (self._team, self._tlog):
-                if handle is not None:
-                    handle.flush()
 
     def _write_map(self, name: str, cells: np.ndarray) -> Path:
         return write_ros_map(grid_of_cells(cells, self.spec), self.directory / MAPS_DIR / name)

@@ -49,8 +49,10 @@ class RecordingError(ValueError):
 
 @dataclass(frozen=True)
 class TeamRecord:
+    """One ``team.jsonl`` line: unix µs, what happened, on which key, the raw payload."""
+
     t_us: int
-    kind: str
+    kind: RecordKind
     key: str
     payload: bytes
 
@@ -124,7 +126,7 @@ def load_recording(directory: Path) -> Recording:
             records.append(
                 TeamRecord(
                     int(obj["t_us"]),
-                    str(obj["kind"]),
+                    RecordKind(obj["kind"]),
                     str(obj["key"]),
                     base64.b64decode(obj["payload"], validate=True),
                 )

@@ -121,3 +121,7 @@ def test_a_truncated_last_team_line_is_tolerated(tcp_port, udp_port, tmp_path):
     team_file.write_text("\n".join(["{broken", *lines]) + "\n")
     with pytest.raises(RecordingError, match=f"{TEAM_FILE}:1"):
         load_recording(mission)
+    unknown = json.dumps({**json.loads(lines[0]), "kind": "delete"})
+    team_file.write_text("\n".join([lines[0], unknown, *lines[1:]]) + "\n")
+    with pytest.raises(RecordingError, match=f"{TEAM_FILE}:2: bad record .*'delete'"):
+        load_recording(mission)
