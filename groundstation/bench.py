@@ -39,6 +39,7 @@ from companion import protocol, zenoh_config
 from companion.protocol import AgentState, Intent
 from companion.team import TeamLink, TeamLinkConfig
 from companion.zenoh_config import ZenohSettings
+from maps.allocation import Allocation
 from maps.geo import GeoFrame
 from maps.grid import CellBounds, GridSpec
 
@@ -303,7 +304,7 @@ def _bench_app(
     endpoint: str | None,
     mavlink_port: int | None,
 ) -> dict:
-    from groundstation.app.picture import Goal, TeamPicture, Telemetry
+    from groundstation.app.picture import TeamPicture, Telemetry
     from groundstation.app.screen import GcsApp
     from groundstation.app.station import Station
     from groundstation.app.team_feed import TeamFeed
@@ -338,9 +339,8 @@ def _bench_app(
                     12,
                 )
             )
-        picture.apply_goals(
-            {i: Goal(i, (400.0 + 250 * i, 1200.0), 60.0, 99_000) for i in range(agents)}, time.monotonic()
-        )
+        goals = {i: Allocation(i, (400.0 + 250 * i, 1200.0), 60.0, 99_000, 0.0) for i in range(agents)}
+        picture.apply_goals(goals, time.monotonic())
         for i in range(40):
             picture.warn(time.monotonic(), f"synthetic event {i}", 1 + i % agents)
         station = Station(picture)

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from companion.protocol import AgentState
+from maps.allocation import Allocation
 from maps.grid import CellState, GridSpec, OccupancyGrid
 
 LINK_LOST_AFTER_S = 3.0  # a MAVLink or Zenoh source silent this long is reported lost
@@ -95,16 +96,6 @@ class Telemetry:
 
 
 @dataclass(frozen=True)
-class Goal:
-    """An agent's allocated frontier: goal [m, world xy], claimed radius [m], lease end [sim ms]."""
-
-    agent_id: int
-    goal_xy_m: tuple[float, float]
-    radius_m: float
-    lease_expiry_ms: int
-
-
-@dataclass(frozen=True)
 class TeamRow:
     """One line of the team table; None where no source has said anything yet."""
 
@@ -122,7 +113,7 @@ class TeamRow:
     zenoh_age_s: float | None
     context: str
     sub_context: str
-    goal: Goal | None
+    goal: Allocation | None
     distance_m: float
     heading_deg: float | None
     xy_m: tuple[float, float] | None
@@ -142,7 +133,7 @@ class Progress:
     dropped: int
 
 
-def _moved_m(held: Goal, goal: Goal) -> float:
+def _moved_m(held: Allocation, goal: Allocation) -> float:
     return math.dist(held.goal_xy_m, goal.goal_xy_m)
 
 
@@ -181,7 +172,7 @@ class TeamPicture:
     telemetry: dict[int, Telemetry] = field(default_factory=dict)
     reports: dict[int, AgentState] = field(default_factory=dict)  # by agent id, the newest
     report_received_s: dict[int, float] = field(default_factory=dict)
-    goals: dict[int, Goal] = field(default_factory=dict)
+    goals: dict[int, Allocation] = field(default_factory=dict)  # the team link's, by agent id
     members: set[int] = field(default_factory=set)
     tracks: dict[int, deque] = field(default_factory=dict)
     events: deque = field(default_factory=lambda: deque(maxlen=EVENT_HISTORY))
@@ -194,7 +185,7 @@ class TeamPicture:
     _zenoh_watch: dict[int, _LinkWatch] = field(default_factory=dict)
     _low_battery: set[int] = field(default_factory=set)
     _damaged: dict[int, float] = field(default_factory=dict)
-    _logged_goals: dict[int, Goal] = field(default_factory=dict)  # the allocation last logged per agent
+    _logged_goals: dict[int, Allocation] = field(default_factory=dict)  # the allocation last logged per agent
 
     # ------------------------------------------------------------------------------------ updates
 
@@ -222,7 +213,7 @@ class TeamPicture:
         self.reports[agent] = report
         self.report_received_s[agent] = now_s
 
-    def apply_goals(self, goals: dict[int, Goal], now_s: float) -> None:
+    def apply_goals(self, goals: dict[int, Allocation], now_s: float) -> None:
         """The team's current allocations: log what was allocated, moved or released since last time.
 
         A goal still within the claimed radius of the one last logged is the same frontier refined

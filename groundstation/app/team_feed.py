@@ -25,7 +25,7 @@ from companion import protocol
 from companion.protocol import FipaMessage, Performative
 from companion.team import TeamLink, TeamLinkConfig
 from companion.zenoh_config import ZenohSettings
-from groundstation.app.picture import Goal, TeamPicture, agent_of_sysid
+from groundstation.app.picture import TeamPicture, agent_of_sysid
 from groundstation.commands import TeamAction
 from maps.grid import GridSpec
 
@@ -90,12 +90,8 @@ class TeamFeed:
             if self._reported.get(agent) != state.sim_time_ms:
                 self._reported[agent] = state.sim_time_ms
                 picture.apply_state(state, now_s)
-        goals = {
-            a: Goal(a, alloc.goal_xy_m, alloc.radius_m, alloc.lease_expiry_ms)
-            for a, alloc in self.link.allocations.items()
-        }
-        if goals != picture.goals:
-            picture.apply_goals(goals, now_s)
+        if self.link.allocations != picture.goals:
+            picture.apply_goals(dict(self.link.allocations), now_s)
         if self.link.members != picture.members:
             picture.apply_members(set(self.link.members), now_s)
         for message in self.link.take_messages():

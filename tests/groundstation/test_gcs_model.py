@@ -12,13 +12,13 @@ from companion.protocol import AgentState
 from groundstation.app.map_render import HALF_BLOCK, GoalMark, MapView, UavMark, heading_glyph, render_map
 from groundstation.app.picture import (
     EventKind,
-    Goal,
     TeamPicture,
     Telemetry,
     coverage_of,
     grid_of_cells,
     split_context,
 )
+from maps.allocation import Allocation
 from maps.grid import CellState, GridSpec
 
 SPEC = GridSpec(40, 60, 5.0)
@@ -51,7 +51,7 @@ def test_reports_and_telemetry_join_by_system_id():
     picture.apply_telemetry(
         Telemetry(1, 1.2, "QUADROTOR", "AUTO_MISSION", True, 31.0, 5.0, 90.0, 0.8, "3D_FIX", 10)
     )
-    picture.apply_goals({0: Goal(0, (100.0, 50.0), 30.0, 9000)}, now_s=1.5)
+    picture.apply_goals({0: Allocation(0, (100.0, 50.0), 30.0, 9000, 0.0)}, now_s=1.5)
     (row,) = picture.rows(now_s=2.0)
     assert (row.sysid, row.agent_id, row.vehicle_type, row.armed) == (1, 0, "QUADROTOR", True)
     assert (row.context, row.sub_context) == ("Mapping", "GoToFrontier")
@@ -66,10 +66,13 @@ def test_events_for_context_switches_allocations_releases_and_stale_states():
     picture.apply_state(report(1, 1000, 0, 0, "Explore"), 0.0)
     picture.apply_state(report(1, 2000, 0, 0, "ReturnHome"), 0.1)
     picture.apply_state(report(1, 1500, 0, 0, "Stale"), 0.2)  # older than the held one: ignored
-    picture.apply_goals({1: Goal(1, (5.0, 5.0), 10.0, 5000)}, 0.3)
-    picture.apply_goals({1: Goal(1, (11.0, 5.0), 10.0, 6000)}, 0.31)  # refined within its radius: quiet
-    picture.apply_goals({1: Goal(1, (14.0, 5.0), 10.0, 6500)}, 0.32)  # still within 10 m of the logged one
-    picture.apply_goals({1: Goal(1, (20.0, 5.0), 10.0, 7000)}, 0.33)  # drifted 15 m from the logged one
+    def goal(x_m: float, lease_ms: int) -> dict[int, Allocation]:
+        return {1: Allocation(1, (x_m, 5.0), 10.0, lease_ms, 0.0)}
+
+    picture.apply_goals(goal(5.0, 5000), 0.3)
+    picture.apply_goals(goal(11.0, 6000), 0.31)  # refined within its radius: quiet
+    picture.apply_goals(goal(14.0, 6500), 0.32)  # still within 10 m of the one logged
+    picture.apply_goals(goal(20.0, 7000), 0.33)  # drifted 15 m from the one logged: logged
     picture.apply_goals({}, 0.4)
     assert kinds(picture) == [
         EventKind.CONTEXT, EventKind.CONTEXT, EventKind.ALLOCATION, EventKind.ALLOCATION, EventKind.RELEASE
