@@ -1,0 +1,100 @@
+"""Coverage lanes (``maps.coverage``) and the coverage strategy of ``decide``, on hand-built grids."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from maps.coverage import lane_blocks, lane_layout, segment_goal, unknown_per_segment
+from maps.grid import CellState, GridSpec
+from maps.paths import blocked_cells, polyline_clear
+from maps.team_mapping import MappingParams, Status, Strategy, cost_map, decide
+
+SPEC = GridSpec(120, 100, 5.0)  # 600 m × 500 m
+RANGE_M = 60.0
+PARAMS = MappingParams(strategy=Strategy.COVERAGE, sensor_range_m=RANGE_M, team_size=2)
+
+
+def test_lanes_are_at_most_the_spacing_apart_and_every_lane_point_is_inside_the_area():
+    layout = lane_layout(SPEC, RANGE_M, 0.9)
+    assert layout.vertical, "lanes run along the longer side"
+    gaps_m = np.diff(layout.lane_edges) * SPEC.resolution_m
+    assert gaps_m.max() <= 0.9 * 2 * RANGE_M and layout.lane_edges[[0, -1]].tolist() == [0, SPEC.cols]
+    points = [layout.centre_rc(lane, seg) for lane in range(layout.lanes) for seg in range(layout.segments)]
+    rows, cols = np.array(points).T
+    assert SPEC.contains(rows, cols).all()
+
+
+@pytest.mark.parametrize(("lanes", "team"), [(5, 2), (24, 6), (3, 3), (2, 4)])
+def test_lanes_are_split_into_contiguous_blocks_without_overlap(lanes, team):
+    blocks = lane_blocks(lanes, team)
+    assert len(blocks) == team
+    flat = [lane for block in blocks for lane in block]
+    assert flat == list(range(lanes)), "every lane in exactly one block, in order"
+    sizes = [len(block) for block in blocks]
+    assert max(sizes) - min(sizes) <= 1
+
+
+def test_unknown_counts_per_segment_add_up_to_the_unknown_cells():
+    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
+    rng = np.random.default_rng(3)
+    states[rng.random(SPEC.shape) < 0.3] = CellState.UNKNOWN
+    layout = lane_layout(SPEC, RANGE_M)
+    counts = unknown_per_segment(states, layout)
+    assert counts.shape == (layout.lanes, layout.segments)
+    assert counts.sum() == np.count_nonzero(states == CellState.UNKNOWN)
+    rows, cols = layout.rectangle(1, 2)
+    assert counts[1, 2] == np.count_nonzero(states[rows, cols] == CellState.UNKNOWN)
+
+
+def test_a_segment_goal_inside_an_obstacle_moves_to_the_nearest_reachable_cell():
+    layout = lane_layout(SPEC, RANGE_M)
+    cost = np.ones(SPEC.shape)
+    centre = layout.centre_rc(0, 3)
+    cost[centre[0] - 2:centre[0] + 3, centre[1] - 2:centre[1] + 3] = np.inf
+    goal = segment_goal(cost, layout, 0, 3)
+    assert np.isfinite(cost[goal]) and max(abs(goal[0] - centre[0]), abs(goal[1] - centre[1])) == 3
+    rows, cols = layout.rectangle(0, 3)
+    cost[rows, cols] = np.inf
+    assert segment_goal(cost, layout, 0, 3) is None
+
+
+def _half_known_with_a_wall() -> np.ndarray:
+    states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
+    states[80:, :] = CellState.FREE
+    states[60:100, 30:33] = CellState.OCCUPIED  # a wall across the first block's lanes
+    return states
+
+
+def test_lane_runs_never_cross_known_obstacles_and_agents_keep_to_their_blocks():
+    states = _half_known_with_a_wall()
+    blocked = blocked_cells(cost_map(states, None, SPEC, PARAMS), states)
+    layout = lane_layout(SPEC, RANGE_M)
+    blocks = lane_blocks(layout.lanes, 2)
+    for agent, start_xy in ((0, (20.0, 580.0)), (1, (480.0, 580.0)), (0, (250.0, 450.0))):
+        decision = decide(states, None, SPEC, start_xy, agent, [], PARAMS, 0)
+        assert decision.status is Status.GO and decision.reason.startswith("coverage: lane")
+        assert polyline_clear(blocked, SPEC, [start_xy, *decision.waypoints_xy_m])
+        col = int(decision.goal_xy_m[0] // SPEC.resolution_m)
+        lane = int(np.searchsorted(layout.lane_edges, col, side="right")) - 1
+        assert lane in blocks[agent], f"agent {agent} left its block for lane {lane}"
+
+
+def test_an_agent_whose_block_is_done_helps_away_from_the_teammates_claim():
+    states = _half_known_with_a_wall()
+    states[:, :50] = CellState.FREE  # agent 0's block is mapped
+    decision = decide(states, None, SPEC, (100.0, 300.0), 0, [], PARAMS, 0)
+    assert decision.status is Status.GO and decision.reason.startswith("coverage: helping")
+    assert decision.goal_xy_m[0] >= 250.0
+
+
+def test_the_clean_up_reaches_a_pocket_the_lanes_left():
+    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
+    states[20:80, 40] = CellState.UNKNOWN  # a thin strip: under a segment's share, worth a frontier
+    params = MappingParams(strategy=Strategy.COVERAGE, sensor_range_m=RANGE_M, cleanup_min_gain_cells=10.0)
+    decision = decide(states, None, SPEC, (20.0, 580.0), 0, [], params, 0)
+    assert decision.status is Status.GO and decision.frontier is not None
+    row, col = int(decision.goal_xy_m[1] // 5.0), int(decision.goal_xy_m[0] // 5.0)
+    assert 19 <= row <= 80 and 39 <= col <= 41
+    states[20:80, 40] = CellState.FREE
+    assert decide(states, None, SPEC, (20.0, 580.0), 0, [], params, 0).status is Status.DONE
