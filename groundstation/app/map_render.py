@@ -143,7 +143,7 @@ def render_map(
     pixel_rows, res = 2 * height, spec.resolution_m
     if view.centre_xy_m is None:
         centre_row, centre_col = spec.rows / 2.0, spec.cols / 2.0
-    else:
+    else:  # fractional cells, not GridSpec.cell_of_xy's whole ones, so a pan moves the window evenly
         centre_col = (view.centre_xy_m[0] - spec.origin_xy_m[0]) / res
         centre_row = (view.centre_xy_m[1] - spec.origin_xy_m[1]) / res
     row0 = round(centre_row - pixel_rows * zoom / 2.0)
@@ -153,9 +153,9 @@ def render_map(
     chars = _MONOCHROME[style] if view.monochrome else np.full((height, width), HALF_BLOCK, dtype="<U1")
 
     def to_char(xy_m: tuple[float, float]) -> tuple[int, int]:
-        col = (xy_m[0] - spec.origin_xy_m[0]) / res
-        row = (xy_m[1] - spec.origin_xy_m[1]) / res
-        return math.floor((row - row0) / zoom / 2.0), math.floor((col - col0) / zoom)
+        """(line, column) of the character showing the cell at ``xy_m``."""
+        row, col = (int(v) for v in spec.cell_of_xy(*xy_m))
+        return (row - row0) // (2 * zoom), (col - col0) // zoom
 
     def put(line: int, column: int, glyph: str, colour_index: int) -> None:
         if 0 <= line < height and 0 <= column < width:
