@@ -233,6 +233,12 @@ class MappingPlanner:
             return True
         return _inside_margin(cost, states, route[0], window)
 
+    def renumber(self) -> None:
+        """Give the held plan a new id, so that Transit flies it again (after an operator's pause)."""
+        if self.plan is not None:
+            self.plan = replace(self.plan, plan_id=self._next_plan_id)
+            self._next_plan_id += 1
+
     def release(self) -> None:
         """Give up the held plan (the claim is withdrawn by the caller)."""
         self.plan = None

@@ -52,6 +52,7 @@ from companion.executor import Executor, Flight, Situation
 from companion.mapping_behaviours import EXTRA_FACTS, PLAN_ID, REPOSITION_ID, load_live_mission
 from companion.mapping_planner import MappingPlanner, mapping_params
 from companion.mavlink_convert import Pose, Sweep
+from companion.operator import OperatorControl
 from companion.protocol import MAX_PATH_POINTS, Intent, ProtocolError
 from companion.protocol import AgentState as StateMessage
 from companion.scenario import Scenario
@@ -80,6 +81,7 @@ class MissionStatus(StrEnum):
     RETURNING = "returning"
     LANDED = "landed"
     LINK_LOST = "link_lost"
+    OPERATOR = "operator"  # a ground station, a pilot or a failsafe has the vehicle (companion/operator.py)
     VEHICLE_LOST = "vehicle_lost"
     FAILED = "failed"
 
@@ -168,6 +170,7 @@ class Companion:
         self.status = MissionStatus.CONNECTING
         self.agent: Agent | None = None
         self.executor: Executor | None = None
+        self.operator: OperatorControl | None = None
         self._stop = asyncio.Event()
         self._base_xy_m = (0.0, 0.0)
         self._cruise_alt_m = 0.0
@@ -231,6 +234,7 @@ class Companion:
         self.executor = Executor(self.link, self.planner, flight, self._announce, self.config.agent_id)
         self.agent = Agent(f"uav{self.config.agent_id}", spec.build(), self._now_s, trace=self.trace)
         self.agent.update_facts(EXTRA_FACTS)
+        self.operator = OperatorControl(self.config.agent_id, self.link, self.team, self.agent, self.planner)
         log.info("agent %d: base (%.1f, %.1f) m, cruise %.1f m above home, grid %d x %d cells of %g m",
                  self.config.agent_id, *self._base_xy_m, self._cruise_alt_m, self.spec.rows, self.spec.cols,
                  self.spec.resolution_m)
@@ -325,6 +329,10 @@ class Companion:
     async def _think(self, now_ms: int) -> None:
         """Planner checks, facts, ticks and commands at one instant."""
         agent, situation = self.agent, self._situation(now_ms)
+        await self.operator.tend(now_ms)
+        if self.operator.in_control:
+            self.status = self._status()
+            return
         self._planner_checks(situation)
         for _ in range(self.config.rates.max_ticks_per_cycle):
             agent.update_facts(self._facts(situation))
@@ -401,6 +409,8 @@ class Companion:
             return MissionStatus.FAILED
         if self._lost_since_s is not None:
             return MissionStatus.VEHICLE_LOST
+        if self.operator is not None and self.operator.in_control:
+            return MissionStatus.OPERATOR
         if self.team_done:
             return MissionStatus.DONE
         active = agent.active

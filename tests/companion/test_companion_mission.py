@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 import pytest
 import yaml
+import zenoh
 
 from companion import zenoh_config
 from companion.runtime import grid_spec
@@ -196,3 +197,74 @@ def test_a_lost_team_link_holds_in_lost_link_and_the_mission_resumes_when_it_is_
     assert "LostLink" in log[log.index("team link lost"):]
     check_mission(result)
     assert result["exit"] == 0
+
+
+def test_a_ground_station_hold_is_kept_until_resume_and_every_request_is_answered(tmp_path, port_block):
+    """The operator has the vehicle: a FIPA ``hold`` from the ground station's id parks it, the
+    mission does not undo it (it used to re-upload its plan within a second), and ``resume``
+    gives it back; the companion answers each request on the sender's key."""
+    from companion import protocol as p
+
+    tcp = socket.socket()
+    tcp.bind(("127.0.0.1", 0))
+    endpoint = f"tcp/127.0.0.1:{tcp.getsockname()[1]}"
+    tcp.close()
+    companion_port, gcs_port = port_block(1), port_block(1)
+    scenario_path = short_scenario(tmp_path / "short.yaml", "operator")
+    scenario = load_scenario(scenario_path)
+    py, station = sys.executable, 65535
+    with ProcessGroup(tmp_path / "logs") as group:
+        router = group.start("router", [py, "-m", "companion.router", "--listen", endpoint])
+        wait_for_line(router.log_path, "listening", 10)
+        params = [arg for p_ in FAST_CLIMB for arg in ("--param", p_)]
+        ports = ["--companion-port-base", str(companion_port), "--gcs-port", str(gcs_port)]
+        group.start("sitl", [py, "-m", "sitl.cli", "--world", "small", "--speedup", "5", *ports, *params])
+        companion = group.start("companion", [
+            py, "-m", "companion.cli", "--id", "0", "--mavlink", f"udpin://127.0.0.1:{companion_port}",
+            "--zenoh", endpoint, "--scenario", str(scenario_path)], expected_exit=True)
+        settings = zenoh_config.client(endpoint)
+        observer = TeamLink(TeamLinkConfig(scenario.team, None, grid_spec(scenario), settings))
+        replies: list[p.FipaMessage] = []
+        with observer, zenoh.open(zenoh_config.client(endpoint).to_config()) as session:
+            answers = session.declare_subscriber(
+                p.msg_key(scenario.team, station),
+                lambda sample: replies.append(p.FipaMessage.decode(bytes(sample.payload.to_bytes()))))
+
+            def request(action: str, conversation: str) -> None:
+                message = p.FipaMessage(p.Performative.REQUEST, station, (0,), conversation,
+                                        {"action": action}, 0, reply_with=conversation)
+                session.put(p.msg_key(scenario.team, 0), message.encode())
+
+            def wait_state(predicate, timeout_s: float = 60.0):
+                deadline = time.monotonic() + timeout_s
+                while time.monotonic() < deadline:
+                    group.poll()
+                    observer.poll(0)
+                    state = observer.states.get(0)
+                    if state is not None and predicate(state):
+                        return state
+                    time.sleep(0.1)
+                raise AssertionError(f"state never matched; last {observer.states.get(0)}")
+
+            wait_state(lambda s: s.status == "exploring")
+            request("hold", "op-1")
+            held = wait_state(lambda s: s.status == "operator" and s.mode == "HOLD", 20.0)
+            time.sleep(2.0)  # 10 s sim: the mission would have re-flown its plan long before
+            observer.poll(0)
+            assert observer.states[0].mode == "HOLD" and observer.states[0].status == "operator"
+            request("resume", "op-2")
+            wait_state(lambda s: s.status in ("exploring", "done") and s.mode == "MISSION", 20.0)
+            request("resume", "op-3")  # nobody holds it now
+            request("dance", "op-4")
+            wait_state(lambda s: s.status == "done", 90.0)
+            deadline = time.monotonic() + 10
+            while len(replies) < 4 and time.monotonic() < deadline:
+                time.sleep(0.1)
+            answers.undeclare()
+        companion.process.wait(60)
+    by_conversation = {r.conversation_id: r.performative for r in replies}
+    assert by_conversation == {"op-1": p.Performative.AGREE, "op-2": p.Performative.AGREE,
+                               "op-3": p.Performative.REFUSE, "op-4": p.Performative.NOT_UNDERSTOOD}
+    assert held.context != "" and companion.process.returncode == 0
+    log = (tmp_path / "logs" / "companion.log").read_text()
+    assert "operator has the vehicle: hold requested by 65535" in log and "resumed by 65535" in log
