@@ -142,7 +142,11 @@ def _source_label(config: GcsConfig, recording: Recording | None) -> str:
 
 
 def run(config: GcsConfig, out=None) -> int:
-    """Run the ground station as ``config`` says (``--once`` prints to ``out``, stdout by default)."""
+    """Run the ground station as ``config`` says (``--once`` prints to ``out``, stdout by default).
+
+    The views and the textual app are imported here, in the mode that needs them: ``--once``
+    (scripts, monitoring) starts without loading textual.
+    """
     out = out or sys.stdout
     with open_station(config) as (station, replayer):
         if config.once:
