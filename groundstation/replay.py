@@ -39,7 +39,6 @@ from maps.grid import GridSpec
 MAVLINK1_MAGIC, MAVLINK2_MAGIC = 0xFE, 0xFD
 MAVLINK2_SIGNED = 0x01
 SIGNATURE_BYTES = 13
-MAX_WAIT_S = 0.5  # longest single sleep, so stop() is prompt
 LISTENER_TIMEOUT_S = 10.0  # longest wait for the ground station's subscriber before playing anyway
 
 
@@ -191,10 +190,9 @@ class Replayer:
                 for t_us, source, _, item in self._timeline():
                     t0 = t_us if t0 is None else t0
                     due = wall0 + (t_us - t0) / 1e6 / self.speed
-                    while not self._stop.is_set() and time.monotonic() < due:
-                        time.sleep(min(MAX_WAIT_S, due - time.monotonic()))
-                    if self._stop.is_set():
-                        return
+                    wait_s = due - time.monotonic()
+                    if (wait_s > 0 and self._stop.wait(wait_s)) or self._stop.is_set():
+                        return  # stop() wakes the wait at once
                     if source == 1:
                         if self.mavlink_target is not None:
                             sock.sendto(item, self.mavlink_target)
