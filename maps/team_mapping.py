@@ -88,8 +88,9 @@ class MappingParams:
     Coverage (``strategy``, ``maps.coverage``): ``team_size`` splits the lanes (``None``: the highest
     agent id heard + 1), lanes ``lane_spacing_factor × 2 × sensor_range_m`` apart, a segment pending
     while more than ``lane_min_unknown_share`` of its rectangle is unknown; a run goes on along the
-    lane up to ``lane_run_m``; helping in a teammate's block keeps ``steal_clearance_m`` from its
-    claims; the frontier clean-up after the lanes needs ``cleanup_min_gain_cells`` of gain.
+    lane up to ``lane_run_m``; a segment behind the heading costs ``lane_backtrack_m`` more; helping
+    in a teammate's block keeps ``steal_clearance_m`` from its claims; the frontier clean-up after
+    the lanes needs ``cleanup_min_gain_cells`` of gain.
     """
 
     selection: Selection = Selection.UTILITY
@@ -113,6 +114,7 @@ class MappingParams:
     lane_spacing_factor: float = 0.9
     lane_min_unknown_share: float = 0.1
     lane_run_m: float = 300.0
+    lane_backtrack_m: float = 200.0
     steal_clearance_m: float = 250.0
     cleanup_min_gain_cells: float = 3.0
 
@@ -210,7 +212,8 @@ def decide(
     cost_field = cost_to_all(cost, spec, start_rc)
     own, teammates = alloc.split_allocations(allocations, own_id, now_ms)
     if params.strategy is Strategy.COVERAGE:
-        lane_decision = _coverage_decision(states, spec, cost, cost_field, own_id, teammates, params, now_ms)
+        lane_decision = _coverage_decision(states, spec, cost, cost_field, own_id, own, teammates, params,
+                                           now_ms)
         if lane_decision is not None:
             return lane_decision
         params = replace(params, min_gain_cells=params.cleanup_min_gain_cells)
@@ -267,11 +270,16 @@ def _coverage_decision(
     cost: np.ndarray,
     field: CostField,
     own_id: int,
+    own: Allocation | None,
     teammates: list[Allocation],
     params: MappingParams,
     now_ms: int,
 ) -> Decision | None:
-    """The next lane run for ``own_id`` (``maps.coverage``), or None when no pending segment is left."""
+    """The next lane run for ``own``'s agent (``maps.coverage``), or None when no pending segment is left.
+
+    The standing claim ``own`` gives the heading: a segment behind it costs ``lane_backtrack_m``
+    more, so that a segment left pending by a shadow is not flown back to at once.
+    """
     layout = coverage.lane_layout(spec, params.sensor_range_m, params.lane_spacing_factor)
     unknown = coverage.unknown_per_segment(states, layout)
     along, across = np.diff(layout.segment_edges), np.diff(layout.lane_edges)
@@ -281,13 +289,17 @@ def _coverage_decision(
         return None
     blocks = coverage.lane_blocks(layout.lanes, _team_size(own_id, teammates, params))
     block = blocks[min(own_id, len(blocks) - 1)]
+    heading_rc = None
+    if own is not None:
+        own_r, own_c = (int(v) for v in spec.cell_of_xy(*own.goal_xy_m))
+        heading_rc = (own_r - field.start_rc[0], own_c - field.start_rc[1])
     min_move_cells = 0.5 * float(min(along.min(), across.min()))
     own_lanes = np.zeros(layout.lanes, dtype=bool)
     own_lanes[block.start:block.stop] = True
     for helping in (False, True):
         lanes_mask = ~own_lanes if helping else own_lanes
         chosen = _nearest_segment(states, pending & lanes_mask[:, None], layout, field, min_move_cells,
-                                  teammates if helping else [], params, spec, min_unknown)
+                                  teammates if helping else [], params, spec, min_unknown, heading_rc)
         if chosen is not None:
             break
     else:
@@ -312,7 +324,8 @@ def _coverage_decision(
 
 def _nearest_segment(states: np.ndarray, pending: np.ndarray, layout: coverage.LaneLayout, field: CostField,
                      min_move_cells: float, avoid: list[Allocation], params: MappingParams, spec: GridSpec,
-                     min_gain_cells: float) -> tuple[tuple[int, int], tuple[int, int]] | None:
+                     min_gain_cells: float, heading_rc: tuple[int, int] | None = None,
+                     ) -> tuple[tuple[int, int], tuple[int, int]] | None:
     """The pending segment with the cheapest reachable goal, at least ``min_move_cells`` away.
 
     A goal must see at least ``min_gain_cells`` unknown cells (line of sight), so that unknown cells
@@ -329,7 +342,10 @@ def _nearest_segment(states: np.ndarray, pending: np.ndarray, layout: coverage.L
             goal_xy = spec.xy_of_cell(*goal)
             if any(math.dist(goal_xy, claim.goal_xy_m) < clearance_m for claim in avoid):
                 continue
-        ranked.append((float(field.cost_m[goal]), int(lane), int(segment), goal))
+        behind = heading_rc is not None and (
+            (goal[0] - start_r) * heading_rc[0] + (goal[1] - start_c) * heading_rc[1] < 0)
+        ranked.append((float(field.cost_m[goal]) + params.lane_backtrack_m * behind, int(lane), int(segment),
+                       goal))
     if not ranked:
         return None
     ranked.sort()
