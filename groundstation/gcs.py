@@ -49,6 +49,7 @@ DEFAULT_MAVLINK = "udpin:0.0.0.0:14550"
 DEFAULT_WORLD = "valley"
 DEFAULT_TEAM = "team"
 NO_MAVLINK = "none"
+ONCE_DRAIN_S = 3.0  # --once --replay: longest drain, after the replay ends, of its samples in flight
 
 
 class GcsError(RuntimeError):
@@ -153,7 +154,9 @@ def run(config: GcsConfig, out=None) -> int:
             deadline = time.monotonic() + config.wait_s
             while time.monotonic() < deadline and not (replayer and replayer.finished.is_set()):
                 station.tick(feed_timeout_s=0.05)
-            station.tick(feed_timeout_s=0.1)
+            drain_until = time.monotonic() + (ONCE_DRAIN_S if replayer else 0.0)
+            while station.tick(feed_timeout_s=0.1) and time.monotonic() < drain_until:
+                pass  # a replay's last samples still on their way; a live team never goes quiet
             snapshot = station.picture.snapshot(station.clock())
             if config.json:
                 print(json.dumps(snapshot), file=out)

@@ -47,15 +47,18 @@ class Station:
         self.zoom: int | None = None
         self.centre_xy_m: tuple[float, float] | None = None
 
-    def tick(self, feed_timeout_s: float = 0.0) -> None:
+    def tick(self, feed_timeout_s: float = 0.0) -> int:
+        """Poll both sources (the feed waits up to ``feed_timeout_s``); returns the messages handled."""
         now_s = self.clock()
+        handled = 0
         if self.feed is not None:
-            self.feed.poll(self.picture, now_s, feed_timeout_s)
+            handled += self.feed.poll(self.picture, now_s, feed_timeout_s)
         if self.monitor is not None:
-            self.monitor.poll(self.picture)
+            handled += self.monitor.poll(self.picture)
         self.picture.check_links(now_s)
         if self.recorder is not None:
             self.recorder.snapshot(self.picture.cells, self.picture.sim_time_ms, now_s)
+        return handled
 
     # ---------------------------------------------------------------------------- commands.Station
 

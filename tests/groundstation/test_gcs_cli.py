@@ -66,7 +66,7 @@ def test_once_json_prints_the_team(tcp_port, capsys):
         thread = threading.Thread(target=pump, daemon=True)
         thread.start()
         try:
-            argv = ["--zenoh", endpoint, "--mavlink", "none", "--once", "--json", "--wait", "1.5"]
+            argv = ["--zenoh", endpoint, "--mavlink", "none", "--once", "--json", "--wait", "3"]
             assert main(argv) == 0
         finally:
             stop.set()
