@@ -88,7 +88,8 @@ class MappingParams:
     Coverage (``strategy``, ``maps.coverage``): ``team_size`` splits the lanes (``None``: the highest
     agent id heard + 1), lanes ``lane_spacing_factor × 2 × sensor_range_m`` apart, a segment pending
     while more than ``lane_min_unknown_share`` of its rectangle is unknown; a run goes on along the
-    lane up to ``lane_run_m``; a segment behind the heading costs ``lane_backtrack_m`` more; helping
+    lane up to ``lane_run_m``; a segment behind the heading costs ``lane_backtrack_m`` more, one per lane
+    away from the agent's ``lane_change_m`` more (finish a lane before the next); helping
     in a teammate's block keeps ``steal_clearance_m`` from its claims; the frontier clean-up after
     the lanes needs ``cleanup_min_gain_cells`` of gain.
     """
@@ -115,6 +116,7 @@ class MappingParams:
     lane_min_unknown_share: float = 0.1
     lane_run_m: float = 300.0
     lane_backtrack_m: float = 200.0
+    lane_change_m: float = 150.0
     steal_clearance_m: float = 250.0
     cleanup_min_gain_cells: float = 3.0
 
@@ -289,11 +291,13 @@ def _coverage_decision(
         return None
     blocks = coverage.lane_blocks(layout.lanes, _team_size(own_id, teammates, params))
     block = blocks[min(own_id, len(blocks) - 1)]
+    min_move_cells = 0.5 * float(min(along.min(), across.min()))
     heading_rc = None
     if own is not None:
         own_r, own_c = (int(v) for v in spec.cell_of_xy(*own.goal_xy_m))
         heading_rc = (own_r - field.start_rc[0], own_c - field.start_rc[1])
-    min_move_cells = 0.5 * float(min(along.min(), across.min()))
+        if math.hypot(*heading_rc) < 2 * min_move_cells:
+            heading_rc = None  # at the run's end: no heading to keep
     own_lanes = np.zeros(layout.lanes, dtype=bool)
     own_lanes[block.start:block.stop] = True
     for helping in (False, True):
@@ -333,6 +337,8 @@ def _nearest_segment(states: np.ndarray, pending: np.ndarray, layout: coverage.L
     """
     start_r, start_c = field.start_rc
     clearance_m = params.steal_clearance_m
+    across_cell = start_c if layout.vertical else start_r
+    here_lane = int(np.searchsorted(layout.lane_edges, across_cell, side="right")) - 1
     ranked = []
     for lane, segment in np.argwhere(pending):
         goal = coverage.segment_goal(field.cost_m, layout, int(lane), int(segment))
@@ -344,8 +350,8 @@ def _nearest_segment(states: np.ndarray, pending: np.ndarray, layout: coverage.L
                 continue
         behind = heading_rc is not None and (
             (goal[0] - start_r) * heading_rc[0] + (goal[1] - start_c) * heading_rc[1] < 0)
-        ranked.append((float(field.cost_m[goal]) + params.lane_backtrack_m * behind, int(lane), int(segment),
-                       goal))
+        penalty_m = params.lane_backtrack_m * behind + params.lane_change_m * abs(int(lane) - here_lane)
+        ranked.append((float(field.cost_m[goal]) + penalty_m, int(lane), int(segment), goal))
     if not ranked:
         return None
     ranked.sort()

@@ -10,7 +10,7 @@ from maps.team_mapping import Strategy, explore_params
 from maps.world import World
 
 LAND, BUILDING = 160, 20  # grey levels (maps.world.GREY_RANGES)
-RANGE_M = 40.0
+RANGE_M = 60.0
 
 
 def hand_built_world() -> World:
