@@ -183,6 +183,8 @@ def generate_random_world(seed: int, kind: str = "rooms", size_px: int = 100) ->
         height_m = 58.0 + 62.0 * noise / peak_level  # 120 m exactly at the peak level
         grey = _grey_of_heights(np.minimum(height_m, 115.0))
         _raise_mountains(grey, np.where(noise >= peak_level, height_m - 120.0, 0.0))
+        _clear_disk(grey, base, radius_px=5)
+        _open_a_way_out(grey, base, width_px=round(2 * PASS_WIDTH_M / 5.0))
     else:
         raise ValueError(f"generate_random_world: kind must be 'rooms' or 'hills', got {kind!r}")
     _clear_disk(grey, base, radius_px=5)
@@ -359,6 +361,27 @@ def _ensure_rooms_connected(
         cell = grey[line, middle] if axis == "h" else grey[middle, line]
         if cell == GREY_BUILDING:
             _open_door(grey, wall, edges, door_px, rng)
+
+
+def _open_a_way_out(grey: np.ndarray, base: tuple[int, int], width_px: int) -> None:
+    """Clear a ``width_px``-wide valley from ``base`` to the largest region wide passes connect.
+
+    Random peaks can wall the base into a pocket, and a world with nothing to map tests nothing.
+    Connectivity is judged as ``_finish`` judges it (free space eroded by a pass-wide disk), and
+    when the base's region is not the largest, a straight valley joins them.
+    """
+    free = (grey < GREY_MOUNTAIN_MIN).astype(np.uint8)
+    eroded = cv2.erode(free, _disk(PASS_WIDTH_M / 5.0 / 2.0), borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(eroded, connectivity=8)
+    if count < 2:
+        return
+    largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    col, row = base
+    if labels[row, col] == largest:
+        return
+    rows, cols = np.nonzero(labels == largest)
+    nearest = int(np.argmin((cols - col) ** 2 + (rows - row) ** 2))
+    cv2.line(grey, (col, row), (int(cols[nearest]), int(rows[nearest])), GREY_LAND, thickness=width_px)
 
 
 def _clear_disk(grey: np.ndarray, centre: tuple[int, int], radius_px: int) -> None:

@@ -128,3 +128,11 @@ def test_preview_marks_the_base(valley):
     assert image.dtype == np.uint8 and image.shape == (500, 500, 3)
     col, row = valley.base_px
     assert tuple(image[row, col].tolist()) == (255, 0, 255)
+
+
+def test_random_hills_never_wall_the_base_into_a_pocket():
+    """Seed 857647463 once gave a base boxed in by peaks (2 % of the world free, nothing to map)."""
+    for seed in [857647463, *range(40)]:
+        world = worldgen.generate_random_world(seed, "hills", 80)
+        free_share = float((world.grey < worldgen.GREY_MOUNTAIN_MIN).mean())
+        assert free_share >= 0.4, (seed, free_share)
