@@ -60,7 +60,7 @@ from companion.team import TeamLink, TeamLinkConfig
 from companion.vehicle_link import VehicleLink
 from companion.zenoh_config import ZenohSettings
 from maps.geo import GeoFrame, world_xy_from_ned
-from maps.grid import GridSpec, OccupancyGrid
+from maps.grid import OccupancyGrid
 from maps.sensor_model import SensorModel, integrate_sweep
 
 log = logging.getLogger("skyscout.companion")
@@ -123,13 +123,6 @@ class CompanionConfig:
     rates: Rates = field(default_factory=Rates)
 
 
-def grid_spec(scenario: Scenario) -> GridSpec:
-    """The team's grid over the scenario's area: whole cells, the top-left corner at the area's."""
-    area, cell = scenario.area, scenario.cell_size_m
-    return GridSpec(rows=math.ceil(area.height_m / cell - 1e-9), cols=math.ceil(area.width_m / cell - 1e-9),
-                    resolution_m=cell, origin_xy_m=(area.x_min_m, area.y_min_m))
-
-
 @dataclass
 class Odometry:
     """Distance flown and the first take-off, from consecutive in-air positions (world frame)."""
@@ -152,7 +145,7 @@ class Companion:
     def __init__(self, config: CompanionConfig) -> None:
         self.config = config
         scenario = config.scenario
-        self.spec = grid_spec(scenario)
+        self.spec = scenario.grid_spec()
         self.geo: GeoFrame = scenario.area.origin
         self.link = VehicleLink(config.mavlink_url, config.connect_timeout_s)
         self.grid = OccupancyGrid(self.spec)

@@ -26,6 +26,7 @@ from typing import Any, NoReturn
 import yaml
 
 from maps.geo import GeoFrame
+from maps.grid import GridSpec
 
 SCHEMA_VERSION = 1
 
@@ -116,6 +117,16 @@ class Scenario:
     team: str = "team"
     world: str | None = None
     altitude_separation_m: float = 2.0
+
+    def grid_spec(self) -> GridSpec:
+        """The team's grid over the area: whole cells, the top-left corner at the area's.
+
+        Every member of a team (companions, ground station, launcher) must build the same grid,
+        or the merge rejects each other's tiles, so the rule lives here, once.
+        """
+        area, cell = self.area, self.cell_size_m
+        rows, cols = (math.ceil(size_m / cell - 1e-9) for size_m in (area.height_m, area.width_m))
+        return GridSpec(rows=rows, cols=cols, resolution_m=cell, origin_xy_m=(area.x_min_m, area.y_min_m))
 
     def cruise_altitude_m(self, agent_id: int) -> float:
         """Agent ``agent_id``'s cruise altitude above the origin: its own layer of the team's stack.

@@ -38,7 +38,6 @@ from groundstation.app.picture import TeamPicture
 from groundstation.app.station import Station
 from groundstation.app.team_feed import TeamFeed
 from groundstation.commands import build_registry
-from groundstation.launcher_watch import scenario_grid_spec
 from groundstation.mavlink_monitor import MavlinkMonitor, MavlinkUrlError
 from groundstation.recorder import Recorder
 from groundstation.replay import Recording, RecordingError, Replayer, load_recording
@@ -82,7 +81,7 @@ def scenario_spec(path: Path) -> GridSpec:
     a grid one cell off the companions' (``round`` did that for areas not a whole number of cells
     wide) makes the merge reject every tile.
     """
-    return scenario_grid_spec(load_scenario(path))
+    return load_scenario(path).grid_spec()
 
 
 def world_spec(text: str) -> GridSpec:

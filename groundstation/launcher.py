@@ -45,7 +45,7 @@ import yaml
 from companion import zenoh_config
 from companion.scenario import Scenario, ScenarioError, load_scenario
 from groundstation.launcher_outputs import GridMismatch, score_team_map, window_of, write_run_files
-from groundstation.launcher_watch import SitlWatch, TeamWatch, scenario_grid_spec
+from groundstation.launcher_watch import SitlWatch, TeamWatch
 from groundstation.processes import ChildDied, ProcessGroup
 from groundstation.summary import Summary
 from maps.world import World, WorldError, bundled_world, load_world
@@ -186,7 +186,7 @@ def prepare_mission(config: RunConfig) -> Mission:
     if ids != list(range(len(ids))):
         raise ScenarioError(f"{scenario_path}: agents = {ids}: the SITL's vehicles are 0..N-1 (system id = "
                             f"agent id + 1), so the agent ids must be too")
-    window_of(scenario_grid_spec(scenario), world)
+    window_of(scenario.grid_spec(), world)
     if scenario.flight_altitude_m != world.flight_altitude_m:
         raise ScenarioError(f"{scenario_path}: flight_altitude_m {scenario.flight_altitude_m:g} differs from "
                             f"world {world.name!r}'s {world.flight_altitude_m:g} (ground truth's altitude)")

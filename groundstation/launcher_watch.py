@@ -38,7 +38,6 @@ from companion.protocol import AgentState
 from companion.scenario import Scenario
 from companion.team import TeamLink, TeamLinkConfig
 from companion.zenoh_config import ZenohSettings
-from maps.grid import GridSpec
 
 MAVLINK2_MAGIC = 0xFD
 MSG_ID_SYSTEM_TIME = 2
@@ -48,17 +47,6 @@ DONE_STATUS = "done"
 RECEIVE_TIMEOUT_S = 0.2
 TRACK_MIN_STEP_M = 1.0  # closer points add nothing to a picture at cell scale
 MAX_SAMPLES_PER_POLL = 20_000  # bounds one poll, so progress and child checks keep their pace
-
-
-def scenario_grid_spec(scenario: Scenario) -> GridSpec:
-    """The team's grid over the scenario's area: whole cells, top-left at the area's (as the companions').
-
-    The same rule as ``companion.runtime.grid_spec``, which this module does not import: it would
-    pull MAVSDK into the launcher. A tile on any other grid would be rejected by the merge.
-    """
-    area, cell = scenario.area, scenario.cell_size_m
-    return GridSpec(rows=math.ceil(area.height_m / cell - 1e-9), cols=math.ceil(area.width_m / cell - 1e-9),
-                    resolution_m=cell, origin_xy_m=(area.x_min_m, area.y_min_m))
 
 
 @dataclass(frozen=True)
@@ -243,7 +231,7 @@ class TeamWatch:
 
     def __init__(self, scenario: Scenario, zenoh: ZenohSettings):
         self.scenario = scenario
-        self.link = TeamLink(TeamLinkConfig(scenario.team, None, scenario_grid_spec(scenario), zenoh))
+        self.link = TeamLink(TeamLinkConfig(scenario.team, None, scenario.grid_spec(), zenoh))
         self.agents = {spec.id: AgentRecord(spec.id) for spec in scenario.agents}
 
     def open(self) -> TeamWatch:

@@ -24,7 +24,6 @@ import yaml
 import zenoh
 
 from companion import zenoh_config
-from companion.runtime import grid_spec
 from companion.scenario import load_scenario
 from companion.team import TeamLink, TeamLinkConfig
 from groundstation.processes import ProcessGroup
@@ -74,7 +73,7 @@ def fly_short_mission(tmp_path: Path, speedup: float, port_block, wait_for_exit:
     companion_port, gcs_port = port_block(1), port_block(1)
     scenario_path = short_scenario(tmp_path / "short.yaml", f"short{int(speedup)}")
     scenario = load_scenario(scenario_path)
-    spec = grid_spec(scenario)
+    spec = scenario.grid_spec()
     py = sys.executable
     statuses: list[str] = []
     with ProcessGroup(tmp_path / "logs") as group:
@@ -223,7 +222,7 @@ def test_a_ground_station_hold_is_kept_until_resume_and_every_request_is_answere
             py, "-m", "companion.cli", "--id", "0", "--mavlink", f"udpin://127.0.0.1:{companion_port}",
             "--zenoh", endpoint, "--scenario", str(scenario_path)], expected_exit=True)
         settings = zenoh_config.client(endpoint)
-        observer = TeamLink(TeamLinkConfig(scenario.team, None, grid_spec(scenario), settings))
+        observer = TeamLink(TeamLinkConfig(scenario.team, None, scenario.grid_spec(), settings))
         replies: list[p.FipaMessage] = []
         with observer, zenoh.open(zenoh_config.client(endpoint).to_config()) as session:
             answers = session.declare_subscriber(

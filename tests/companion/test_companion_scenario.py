@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import pytest
 
-from companion.runtime import grid_spec
 from companion.scenario import ScenarioError, parse_scenario
 from maps.geo import GeoFrame
 
@@ -25,7 +24,7 @@ def test_bounds_in_degrees_span_the_same_rectangle_as_in_metres():
     for got, want in zip((by_deg.area.x_min_m, by_deg.area.y_min_m, by_deg.area.x_max_m, by_deg.area.y_max_m),
                          (50.0, 100.0, 650.0, 700.0), strict=True):
         assert got == pytest.approx(want, abs=1e-6)
-    deg_spec, m_spec = grid_spec(by_deg), grid_spec(by_m)
+    deg_spec, m_spec = by_deg.grid_spec(), by_m.grid_spec()
     assert (deg_spec.rows, deg_spec.cols) == (m_spec.rows, m_spec.cols) == (120, 120)
     assert deg_spec.origin_xy_m == pytest.approx(m_spec.origin_xy_m)
 

@@ -21,7 +21,7 @@ from companion.scenario import ScenarioError
 from companion.team import TeamLink, TeamLinkConfig
 from groundstation.launcher import ExitCode, RunConfig, main, prepare_mission
 from groundstation.launcher_outputs import GridMismatch, score_team_map, states_on_world, write_run_files
-from groundstation.launcher_watch import Crash, SitlWatch, TeamWatch, scenario_grid_spec
+from groundstation.launcher_watch import Crash, SitlWatch, TeamWatch
 from groundstation.processes import ProcessGroup
 from groundstation.summary import Summary, read_summary
 from maps.export import load_ros_map
@@ -47,7 +47,7 @@ def test_a_world_alone_gives_a_scenario_of_the_whole_world(tmp_path):
     mission = prepare_mission(RunConfig(world=bundled_world("small"), agents=3, out=tmp_path))
     world, scenario = mission.world, mission.scenario
     assert mission.scenario_path == tmp_path / "scenario.yaml" and mission.scenario_path.is_file()
-    assert scenario_grid_spec(scenario) == world.grid_spec
+    assert scenario.grid_spec() == world.grid_spec
     assert scenario.area.origin == world.origin
     assert scenario.flight_altitude_m == world.flight_altitude_m and scenario.cell_size_m == world.cell_size_m
     assert [a.id for a in scenario.agents] == [0, 1, 2]
@@ -63,7 +63,7 @@ def test_a_bundled_scenario_with_overrides(tmp_path):
 def test_both_bundled_scenarios_fit_their_worlds(tmp_path):
     for name in ("small", "valley"):
         mission = prepare_mission(RunConfig(scenario=f"companion/scenarios/{name}.yaml", out=tmp_path / name))
-        assert scenario_grid_spec(mission.scenario) == mission.world.grid_spec
+        assert mission.scenario.grid_spec() == mission.world.grid_spec
 
 
 def test_a_bad_scenario_fails_fast_naming_the_key_and_starts_nothing(tmp_path, capsys):
@@ -130,7 +130,7 @@ def test_team_watch_and_run_files_from_a_synthetic_team(tmp_path, tcp_port):
     world = load_world(bundled_world("small"))
     mission = prepare_mission(RunConfig(world=bundled_world("small"), agents=2, out=tmp_path))
     endpoint = f"tcp/127.0.0.1:{tcp_port}"
-    spec = scenario_grid_spec(mission.scenario)
+    spec = mission.scenario.grid_spec()
     halves = {0: slice(0, world.cols // 2), 1: slice(world.cols // 2, world.cols)}
     with ProcessGroup(tmp_path / "logs") as group:
         router = group.start("router", [PYTHON, "-m", "groundstation", "router", "--listen", endpoint])
