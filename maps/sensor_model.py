@@ -10,8 +10,11 @@ than a cell apart (beyond ~57 m at 5 m cells, ~29 m at 2.5 m cells).
 For a sector reading ``r`` (metres) and a cell whose centre is ``d`` from the sensor:
 
 - ``r`` finite and below the max range: ``d < r - res/2`` is free (``l_free``), the band
-  ``r - res/2 <= d < r + res/2`` is occupied (``l_occ``), and so is the cell holding the hit point on
-  the sector's central ray (at short range the band may contain no cell centre of that wedge);
+  ``r <= d < r + res`` is occupied (``l_occ``), and so is the cell a quarter cell behind the hit
+  point on the sector's central ray (at short range the band may contain no cell centre of that
+  wedge). ``r`` is where the beam meets a surface, so the obstacle is the cell just beyond it:
+  a band centred on ``r`` marked the free cell in front of a wall as often as the wall (5 % of
+  a rooms world's classified cells were free cells beside walls read as occupied).
 - ``r`` infinite or at/beyond the max range: cells with ``d <= max range`` are free, none
   occupied (max-range readings clear but do not mark);
 - ``r`` NaN (no reading): nothing.
@@ -101,8 +104,8 @@ def integrate_sweep(grid: OccupancyGrid, model: SensorModel, sensor_xy_m: tuple[
     seen = ~np.isnan(ranges_m)
     hit = seen & (ranges_m < model.max_range_m)
     free_limit = np.where(hit, ranges_m - half, np.where(seen, model.max_range_m + 1e-9, -np.inf))
-    band_lo = np.where(hit, ranges_m - half, np.inf)
-    band_hi = np.where(hit, ranges_m + half, -np.inf)
+    band_lo = np.where(hit, ranges_m, np.inf)
+    band_hi = np.where(hit, ranges_m + res, -np.inf)
 
     local_rows = slice(bounds.row0 - (row_s - reach), bounds.row1 - (row_s - reach))
     local_cols = slice(bounds.col0 - (col_s - reach), bounds.col1 - (col_s - reach))
@@ -125,12 +128,13 @@ def integrate_sweep(grid: OccupancyGrid, model: SensorModel, sensor_xy_m: tuple[
 
 def _mark_central_hits(occupied: np.ndarray, ranges_m: np.ndarray, hit: np.ndarray, angle_offset_deg: float,
                        x_m: float, y_m: float, res: float, row0: int, col0: int) -> None:
-    """Mark the cell under each hit sector's central-ray end point (grid-relative metres in, window out)."""
+    """Mark the cell a quarter cell behind each hit sector's central-ray end point (grid-relative
+    metres in, window out): behind, so that a hit exactly on a cell boundary marks the obstacle."""
     k = np.flatnonzero(hit)
     if k.size == 0:
         return
     bearing = np.radians(angle_offset_deg + k * (360.0 / ranges_m.size))
-    r = ranges_m[k]
+    r = ranges_m[k] + 0.25 * res
     rows = np.floor((y_m - r * np.cos(bearing)) / res).astype(np.intp) - row0
     cols = np.floor((x_m + r * np.sin(bearing)) / res).astype(np.intp) - col0
     inside = (rows >= 0) & (rows < occupied.shape[0]) & (cols >= 0) & (cols < occupied.shape[1])
