@@ -218,6 +218,10 @@ class Executor:
         return True
 
     async def _return(self, command: ReturnToBase, situation: Situation) -> bool:
+        return await self.return_home(situation)
+
+    async def return_home(self, situation: Situation) -> bool:
+        """Fly a route home planned on the merged map; the autopilot's RTL if there is none."""
         try:
             route = self.planner.route_to(situation.log_odds, situation.own_xy_m, self.flight.base_xy_m)
         except (NoPathError, OutsideGridError) as error:

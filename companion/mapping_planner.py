@@ -197,8 +197,7 @@ class MappingPlanner:
             return None
         if self._taken(plan, claims, now_ms):
             return ReplanReason.TAKEN
-        route = [self.clamp(own_xy_m), *self._remaining(plan, own_xy_m)]
-        if not self._route_clear(log_odds, route):
+        if not self.route_ahead_clear(log_odds, own_xy_m, plan.waypoints_xy_m):
             return ReplanReason.BLOCKED
         age_ms = now_ms - plan.made_ms
         goal_rc = cell_of_xy(plan.goal_xy_m, self.spec)
@@ -207,6 +206,13 @@ class MappingPlanner:
         if age_ms >= self.replan_period_ms:
             return ReplanReason.STALE
         return None
+
+    def route_ahead_clear(self, log_odds: np.ndarray, own_xy_m: tuple[float, float],
+                          waypoints_xy_m: tuple[tuple[float, float], ...]) -> bool:
+        """The part of a route still ahead of the vehicle (from its nearest waypoint on) is clear."""
+        points = list(waypoints_xy_m)
+        nearest = min(range(len(points)), key=lambda i: math.dist(points[i], own_xy_m))
+        return self._route_clear(log_odds, [self.clamp(own_xy_m), *points[nearest:]])
 
     def _route_clear(self, log_odds: np.ndarray, route: list[tuple[float, float]]) -> bool:
         """The route crosses no forbidden cell, judged on a window around it only.
@@ -287,13 +293,6 @@ class MappingPlanner:
         own = plan.allocation
         return any(claim.agent_id != self.own_id and claim.active(now_ms) and own.overlaps(claim)
                    and not own.beats(claim) for claim in claims)
-
-    @staticmethod
-    def _remaining(plan: Plan, own_xy_m: tuple[float, float]) -> list[tuple[float, float]]:
-        """The waypoints still ahead: from the one nearest to the vehicle on."""
-        points = list(plan.waypoints_xy_m)
-        nearest = min(range(len(points)), key=lambda i: math.dist(points[i], own_xy_m))
-        return points[nearest:]
 
 
 def _is_frontier_cell(log_odds: np.ndarray, cell_rc: tuple[int, int]) -> bool:

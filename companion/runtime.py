@@ -327,6 +327,9 @@ class Companion:
             self.status = self._status()
             return
         self._planner_checks(situation)
+        if self._home_route_blocked(situation):
+            self._note(now_ms, "re-plan home (blocked)")
+            await self.executor.return_home(situation)
         for _ in range(self.config.rates.max_ticks_per_cycle):
             agent.update_facts(self._facts(situation))
             commands = agent.tick()
@@ -366,6 +369,13 @@ class Companion:
         if planner.own_done and not self.team_done and self._teammates_done():
             self.team_done = True
             self._note(situation.now_ms, "team done: every alive teammate reports done")
+
+    def _home_route_blocked(self, situation: Situation) -> bool:
+        """Flying home on a route the map now says is blocked (terrain seen late, out of the unknown)."""
+        active, path = self.agent.active, self.executor.state.path_xy_m
+        if not active or active[0] != "ReturnToBase" or not path:
+            return False
+        return not self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, path)
 
     def _teammates_done(self) -> bool:
         states = self.team.states

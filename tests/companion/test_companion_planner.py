@@ -131,3 +131,17 @@ def test_a_vehicle_just_outside_the_area_plans_from_the_nearest_cell_inside():
     assert p.clamp(outside) == (0.5, 30.5) and p.clamp(START_XY) == START_XY
     assert p.select(log_odds, outside, [], now_ms=0).status is Status.GO
     assert p.route_to(log_odds, (20.5, 61.0), (45.5, 30.5))[-1] == (45.5, 30.5)
+
+
+def test_a_route_home_is_judged_on_what_lies_ahead_of_the_vehicle():
+    """ReturnToBase re-plans when terrain seen late blocks the rest of its route (it used to fly on)."""
+    p = planner()
+    route = ((10.5, 30.5), (40.5, 30.5), (40.5, 10.5))
+    free = np.full((60, 60), FREE_L, dtype=np.float32)
+    assert p.route_ahead_clear(free, (10.5, 30.5), route)
+    wall_ahead = free.copy()
+    wall_ahead[5:25, 40] = OCC_L  # across the last leg
+    assert not p.route_ahead_clear(wall_ahead, (12.0, 30.5), route)
+    wall_behind = free.copy()
+    wall_behind[25:36, 15] = OCC_L  # across the first leg, already flown
+    assert p.route_ahead_clear(wall_behind, (40.5, 28.0), route)
