@@ -30,6 +30,10 @@ from maps.grid import GridSpec
 _DR = np.array([-1, 1, 0, 0, -1, -1, 1, 1], dtype=np.int64)
 _DC = np.array([0, 0, -1, 1, -1, 1, -1, 1], dtype=np.int64)
 _NO_GOAL = -1
+# The heuristic is scaled by 1 + 1e-7: among the many cells of equal f on open ground, the one
+# nearer the goal is taken first, so A* runs down one optimal path instead of widening over all of
+# them; a path found so is at most 1e-7 (relative) dearer than the optimum.
+_TIE_BREAK = 1.0 + 1e-7
 
 
 class NoPathError(Exception):
@@ -139,8 +143,8 @@ def _search(cost, start, goal, resolution_m, heuristic_factor, dist, parent):
     n = rows * cols
     closed = np.zeros(n, dtype=np.bool_)
     keys = np.empty(n, dtype=np.float64)
-    items = np.empty(n, dtype=np.int64)
-    pos = np.full(n, -1, dtype=np.int64)
+    items = np.empty(n, dtype=np.int32)  # int32 halves the heap's cache footprint (grids < 2^31 cells)
+    pos = np.full(n, -1, dtype=np.int32)
     diagonal_m = resolution_m * math.sqrt(2.0)
     goal_r = goal // cols
     goal_c = goal % cols
@@ -240,7 +244,7 @@ def astar(
     if not np.isfinite(cost[goal_rc]):
         raise NoPathError(start_rc, goal_rc, "goal cell is forbidden")
     start_factor = cost[start_rc] if np.isfinite(cost[start_rc]) else 1.0  # a forbidden start counts as 1
-    heuristic_factor = float(spec.resolution_m * min(min_factor, start_factor))
+    heuristic_factor = float(spec.resolution_m * min(min_factor, start_factor)) * _TIE_BREAK
     n = cost.size
     dist = np.full(n, np.inf)
     parent = np.full(n, -1, dtype=np.int64)
