@@ -38,6 +38,7 @@ import numpy as np
 from companion.scenario import Allocation as AllocationOption
 from companion.scenario import Scenario
 from companion.scenario import Selection as SelectionOption
+from companion.scenario import Strategy as StrategyOption
 from maps.allocation import Allocation, AllocationMode
 from maps.costs import InflationParams, ThesisCostParams, release_start
 from maps.grid import CellState, GridSpec, classify
@@ -50,7 +51,16 @@ from maps.paths import (
     simplify_path,
 )
 from maps.search import NoPathError, cost_to_all
-from maps.team_mapping import Decision, MappingParams, Selection, Status, cost_map, decide
+from maps.team_mapping import (
+    Decision,
+    MappingParams,
+    Selection,
+    Status,
+    Strategy,
+    cost_map,
+    decide,
+    explore_params,
+)
 
 
 class ReplanReason(Enum):
@@ -93,7 +103,12 @@ def mapping_params(scenario: Scenario) -> MappingParams:
     }[options.selection]
     thesis = options.allocation is AllocationOption.THESIS
     allocation = AllocationMode.THESIS if thesis else AllocationMode.OURS
-    return MappingParams(
+    strategy = Strategy.COVERAGE if options.strategy is StrategyOption.COVERAGE else Strategy.FRONTIER
+    # the strategy's tuned settings (lane spacing, clean-up gain: what `bench maps --explore`
+    # measured), then the scenario's own options over them; the lanes are split by team size
+    tuned = explore_params(strategy, scenario.sensor_range_m, team_size=len(scenario.agents))
+    return replace(
+        tuned,
         selection=selection,
         allocation=allocation,
         inflation=InflationParams(safety_radius_m=options.safety_radius_m),

@@ -51,6 +51,13 @@ class Selection(StrEnum):
     UTILITY = "utility"
 
 
+class Strategy(StrEnum):
+    """What an agent goes for: frontiers only, or coverage lanes then frontiers (docs/planning.md)."""
+
+    FRONTIER = "frontier"
+    COVERAGE = "coverage"
+
+
 class Allocation(StrEnum):
     """Frontier allocation: the thesis' sensor-based vicinity removal, or ours (gain discount)."""
 
@@ -89,6 +96,7 @@ class AgentSpec:
 class PlannerOptions:
     """How an agent picks and reaches frontiers (see docs/planning.md)."""
 
+    strategy: Strategy = Strategy.FRONTIER
     selection: Selection = Selection.UTILITY
     allocation: Allocation = Allocation.OURS
     safety_radius_m: float = 10.0
@@ -281,6 +289,7 @@ def _planner(check: _Checker, value: Any) -> PlannerOptions:
     keys = set(PlannerOptions.__dataclass_fields__)
     entry = check.mapping(value, "planner", keys)
     return PlannerOptions(
+        strategy=check.choice(entry.get("strategy", defaults.strategy), "planner.strategy", Strategy),
         selection=check.choice(entry.get("selection", defaults.selection), "planner.selection", Selection),
         allocation=check.choice(
             entry.get("allocation", defaults.allocation), "planner.allocation", Allocation

@@ -145,3 +145,18 @@ def test_a_route_home_is_judged_on_what_lies_ahead_of_the_vehicle():
     wall_behind = free.copy()
     wall_behind[25:36, 15] = OCC_L  # across the first leg, already flown
     assert p.route_ahead_clear(wall_behind, (40.5, 28.0), route)
+
+
+def test_the_scenario_picks_the_strategy_and_coverage_lanes_are_split_by_team_size():
+    from companion.mapping_planner import mapping_params
+    from companion.scenario import parse_scenario
+    from maps.team_mapping import Strategy
+
+    base = {"area": {"origin": {"lat": 28.6, "lon": -81.2}, "bounds_m": {"x_min": 0, "y_min": 0, "x_max": 600,
+                                                                           "y_max": 600}},
+            "cell_size_m": 5, "flight_altitude_m": 120, "agents": 3}
+    frontier = mapping_params(parse_scenario(base))
+    assert frontier.strategy is Strategy.FRONTIER and frontier.min_gain_cells == 3.0
+    coverage = mapping_params(parse_scenario({**base, "planner": {"strategy": "coverage"}}))
+    assert coverage.strategy is Strategy.COVERAGE and coverage.team_size == 3
+    assert coverage.lane_spacing_factor == 0.95 and coverage.cleanup_min_gain_cells == 30.0
