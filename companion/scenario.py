@@ -96,7 +96,7 @@ class AgentSpec:
 class PlannerOptions:
     """How an agent picks and reaches frontiers (see docs/planning.md)."""
 
-    strategy: Strategy = Strategy.FRONTIER
+    strategy: Strategy = Strategy.FRONTIER  # coverage: 253 s vs 299 s on small (3 agents), not yet validated
     selection: Selection = Selection.UTILITY
     allocation: Allocation = Allocation.OURS
     safety_radius_m: float = 10.0
