@@ -96,7 +96,9 @@ class AgentSpec:
 class PlannerOptions:
     """How an agent picks and reaches frontiers (see docs/planning.md)."""
 
-    strategy: Strategy = Strategy.FRONTIER  # coverage: 253 s vs 299 s on small (3 agents), not yet validated
+    # coverage mapped small faster (3 agents: 253 s vs 299 s) but a random hills world less well
+    # (accuracy 0.972 < 0.98), so frontier stays the default until the lanes are tuned
+    strategy: Strategy = Strategy.FRONTIER
     selection: Selection = Selection.UTILITY
     allocation: Allocation = Allocation.OURS
     safety_radius_m: float = 10.0
