@@ -83,7 +83,9 @@ def test_unreadable_and_malformed_files_are_reported(tmp_path):
 
 def test_agents_fly_stacked_layers_in_the_order_of_the_agent_list():
     scenario = parse_scenario({**GOOD, "agents": [{"id": 4}, {"id": 1}, {"id": 7}]})
-    assert [scenario.cruise_altitude_m(i) for i in (4, 1, 7)] == [120.0, 122.0, 124.0]
+    assert [scenario.cruise_altitude_m(i) for i in (4, 1, 7)] == [120.0, 118.5, 117.0]
+    six = parse_scenario({**GOOD, "agents": 6})
+    assert [six.cruise_altitude_m(i) for i in range(6)] == [120.0, 118.5, 117.0, 115.5, 120.0, 118.5]
     flat = parse_scenario({**GOOD, "altitude_separation_m": 0})
     assert flat.cruise_altitude_m(1) == flat.cruise_altitude_m(0) == 120.0
     with pytest.raises(ScenarioError, match="altitude_separation_m = -1"):
