@@ -35,11 +35,8 @@ from enum import Enum
 
 import numpy as np
 
-from companion.scenario import Allocation as AllocationOption
 from companion.scenario import Scenario
-from companion.scenario import Selection as SelectionOption
-from companion.scenario import Strategy as StrategyOption
-from maps.allocation import Allocation, AllocationMode
+from maps.allocation import Allocation
 from maps.costs import InflationParams, ThesisCostParams, release_start
 from maps.grid import CellState, GridSpec, classify
 from maps.paths import (
@@ -54,9 +51,7 @@ from maps.search import NoPathError, cost_to_all
 from maps.team_mapping import (
     Decision,
     MappingParams,
-    Selection,
     Status,
-    Strategy,
     cost_map,
     decide,
     explore_params,
@@ -96,21 +91,13 @@ class Plan:
 def mapping_params(scenario: Scenario) -> MappingParams:
     """The decision's parameters from the scenario's planner options."""
     options = scenario.planner
-    selection = {
-        SelectionOption.GREEDY: Selection.GREEDY,
-        SelectionOption.LOWEST_COST: Selection.LOWEST_COST,
-        SelectionOption.UTILITY: Selection.UTILITY,
-    }[options.selection]
-    thesis = options.allocation is AllocationOption.THESIS
-    allocation = AllocationMode.THESIS if thesis else AllocationMode.OURS
-    strategy = Strategy.COVERAGE if options.strategy is StrategyOption.COVERAGE else Strategy.FRONTIER
     # the strategy's tuned settings (lane spacing, clean-up gain: what `bench maps --explore`
     # measured), then the scenario's own options over them; the lanes are split by team size
-    tuned = explore_params(strategy, scenario.sensor_range_m, team_size=len(scenario.agents))
+    tuned = explore_params(options.strategy, scenario.sensor_range_m, team_size=len(scenario.agents))
     return replace(
         tuned,
-        selection=selection,
-        allocation=allocation,
+        selection=options.selection,
+        allocation=options.allocation,
         inflation=InflationParams(safety_radius_m=options.safety_radius_m),
         thesis_costs=ThesisCostParams(sensitivity=options.sensitivity, convolve=options.convolve),
         sensor_range_m=scenario.sensor_range_m,

@@ -19,14 +19,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from enum import StrEnum
+from enum import Enum, StrEnum
 from pathlib import Path
 from typing import Any, NoReturn
 
 import yaml
 
+from maps.allocation import AllocationMode as Allocation
 from maps.geo import GeoFrame
 from maps.grid import GridSpec
+from maps.team_mapping import Selection, Strategy
 
 SCHEMA_VERSION = 1
 ALTITUDE_LAYERS = 4  # agents cruise in at most this many layers below the flight altitude
@@ -42,28 +44,6 @@ class AgentType(StrEnum):
     NORMAL = "normal"
     SCOUT = "scout"
     BOMBER = "bomber"
-
-
-class Selection(StrEnum):
-    """Frontier selection: thesis 4.2.1.1 greedy, 4.2.1.2 lowest cost, or gain − λ·cost."""
-
-    GREEDY = "greedy"
-    LOWEST_COST = "lowest_cost"
-    UTILITY = "utility"
-
-
-class Strategy(StrEnum):
-    """What an agent goes for: frontiers only, or coverage lanes then frontiers (docs/planning.md)."""
-
-    FRONTIER = "frontier"
-    COVERAGE = "coverage"
-
-
-class Allocation(StrEnum):
-    """Frontier allocation: the thesis' sensor-based vicinity removal, or ours (gain discount)."""
-
-    THESIS = "thesis"
-    OURS = "ours"
 
 
 @dataclass(frozen=True)
@@ -375,7 +355,7 @@ class _Checker:
             self.fail(key, value, "must be usable as one Zenoh key segment (no / * $ ? # or spaces)")
         return text
 
-    def choice(self, value: Any, key: str, enum: type[StrEnum]):
+    def choice(self, value: Any, key: str, enum: type[Enum]):
         try:
             return enum(value)
         except ValueError:
