@@ -5,8 +5,9 @@ A companion flies its vehicle only while nobody else does. Two things take the v
 - a FIPA ``request`` on ``msg/<id>`` or ``msg/all`` with content ``{"action": A}``, A one of
   ``pause``/``hold`` (hold position), ``rtl``, ``land`` and ``resume`` — what ``skyscout gcs``
   sends beside its MAVLink safety override;
-- the autopilot entering RTL, or LAND outside the mission's Land context, which the companion
-  never commands there: a ground station's override over MAVLink, a pilot, or a failsafe.
+- the autopilot entering RTL outside ReturnToBase/LowBattery (where the mission falls back to it
+  when no route home is known), or LAND outside Land: a ground station's override over MAVLink, a
+  pilot, or a failsafe.
 
 Either way the CxBR agent is suspended (its contexts stay as they were), nothing more is sent to
 the vehicle, and the state says ``operator``; the map keeps learning from the sweeps. ``resume``
@@ -33,8 +34,9 @@ log = logging.getLogger(__name__)
 
 HOLD_ACTIONS = ("pause", "hold")
 VEHICLE_ACTIONS = (*HOLD_ACTIONS, "rtl", "land")
-NOT_COMMANDED_MODES = ("RETURN_TO_LAUNCH",)  # the mission flies home on its own route
-LAND_CONTEXT = "Land"
+# The autopilot modes the mission commands, and in which contexts: it flies home on its own route
+# and falls back to the autopilot's RTL only when the map shows none, and it lands in Land.
+COMMANDED_IN = {"RETURN_TO_LAUNCH": ("ReturnToBase", "LowBattery"), "LAND": ("Land",)}
 
 
 @dataclass(frozen=True)
@@ -68,9 +70,8 @@ class OperatorControl:
         for message in self.team.take_messages():
             await self._answer(message, now_ms)
         mode = self.link.status.flight_mode
-        active = self.agent.active
-        if not self.in_control and self.link.status.in_air and (
-                mode in NOT_COMMANDED_MODES or (mode == "LAND" and LAND_CONTEXT not in active)):
+        if (not self.in_control and self.link.status.in_air and mode in COMMANDED_IN
+                and not set(COMMANDED_IN[mode]) & set(self.agent.active)):
             self._yield(f"the autopilot is in {mode}, which the mission did not command")
 
     async def _answer(self, message: FipaMessage, now_ms: int) -> None:
