@@ -59,13 +59,13 @@ class Summary:
     def as_dict(self) -> dict[str, Any]:
         """The contract's keys in its order, floats rounded to what the measurement resolves."""
         values = asdict(self)
-        values["efficiency"] = self.efficiency
-        rounded = {
-            "mapping_time_s": 1, "coverage": 4, "accuracy": 4, "bound_s": 1, "efficiency": 3, "wall_s": 1,
-            "realtime_factor": 2,
-        }
+        rounded = {"mapping_time_s": 1, "coverage": 4, "accuracy": 4, "bound_s": 1, "wall_s": 1,
+                   "realtime_factor": 2}
         for key, digits in rounded.items():
             values[key] = round(float(values[key]), digits)
+        # from the rounded times, so that a summary read back from its file says the same
+        mapping_s = values["mapping_time_s"]
+        values["efficiency"] = round(values["bound_s"] / mapping_s, 3) if mapping_s > 0 else 0.0
         values["distance_m"] = [round(float(d), 1) for d in self.distance_m]
         return {key: values[key] for key in SUMMARY_KEYS}
 

@@ -57,3 +57,11 @@ def test_a_missing_key_is_named():
     del data["team_bytes"]
     with pytest.raises(SummaryError, match="team_bytes"):
         summary_from_dict(data)
+
+
+def test_a_summary_read_back_from_its_json_says_the_same_even_where_rounding_bites():
+    """bound 97.16 s over 278.9 s is 0.3484 (0.348), but the file's 97.2 / 278.9 is 0.3485 (0.349)."""
+    summary = Summary(world="small", agents=3, complete=True, mapping_time_s=278.9, coverage=0.99912,
+                      accuracy=0.99691, collisions=0, distance_m=(1.0, 2.0, 3.0), team_bytes=10,
+                      bound_s=97.16, wall_s=20.04, realtime_factor=15.0)
+    assert summary_from_dict(json.loads(summary.to_json())).as_dict() == summary.as_dict()
