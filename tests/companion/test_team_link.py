@@ -173,7 +173,7 @@ def test_tiles_merge_identically_everywhere_and_a_late_joiner_converges(team):
 def test_leases_expire_on_the_owners_sim_clock(team):
     agents, _ = team
     first = agents[0]
-    wait_for([first], lambda r: len(r["allocations"]) == 2)
+    wait_for(agents, lambda r: len(r["allocations"]) == 2)  # every intent delivered everywhere first
     assert first.report(now_ms=1_000 + LEASE_MS - 1)["allocations"] == [2, 3]
     assert first.report(now_ms=1_000 + LEASE_MS)["allocations"] == []
     assert agents[1].report()["allocations"] == [1, 3]  # the others' clocks have not moved
