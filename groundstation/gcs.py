@@ -39,6 +39,7 @@ from groundstation.app.station import Station
 from groundstation.app.team_feed import TeamFeed
 from groundstation.commands import build_registry
 from groundstation.mavlink_monitor import MavlinkMonitor, MavlinkUrlError
+from groundstation.ports import free_port
 from groundstation.recorder import Recorder
 from groundstation.replay import Recording, RecordingError, Replayer, load_recording
 from maps.grid import GridSpec
@@ -90,12 +91,6 @@ def world_spec(text: str) -> GridSpec:
     return load_world(path if path.is_dir() else bundled_world(text)).grid_spec
 
 
-def _free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 @contextlib.contextmanager
 def open_station(config: GcsConfig) -> Iterator[tuple[Station, Replayer | None]]:
     """The running station (and the replayer of a replay); everything is closed on exit."""
@@ -105,7 +100,7 @@ def open_station(config: GcsConfig) -> Iterator[tuple[Station, Replayer | None]]
         if config.replay_dir is not None:
             recording = load_recording(config.replay_dir)
             team, spec = recording.team, recording.spec
-            endpoint = f"tcp/127.0.0.1:{_free_tcp_port()}"
+            endpoint = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
             router = zenoh.open(zenoh_config.router((endpoint,)).to_config())
             stack.callback(router.close)
             zenoh_settings = zenoh_config.client(endpoint)

@@ -46,6 +46,7 @@ from companion import zenoh_config
 from companion.scenario import Scenario, ScenarioError, load_scenario
 from groundstation.launcher_outputs import GridMismatch, score_team_map, window_of, write_run_files
 from groundstation.launcher_watch import SitlWatch, TeamWatch
+from groundstation.ports import NoFreePorts, free_port, free_port_block
 from groundstation.processes import ChildDied, ProcessGroup
 from groundstation.summary import Summary
 from maps.world import World, WorldError, bundled_world, load_world
@@ -196,35 +197,6 @@ def prepare_mission(config: RunConfig) -> Mission:
 # ------------------------------------------------------------------------------------------ ports
 
 
-def free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def free_udp_port_block(count: int, attempts: int = 200) -> int:
-    """The first of ``count`` consecutive UDP ports on 127.0.0.1 that nobody holds now."""
-    for _ in range(attempts):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-            probe.bind(("127.0.0.1", 0))
-            base = probe.getsockname()[1]
-        if base + count >= 65535:
-            continue
-        socks: list[socket.socket] = []
-        try:
-            for offset in range(count):
-                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(sock)
-                sock.bind(("127.0.0.1", base + offset))
-            return base
-        except OSError:
-            continue
-        finally:
-            for sock in socks:
-                sock.close()
-    raise LaunchError(f"no block of {count} free UDP ports on 127.0.0.1")
-
-
 # ------------------------------------------------------------------------------------------- the run
 
 
@@ -321,13 +293,13 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
          wall_start_s: float):
     scenario, world = mission.scenario, mission.world
     agents = len(scenario.agents)
-    zenoh_port = config.zenoh_port or free_tcp_port()
+    zenoh_port = config.zenoh_port or free_port(socket.SOCK_STREAM)
     endpoint = f"tcp/127.0.0.1:{zenoh_port}"
     group.start("router", _module_argv(config, "router", "--listen", endpoint))
     _write_pids(mission.out, group)
     _wait_for_text(group, "router", ROUTER_READY_TEXT, ROUTER_START_TIMEOUT_S)
 
-    port_base = free_udp_port_block(agents)
+    port_base = free_port_block(agents)
     group.start("sitl", _module_argv(
         config, "sitl", "--world", mission.world_dir, "--vehicles", agents, "--speedup", config.speedup,
         "--seed", config.seed, "--companion-port-base", port_base, "--gcs-port", sitl.port))
@@ -435,7 +407,7 @@ def _start_gcs(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: S
         return False
     if importlib.util.find_spec("groundstation.gcs") is None:
         return False
-    mavlink_port = free_udp_port_block(1)
+    mavlink_port = free_port_block(1)
     sitl.relay_to = ("127.0.0.1", mavlink_port)
     group.start("gcs", _module_argv(
         config, "gcs", "--zenoh", endpoint, "--team", mission.scenario.team, "--scenario",
@@ -489,7 +461,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, WorldError, GridMismatch) as error:
         print(f"skyscout run: {error}", file=sys.stderr)
         return ExitCode.BAD_INPUT
-    except (ChildDied, LaunchError) as error:
+    except (ChildDied, LaunchError, NoFreePorts) as error:
         print(f"skyscout run: {error}", file=sys.stderr)
         return ExitCode.CHILD_FAILED
     except RunInterrupted as error:
