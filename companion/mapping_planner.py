@@ -6,8 +6,9 @@ milliseconds, so this module decides *when* to call it, and keeps its result bet
 * on request (the SelectFrontier context, or the starvation wait every ``await_period_ms``);
 * while a goal is held, each agent tick runs cheap checks and re-decides only when one fails —
   the goal was *taken* (a teammate's claim overlaps it and beats ours), the remaining route is
-  *blocked* (``maps.paths.polyline_clear`` on the merged map), the goal was *seen* (its cell is no
-  longer a frontier cell; only once the plan is ``seen_hold_ms`` old, because the nearest
+  *blocked* (``maps.paths.polyline_clear`` on the merged map), the goal was *seen* (no unknown
+  cell is left around it — an unknown lane end is still worth the flight; only once the plan is
+  ``seen_hold_ms`` old, because the nearest
   frontier lies at the sensor's edge and is seen almost at once: re-deciding then, every tick,
   tripled the decisions for the same heading), or the plan is older than ``replan_period_ms``
   (a better frontier may have appeared). The rejected alternative, deciding every agent tick,
@@ -203,7 +204,7 @@ class MappingPlanner:
             return ReplanReason.BLOCKED
         age_ms = now_ms - plan.made_ms
         goal_rc = cell_of_xy(plan.goal_xy_m, self.spec)
-        if age_ms >= self.seen_hold_ms and not _is_frontier_cell(log_odds, goal_rc):
+        if age_ms >= self.seen_hold_ms and _seen_around(log_odds, goal_rc):
             return ReplanReason.SEEN
         if age_ms >= self.replan_period_ms:
             return ReplanReason.STALE
@@ -297,12 +298,14 @@ class MappingPlanner:
                    and not own.beats(claim) for claim in claims)
 
 
-def _is_frontier_cell(log_odds: np.ndarray, cell_rc: tuple[int, int]) -> bool:
-    """A FREE cell with an UNKNOWN 8-neighbour (``frontiers.frontier_mask`` for one cell)."""
+def _seen_around(log_odds: np.ndarray, cell_rc: tuple[int, int]) -> bool:
+    """No UNKNOWN cell is left in the 3 × 3 around the goal: a frontier goal was looked at.
+
+    An unknown goal (a coverage lane's run end, not seen yet) is still worth flying to.
+    """
     row, col = cell_rc
     around = classify(log_odds[max(row - 1, 0):row + 2, max(col - 1, 0):col + 2])
-    return (classify(log_odds[row:row + 1, col:col + 1])[0, 0] == CellState.FREE
-            and bool((around == CellState.UNKNOWN).any()))
+    return not bool((around == CellState.UNKNOWN).any())
 
 
 def _inside_margin(cost: np.ndarray, states: np.ndarray, xy_m: tuple[float, float], spec: GridSpec) -> bool:

@@ -41,7 +41,7 @@ import contextlib
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
 import zenoh
@@ -212,6 +212,8 @@ class Companion:
         """Base, cruise altitude above home, the agent and the executor, from the first position."""
         scenario = self.config.scenario
         self._base_xy_m = self._xy(home)
+        # the coverage sweep starts at the block edge nearer home (maps.coverage.sweep_order)
+        self.planner.params = replace(self.planner.params, home_xy_m=self._base_xy_m)
         cruise_amsl_m = self.geo.alt0_m + scenario.cruise_altitude_m(self.config.agent_id)
         self._cruise_alt_m = cruise_amsl_m - home.alt_amsl_m
         spec = load_live_mission({"cruise_alt_m": self._cruise_alt_m, "speed_m_s": scenario.speed_m_s})

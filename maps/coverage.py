@@ -63,6 +63,19 @@ class LaneLayout:
         return (along, across) if self.vertical else (across, along)
 
 
+def lane_of_cell(layout: LaneLayout, rc: tuple[int, int]) -> int:
+    """The lane a cell lies in."""
+    across = rc[1] if layout.vertical else rc[0]
+    return int(np.clip(np.searchsorted(layout.lane_edges, across, side="right") - 1, 0, layout.lanes - 1))
+
+
+def segment_of_cell(layout: LaneLayout, rc: tuple[int, int]) -> int:
+    """The segment index a cell lies at along the lanes."""
+    along = rc[0] if layout.vertical else rc[1]
+    index = np.searchsorted(layout.segment_edges, along, side="right") - 1
+    return int(np.clip(index, 0, layout.segments - 1))
+
+
 def lane_layout(spec: GridSpec, sensor_range_m: float, spacing_factor: float = 0.9,
                 segment_m: float | None = None) -> LaneLayout:
     """Lanes along the longer side, at most ``spacing_factor · 2 · sensor_range_m`` apart, evenly spread.
@@ -106,15 +119,66 @@ def lane_blocks(lanes: int, team_size: int) -> list[range]:
 
 
 def segment_goal(cost_m: np.ndarray, layout: LaneLayout, lane: int, segment: int) -> tuple[int, int] | None:
-    """Where to fly for a segment: its centre cell, or its reachable cell nearest the centre; None if none."""
+    """Where to fly for a segment: its centre cell, or else its cheapest reachable cell; None if none.
+
+    Cheapest, not nearest the centre: when an obstacle covers the centre, the UAV looks from the
+    side it comes from; the goal nearest the centre could lie behind the obstacle and send it all
+    the way round for a shadow the next lane sees anyway.
+    """
     centre = layout.centre_rc(lane, segment)
     if np.isfinite(cost_m[centre]):
         return centre
     rows, cols = layout.rectangle(lane, segment)
     patch = cost_m[rows, cols]
-    reachable = np.argwhere(np.isfinite(patch))
-    if len(reachable) == 0:
+    if not np.isfinite(patch).any():
         return None
-    offsets = reachable + np.array([rows.start - centre[0], cols.start - centre[1]])
-    nearest = reachable[int(np.argmin(np.hypot(offsets[:, 0], offsets[:, 1])))]
-    return int(nearest[0] + rows.start), int(nearest[1] + cols.start)
+    row, col = np.unravel_index(int(np.argmin(patch)), patch.shape)
+    return int(row + rows.start), int(col + cols.start)
+
+
+@dataclass(frozen=True)
+class SweepOrder:
+    """A block's segments in boustrophedon order: lanes from the block edge nearer home, serpentine.
+
+    ``segments``: ``(lane, segment)`` in the order to fly them; ``step_of_lane``: +1 where a lane is
+    flown towards higher segment indices, -1 the other way.
+    """
+
+    segments: tuple[tuple[int, int], ...]
+    step_of_lane: dict[int, int]
+
+    def position(self) -> dict[tuple[int, int], int]:
+        """Each segment's index in the order."""
+        return {segment: index for index, segment in enumerate(self.segments)}
+
+
+def sweep_order(layout: LaneLayout, block: range, home_rc: tuple[int, int]) -> SweepOrder:
+    """The order to sweep ``block``'s lanes in, from the home cell ``home_rc``.
+
+    The first lane is the block's edge lane nearer home, flown from its end nearer home; each
+    next lane turns back (a boustrophedon), so the sweep never crosses the block empty. Rejected:
+    the nearest pending segment each time — it skipped segments left pending by a shadow and flew
+    back across the block for them, ~20 % of a valley run.
+    """
+    home_across, home_along = (home_rc[1], home_rc[0]) if layout.vertical else home_rc
+    lanes = list(block)
+    if abs(home_across - layout.lane_edges[block.stop]) < abs(home_across - layout.lane_edges[block.start]):
+        lanes.reverse()
+    nearer_end = abs(home_along - layout.segment_edges[-1]) < abs(home_along - layout.segment_edges[0])
+    first_step = -1 if nearer_end else 1
+    segments: list[tuple[int, int]] = []
+    step_of_lane: dict[int, int] = {}
+    for index, lane in enumerate(lanes):
+        step = first_step if index % 2 == 0 else -first_step
+        step_of_lane[lane] = step
+        indices = range(layout.segments) if step == 1 else range(layout.segments - 1, -1, -1)
+        segments.extend((lane, segment) for segment in indices)
+    return SweepOrder(tuple(segments), step_of_lane)
+
+
+def segment_cells(layout: LaneLayout, marked: np.ndarray) -> np.ndarray:
+    """Bool ``(rows, cols)``: the cells of the segments ``marked`` (bool ``(lanes, segments)``) stands for."""
+    across_of_cell = np.repeat(np.arange(layout.lanes), np.diff(layout.lane_edges))
+    along_of_cell = np.repeat(np.arange(layout.segments), np.diff(layout.segment_edges))
+    cells = marked[np.ix_(across_of_cell, along_of_cell)]  # (across, along)
+    return cells.T if layout.vertical else cells

@@ -5,10 +5,10 @@ simulator answers "how good is the planner" in seconds. Each UAV flies its waypo
 ``speed_m_s``, sweeps every ``sweep_period_ms`` (the SITL rangefinder's exact beams,
 ``maps.bench.TruthSweep``, into the 72-sector log-odds model) and re-decides on the companion's
 triggers (``companion.mapping_planner``): goal reached, route blocked, goal taken by a teammate,
-goal seen (after ``seen_hold_ms``), plan stale (``replan_period_ms``); STARVED agents fly the
-unclaimed pick without claiming it and DONE agents hold, both looking again every
-``await_period_ms``. Triggers are checked every ``check_period_ms``, coarser than the
-companion's agent tick, to stay cheap.
+goal seen (no unknown cell left around it, after ``seen_hold_ms``), plan stale
+(``replan_period_ms``); STARVED agents fly the unclaimed pick without claiming it and DONE agents
+hold, both looking again every ``await_period_ms``. Triggers are checked every ``check_period_ms``,
+coarser than the companion's agent tick, to stay cheap.
 
 The team map is one log-odds grid every sweep goes into (the perfect merge); decisions see a
 snapshot of it refreshed every ``share_period_ms`` (0: always the latest), which models the team
@@ -20,7 +20,7 @@ the companion's planner — ``maps`` is the core the companion builds on, not th
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -32,6 +32,8 @@ from maps.sensor_model import SensorModel, integrate_sweep
 from maps.team_mapping import Decision, MappingParams, Status, cost_map, decide
 from maps.world import World
 from sitl.referee import coverage_bound, score_map
+
+_TIMELINE_CHECKS = 60  # the known share is sampled every 60 decision checks (60 s sim by default)
 
 
 @dataclass(frozen=True)
@@ -66,11 +68,16 @@ class _Agent:
     last: Decision | None = None
     decided_ms: int = -(10**9)
     distance_m: float = 0.0
+    track_xy_m: list[tuple[float, float]] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
 class ExploreResult:
-    """What a run measured; times in s, distances in m, coverage and accuracy in [0, 1]."""
+    """What a run measured; times in s, distances in m, coverage and accuracy in [0, 1].
+
+    ``tracks_xy_m``: each UAV's position at every decision check; ``known_timeline``: (sim s, share
+    of the grid known) about once a sim minute — where a planner loses its time.
+    """
 
     agents: int
     complete: bool
@@ -83,6 +90,8 @@ class ExploreResult:
     decisions: int
     collisions: int
     states: np.ndarray = field(repr=False, compare=False)
+    tracks_xy_m: tuple[np.ndarray, ...] = field(default=(), repr=False, compare=False)
+    known_timeline: tuple[tuple[float, float], ...] = field(default=(), repr=False, compare=False)
 
     def figures(self) -> dict:
         """The JSON-ready figures (``skyscout bench maps --explore``)."""
@@ -119,8 +128,7 @@ def _replan_due(agent: _Agent, states: np.ndarray, blocked: np.ndarray, world: W
     age_ms = now_ms - agent.decided_ms
     goal_rc = cell_of_xy(agent.goal_xy_m, world.grid_spec)
     around = states[max(goal_rc[0] - 1, 0):goal_rc[0] + 2, max(goal_rc[1] - 1, 0):goal_rc[1] + 2]
-    is_frontier = states[goal_rc] == CellState.FREE and bool((around == CellState.UNKNOWN).any())
-    if age_ms >= config.seen_hold_ms and not is_frontier:
+    if age_ms >= config.seen_hold_ms and not (around == CellState.UNKNOWN).any():
         return True
     return age_ms >= config.replan_period_ms
 
@@ -153,6 +161,8 @@ def explore(world: World, params: MappingParams, config: ExploreConfig,
             model: SensorModel | None = None) -> ExploreResult:
     """Map ``world`` with ``config.agents`` UAVs planning with ``params``; deterministic."""
     model = model or SensorModel(max_range_m=params.sensor_range_m)
+    if params.home_xy_m is None:
+        params = replace(params, home_xy_m=world.base_xy_m)  # what a companion learns from its autopilot
     spec = world.grid_spec
     truth = TruthSweep(np.asarray(world.ground_truth_occupied), spec, model.max_range_m)
     occupied = np.asarray(world.ground_truth_occupied)
@@ -170,6 +180,7 @@ def explore(world: World, params: MappingParams, config: ExploreConfig,
     started_ms: int | None = None
     finished_ms: int | None = None
     limit_ms = round(config.max_time_s * 1000)
+    timeline: list[tuple[float, float]] = []
     now_ms = 0
     while now_ms <= limit_ms:
         for agent in agents:
@@ -179,6 +190,10 @@ def explore(world: World, params: MappingParams, config: ExploreConfig,
         if tick % ticks_per_check == 0:
             if now_ms - shared_ms >= config.share_period_ms or now_ms == 0:
                 states, shared_ms = classify(grid.log_odds), now_ms
+            for agent in agents:
+                agent.track_xy_m.append(agent.xy_m)
+            if tick % (ticks_per_check * _TIMELINE_CHECKS) == 0:
+                timeline.append((now_ms / 1000.0, float(np.mean(states != CellState.UNKNOWN))))
             blocked = blocked_cells(cost_map(states, None, spec, params), states)
             for agent in agents:
                 if _replan_due(agent, states, blocked, world, claims, now_ms, config):
@@ -213,6 +228,8 @@ def explore(world: World, params: MappingParams, config: ExploreConfig,
         decisions=decisions,
         collisions=collisions,
         states=final,
+        tracks_xy_m=tuple(np.array(agent.track_xy_m) for agent in agents),
+        known_timeline=tuple(timeline),
     )
 
 

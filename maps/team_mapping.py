@@ -87,11 +87,12 @@ class MappingParams:
 
     Coverage (``strategy``, ``maps.coverage``): ``team_size`` splits the lanes (``None``: the highest
     agent id heard + 1), lanes ``lane_spacing_factor × 2 × sensor_range_m`` apart, a segment pending
-    while more than ``lane_min_unknown_share`` of its rectangle is unknown; a run goes on along the
-    lane up to ``lane_run_m``; a segment behind the heading costs ``lane_backtrack_m`` more, one per lane
-    away from the agent's ``lane_change_m`` more (finish a lane before the next); helping
-    in a teammate's block keeps ``steal_clearance_m`` from its claims; the frontier clean-up after
-    the lanes needs ``cleanup_min_gain_cells`` of gain.
+    while more than ``lane_min_unknown_share`` of its rectangle is unknown; each block is swept in
+    boustrophedon order from ``home_xy_m`` (where the team took off; ``None``: the grid's centre); a
+    run goes on along the lane up to ``lane_run_m``; a segment needing a detour of more than
+    ``lane_detour_m`` over the straight line is left for the clean-up; a pocket the sweep has passed
+    is cleaned up on the way when within ``local_cleanup_m`` of path cost; helping in a teammate's block keeps
+    ``steal_clearance_m`` from its claims; clean-ups need ``cleanup_min_gain_cells`` of gain.
     """
 
     selection: Selection = Selection.UTILITY
@@ -115,10 +116,11 @@ class MappingParams:
     lane_spacing_factor: float = 0.9
     lane_min_unknown_share: float = 0.1
     lane_run_m: float = 300.0
-    lane_backtrack_m: float = 200.0
-    lane_change_m: float = 150.0
     steal_clearance_m: float = 250.0
+    lane_detour_m: float = 250.0
+    local_cleanup_m: float = 150.0
     cleanup_min_gain_cells: float = 3.0
+    home_xy_m: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         for name, value, ok in (("sensor_range_m", self.sensor_range_m, self.sensor_range_m > 0),
@@ -259,11 +261,24 @@ def decide(
 
 
 _GAIN_RANGE_SHARE = 0.8  # a segment's gain is counted within 0.8 r: the sweep's edge cells are not sure
+_GAIN_BATCH = 16  # segment goals whose gains are counted at once (most decisions need the first few)
 
 
 def _team_size(own_id: int, teammates: list[Allocation], params: MappingParams) -> int:
     heard = max([own_id, *(claim.agent_id for claim in teammates)]) + 1
     return max(params.team_size or 1, heard)
+
+
+@dataclass(frozen=True)
+class _Lanes:
+    """What one coverage decision knows about the lanes: layout, pending segments, the gain bar."""
+
+    layout: coverage.LaneLayout
+    pending: np.ndarray
+    min_gain_cells: float
+    min_move_cells: float
+    gain_radius_m: float
+    max_detour_m: float
 
 
 def _coverage_decision(
@@ -277,39 +292,50 @@ def _coverage_decision(
     params: MappingParams,
     now_ms: int,
 ) -> Decision | None:
-    """The next lane run for ``own``'s agent (``maps.coverage``), or None when no pending segment is left.
+    """The next step of the coverage sweep (``maps.coverage``), or None when no lane work is left.
 
-    The standing claim ``own`` gives the heading: a segment behind it costs ``lane_backtrack_m``
-    more, so that a segment left pending by a shadow is not flown back to at once.
+    In order: a pocket the own sweep has passed, if one is within ``local_cleanup_m``; else the own
+    block's next pending segment in its boustrophedon order; else, when the own block is done, the
+    last pending segment of the teammate's block with the most left (its owner works towards it).
     """
     layout = coverage.lane_layout(spec, params.sensor_range_m, params.lane_spacing_factor)
     unknown = coverage.unknown_per_segment(states, layout)
     along, across = np.diff(layout.segment_edges), np.diff(layout.lane_edges)
     min_unknown = params.lane_min_unknown_share * float(np.median(across) * np.median(along))
-    pending = unknown > min_unknown
-    if not pending.any():
-        return None
+    # a segment is worth a flight by the clean-up's bar: what a clean-up would leave, a lane leaves too
+    lanes = _Lanes(layout, unknown > min_unknown, max(min_unknown, params.cleanup_min_gain_cells),
+                   0.5 * float(min(along.min(), across.min())),
+                   _GAIN_RANGE_SHARE * params.sensor_range_m, params.lane_detour_m)
     blocks = coverage.lane_blocks(layout.lanes, _team_size(own_id, teammates, params))
-    block = blocks[min(own_id, len(blocks) - 1)]
-    min_move_cells = 0.5 * float(min(along.min(), across.min()))
-    heading_rc = None
-    if own is not None:
-        own_r, own_c = (int(v) for v in spec.cell_of_xy(*own.goal_xy_m))
-        heading_rc = (own_r - field.start_rc[0], own_c - field.start_rc[1])
-        if math.hypot(*heading_rc) < 2 * min_move_cells:
-            heading_rc = None  # at the run's end: no heading to keep
-    own_lanes = np.zeros(layout.lanes, dtype=bool)
-    own_lanes[block.start:block.stop] = True
-    for helping in (False, True):
-        lanes_mask = ~own_lanes if helping else own_lanes
-        chosen = _nearest_segment(states, pending & lanes_mask[:, None], layout, field, min_move_cells,
-                                  teammates if helping else [], params, spec, min_unknown, heading_rc)
-        if chosen is not None:
-            break
-    else:
+    home_xy_m = params.home_xy_m or spec.xy_of_cell(spec.rows // 2, spec.cols // 2)
+    home_rc = tuple(int(v) for v in spec.cell_of_xy(*home_xy_m))
+    order = coverage.sweep_order(layout, blocks[min(own_id, len(blocks) - 1)], home_rc)
+    ahead = _first_pending(states, lanes, _not_passed(order, own, field.start_rc, layout, spec), field, spec)
+    claims = alloc.winning_claims(own, teammates)
+    pocket = _nearby_pocket(states, spec, field, lanes, _swept_lanes(order, ahead), claims, params)
+    if pocket is not None:
+        return _go(pocket.goal_rc, [], field, cost, states, spec, own_id, params, now_ms,
+                   f"coverage: clean-up of a passed pocket ({pocket.unclaimed_gain_cells:.0f} cells)",
+                   frontier=pocket)
+    if ahead is not None:
+        (lane, segment), goal_rc = ahead
+        run = _lane_run(lanes, lane, segment, order.step_of_lane[lane], goal_rc, field.cost_m, states, spec,
+                        params)
+        return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
+                   f"coverage: lane {lane} segment {segment}, run of {len(run)}")
+    helped = _tail_of_busiest_block(states, spec, field, lanes, blocks, own_id, home_rc, teammates, params)
+    if helped is None:
         return None
-    (lane, segment), goal_rc = chosen
-    run_rc = _lane_run(pending, layout, lane, segment, goal_rc, field.cost_m, states, spec, params)
+    (lane, segment), goal_rc, step = helped
+    run = _lane_run(lanes, lane, segment, step, goal_rc, field.cost_m, states, spec, params)
+    return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
+               f"coverage: helping in lane {lane} segment {segment}, run of {len(run)}")
+
+
+def _go(goal_rc: tuple[int, int], run_rc: list[tuple[int, int]], field: CostField, cost: np.ndarray,
+        states: np.ndarray, spec: GridSpec, own_id: int, params: MappingParams, now_ms: int, reason: str,
+        frontier: Frontier | None = None) -> Decision:
+    """A GO decision: the simplified path to ``goal_rc``, then on through ``run_rc``; the claim at its end."""
     path_rc = simplify_path(field.path_to(goal_rc), cost, states, spec, params.path_tolerance)
     cells = [tuple(int(v) for v in rc) for rc in (path_rc[1:] if len(path_rc) > 1 else path_rc)]
     cells += [rc for rc in run_rc if rc != cells[-1]]
@@ -321,67 +347,150 @@ def _coverage_decision(
         lease_expiry_ms=now_ms + params.lease_ms,
         path_cost_m=float(field.cost_m[goal_rc]),
     )
-    role = "helping in lane" if not own_lanes[lane] else "lane"
-    return Decision(Status.GO, f"coverage: {role} {lane} segment {segment}, run of {len(run_rc)}",
-                    goal_xy_m=waypoints[-1], waypoints_xy_m=waypoints, allocation=claim)
+    return Decision(Status.GO, reason, goal_xy_m=waypoints[-1], waypoints_xy_m=waypoints, allocation=claim,
+                    frontier=frontier)
 
 
-def _nearest_segment(states: np.ndarray, pending: np.ndarray, layout: coverage.LaneLayout, field: CostField,
-                     min_move_cells: float, avoid: list[Allocation], params: MappingParams, spec: GridSpec,
-                     min_gain_cells: float, heading_rc: tuple[int, int] | None = None,
-                     ) -> tuple[tuple[int, int], tuple[int, int]] | None:
-    """The pending segment with the cheapest reachable goal, at least ``min_move_cells`` away.
+def _first_pending(states: np.ndarray, lanes: _Lanes, segments: tuple[tuple[int, int], ...] | list,
+                   field: CostField, spec: GridSpec, avoid: list[Allocation] = (), clearance_m: float = 0.0,
+                   ) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """The first of ``segments`` that is pending, reachable, at least a half segment away and worth a look.
 
-    A goal must see at least ``min_gain_cells`` unknown cells (line of sight), so that unknown cells
-    no sweep can reach (inside obstacles, behind walls) do not hold an agent at their segment.
+    Reachable: without a detour of more than ``lanes.max_detour_m`` over the straight line (a
+    segment behind a ridge is left to the clean-up, not reached by flying round the ridge). Worth a
+    look: its goal sees at least ``lanes.min_gain_cells`` unknown cells (line of sight), so that
+    unknown cells no sweep can reach (inside obstacles, behind walls) do not hold an agent there.
+    A goal within ``clearance_m`` of a claim in ``avoid`` is skipped.
     """
     start_r, start_c = field.start_rc
-    clearance_m = params.steal_clearance_m
-    across_cell = start_c if layout.vertical else start_r
-    here_lane = int(np.searchsorted(layout.lane_edges, across_cell, side="right")) - 1
-    ranked = []
-    for lane, segment in np.argwhere(pending):
-        goal = coverage.segment_goal(field.cost_m, layout, int(lane), int(segment))
-        if goal is None or math.hypot(goal[0] - start_r, goal[1] - start_c) < min_move_cells:
+    candidates = []
+    for lane, segment in segments:
+        if not lanes.pending[lane, segment]:
             continue
-        if avoid:
-            goal_xy = spec.xy_of_cell(*goal)
-            if any(math.dist(goal_xy, claim.goal_xy_m) < clearance_m for claim in avoid):
-                continue
-        behind = heading_rc is not None and (
-            (goal[0] - start_r) * heading_rc[0] + (goal[1] - start_c) * heading_rc[1] < 0)
-        penalty_m = params.lane_backtrack_m * behind + params.lane_change_m * abs(int(lane) - here_lane)
-        ranked.append((float(field.cost_m[goal]) + penalty_m, int(lane), int(segment), goal))
-    if not ranked:
-        return None
-    ranked.sort()
-    goals = np.array([entry[3] for entry in ranked], dtype=np.int64)
-    gains, _ = expected_gain(states, goals, spec, _GAIN_RANGE_SHARE * params.sensor_range_m)
-    for (_, lane, segment, goal), gain in zip(ranked, gains, strict=True):
-        if gain >= min_gain_cells:
-            return (lane, segment), goal
+        goal = coverage.segment_goal(field.cost_m, lanes.layout, lane, segment)
+        if goal is None:
+            continue
+        straight_cells = math.hypot(goal[0] - start_r, goal[1] - start_c)
+        if straight_cells < lanes.min_move_cells or field.cost_m[goal] > straight_cells * spec.resolution_m \
+                + lanes.max_detour_m:
+            continue
+        if avoid and any(math.dist(spec.xy_of_cell(*goal), claim.goal_xy_m) < clearance_m for claim in avoid):
+            continue
+        candidates.append(((lane, segment), goal))
+    for first in range(0, len(candidates), _GAIN_BATCH):
+        batch = candidates[first:first + _GAIN_BATCH]
+        goals = np.array([goal for _, goal in batch], dtype=np.int64)
+        gains, _ = expected_gain(states, goals, spec, lanes.gain_radius_m)
+        for candidate, gain in zip(batch, gains, strict=True):
+            if gain >= lanes.min_gain_cells:
+                return candidate
     return None
 
 
-def _lane_run(pending: np.ndarray, layout: coverage.LaneLayout, lane: int, segment: int,
-              goal_rc: tuple[int, int], cost_m: np.ndarray, states: np.ndarray, spec: GridSpec,
-              params: MappingParams) -> list[tuple[int, int]]:
-    """Cells to fly on from the chosen segment along its lane, while segments stay pending and clear.
+def _not_passed(order: coverage.SweepOrder, own: Allocation | None, start_rc: tuple[int, int],
+                layout: coverage.LaneLayout, spec: GridSpec) -> tuple[tuple[int, int], ...]:
+    """The part of ``order`` the sweep has not passed yet, by the standing claim ``own``.
 
-    The direction with more consecutive pending segments wins; the run stops at ``lane_run_m``.
+    The claim's lane is the lane being swept: the lanes before it in the order and its segments
+    more than one behind the UAV are passed (the one just behind is not: a UAV that came to the
+    lane from the side has not flown it). A shadow left there is not flown back to at once (it went round a
+    whole obstacle for one), it is a pocket for the clean-up once the next lane has looked at it.
+    A claim in the lane next to the block (a clean-up beside its edge) stands for that edge lane; a
+    claim further out is a help trip, made when the whole block had been passed. Without a claim
+    (the first decision, a restart) nothing is passed.
     """
+    if own is None:
+        return order.segments
+    own_r, own_c = (int(v) for v in spec.cell_of_xy(*own.goal_xy_m))
+    claimed = coverage.lane_of_cell(layout, (own_r, own_c))
+    lane = min(order.step_of_lane, key=lambda each: abs(each - claimed))
+    if abs(lane - claimed) > 1:
+        return ()
+    first = next(index for index, (each, _) in enumerate(order.segments) if each == lane)
+    here = coverage.segment_of_cell(layout, start_rc)
+    step = order.step_of_lane[lane]
+    return tuple((each, segment) for each, segment in order.segments[first:]
+                 if each != lane or (segment - here) * step >= -1)
+
+
+def _swept_lanes(order: coverage.SweepOrder, ahead: tuple[tuple[int, int], tuple[int, int]] | None,
+                 ) -> tuple[tuple[int, int], ...]:
+    """The segments of the lanes wholly behind the sweep's front (all of them when the block is done).
+
+    The front's own lane is not swept yet: what its pass left unknown beside an obstacle, the next
+    lane's pass mostly sees.
+    """
+    if ahead is None:
+        return order.segments
+    front_lane = ahead[0][0]
+    first = next(index for index, (lane, _) in enumerate(order.segments) if lane == front_lane)
+    return order.segments[:first]
+
+
+def _nearby_pocket(states: np.ndarray, spec: GridSpec, field: CostField, lanes: _Lanes,
+                   swept: tuple[tuple[int, int], ...], claims: list[Allocation], params: MappingParams,
+                   ) -> Frontier | None:
+    """The cheapest frontier within ``local_cleanup_m`` that looks into the ``swept`` segments.
+
+    Only their unknown cells count towards its gain, so the frontier along the next lane (which
+    the sweep will see anyway) is not chased; a pocket left behind now would cost a flight back
+    across the block at the end.
+    """
+    if not swept or params.local_cleanup_m <= 0:
+        return None
+    marked = np.zeros(lanes.pending.shape, dtype=bool)
+    marked[tuple(np.array(swept).T)] = True
+    weight = coverage.segment_cells(lanes.layout, marked).astype(np.float64)
+    if claims:
+        weight *= alloc.gain_weight(claims, spec, params.gain_discount)
+    frontiers = detect_frontiers(states, spec, field, params.sensor_range_m, params.sensor_range_m, weight,
+                                 params.line_of_sight_gain)
+    near = [f for f in frontiers if f.path_cost_m <= params.local_cleanup_m
+            and f.unclaimed_gain_cells >= params.cleanup_min_gain_cells]
+    return min(near, key=lambda f: (f.path_cost_m, f.goal_rc)) if near else None
+
+
+def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField, lanes: _Lanes,
+                           blocks: list[range], own_id: int, home_rc: tuple[int, int],
+                           teammates: list[Allocation], params: MappingParams,
+                           ) -> tuple[tuple[int, int], tuple[int, int], int] | None:
+    """Help where most is left: the last pending segment of that block, flown against its owner's order.
+
+    The owner sweeps its block from the front, a helper from the back, so they meet instead of
+    crossing; goals within ``steal_clearance_m`` of a teammate's claim are left to its holder.
+    Returns the segment, its goal and the run's step.
+    """
+    left_per_block = [int(lanes.pending[block.start:block.stop].sum()) for block in blocks]
+    ranked = sorted(((left, index) for index, left in enumerate(left_per_block) if index != own_id),
+                    reverse=True)
+    for left, index in ranked:
+        if left == 0:
+            break
+        order = coverage.sweep_order(lanes.layout, blocks[index], home_rc)
+        chosen = _first_pending(states, lanes, order.segments[::-1], field, spec, teammates,
+                                params.steal_clearance_m)
+        if chosen is not None:
+            (lane, segment), goal_rc = chosen
+            return (lane, segment), goal_rc, -order.step_of_lane[lane]
+    return None
+
+
+def _lane_run(lanes: _Lanes, lane: int, segment: int, step: int, goal_rc: tuple[int, int], cost_m: np.ndarray,
+              states: np.ndarray, spec: GridSpec, params: MappingParams) -> list[tuple[int, int]]:
+    """Cells to fly on from the chosen segment along its lane (direction ``step``), while pending and clear.
+
+    The run stops at ``lane_run_m``, so the next goal is already in the route and the UAV does not
+    stop at each segment.
+    """
+    layout = lanes.layout
     segment_m = float(np.mean(np.diff(layout.segment_edges))) * spec.resolution_m
     most = max(0, int(params.lane_run_m / segment_m))
     blocked = blocked_cells(cost_m, states)
-    best: list[tuple[int, int]] = []
-    for step in (1, -1):
-        run, here, k = [], goal_rc, segment + step
-        while 0 <= k < layout.segments and pending[lane, k] and len(run) < most:
-            nxt = layout.centre_rc(lane, k)
-            if not np.isfinite(cost_m[nxt]) or not line_of_sight(blocked, here, nxt):
-                break
-            run.append(nxt)
-            here, k = nxt, k + step
-        if len(run) > len(best):
-            best = run
-    return best
+    run, here, k = [], goal_rc, segment + step
+    while 0 <= k < layout.segments and lanes.pending[lane, k] and len(run) < most:
+        nxt = layout.centre_rc(lane, k)
+        if not np.isfinite(cost_m[nxt]) or not line_of_sight(blocked, here, nxt):
+            break
+        run.append(nxt)
+        here, k = nxt, k + step
+    return run

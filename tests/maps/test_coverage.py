@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from maps.coverage import lane_blocks, lane_layout, segment_goal, unknown_per_segment
+from maps.allocation import Allocation
+from maps.coverage import (
+    lane_blocks,
+    lane_layout,
+    segment_cells,
+    segment_goal,
+    sweep_order,
+    unknown_per_segment,
+)
 from maps.grid import CellState, GridSpec
 from maps.paths import blocked_cells, polyline_clear
 from maps.team_mapping import MappingParams, Status, Strategy, cost_map, decide
@@ -47,16 +57,39 @@ def test_unknown_counts_per_segment_add_up_to_the_unknown_cells():
     assert counts[1, 2] == np.count_nonzero(states[rows, cols] == CellState.UNKNOWN)
 
 
-def test_a_segment_goal_inside_an_obstacle_moves_to_the_nearest_reachable_cell():
+def test_a_segment_goal_inside_an_obstacle_moves_to_its_cheapest_reachable_cell():
     layout = lane_layout(SPEC, RANGE_M)
-    cost = np.ones(SPEC.shape)
+    rows_index = np.arange(SPEC.rows, dtype=np.float64)[:, None]
+    cost = np.broadcast_to(SPEC.rows - rows_index, SPEC.shape).copy()  # the UAV comes from the south
     centre = layout.centre_rc(0, 3)
     cost[centre[0] - 2:centre[0] + 3, centre[1] - 2:centre[1] + 3] = np.inf
     goal = segment_goal(cost, layout, 0, 3)
-    assert np.isfinite(cost[goal]) and max(abs(goal[0] - centre[0]), abs(goal[1] - centre[1])) == 3
     rows, cols = layout.rectangle(0, 3)
+    assert np.isfinite(cost[goal]) and goal[0] == rows.stop - 1, "looks from the side it comes from"
     cost[rows, cols] = np.inf
     assert segment_goal(cost, layout, 0, 3) is None
+
+
+def test_the_sweep_order_starts_at_the_block_edge_nearer_home_and_turns_back_each_lane():
+    layout = lane_layout(SPEC, RANGE_M)
+    block = range(0, 3)
+    home_rc = (SPEC.rows - 1, SPEC.cols - 1)  # south-east corner
+    order = sweep_order(layout, block, home_rc)
+    assert [lane for lane, _ in order.segments[::layout.segments]] == [2, 1, 0]
+    assert order.segments[0] == (2, layout.segments - 1), "first lane flown from its southern end"
+    assert [order.step_of_lane[lane] for lane in (2, 1, 0)] == [-1, 1, -1]
+    assert sorted(order.segments) == [(lane, seg) for lane in block for seg in range(layout.segments)]
+
+
+def test_segment_cells_cover_exactly_the_marked_rectangles():
+    layout = lane_layout(SPEC, RANGE_M)
+    marked = np.zeros((layout.lanes, layout.segments), dtype=bool)
+    marked[1, 2] = marked[3, 0] = True
+    cells = segment_cells(layout, marked)
+    expected = np.zeros(SPEC.shape, dtype=bool)
+    for lane, seg in ((1, 2), (3, 0)):
+        expected[layout.rectangle(lane, seg)] = True
+    assert np.array_equal(cells, expected)
 
 
 def _half_known_with_a_wall() -> np.ndarray:
@@ -98,3 +131,31 @@ def test_the_clean_up_reaches_a_pocket_the_lanes_left():
     assert 19 <= row <= 80 and 39 <= col <= 41
     states[20:80, 40] = CellState.FREE
     assert decide(states, None, SPEC, (20.0, 580.0), 0, [], params, 0).status is Status.DONE
+
+
+def _claim_at(xy_m: tuple[float, float], agent: int = 0) -> Allocation:
+    return Allocation(agent_id=agent, goal_xy_m=xy_m, radius_m=RANGE_M, lease_expiry_ms=60_000,
+                      path_cost_m=100.0)
+
+
+def test_a_shadow_the_sweep_has_passed_is_left_for_the_clean_up_not_flown_back_to():
+    layout = lane_layout(SPEC, RANGE_M)
+    home_rc = (SPEC.rows - 1, 0)
+    params = replace(PARAMS, home_xy_m=spec_xy(home_rc))
+    order = sweep_order(layout, range(0, 3), home_rc)  # lane 0 first, flown north
+    assert order.step_of_lane[0] == -1
+    states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
+    states[60:, :] = CellState.FREE  # the southern half is mapped...
+    rows, cols = layout.rectangle(0, layout.segments - 3)
+    states[rows, cols] = CellState.UNKNOWN  # ...but for a shadow three segments behind the UAV
+    uav_xy = spec_xy(layout.centre_rc(0, layout.segments // 2 + 1))
+    claim = _claim_at(spec_xy(layout.centre_rc(0, 10)))
+    decision = decide(states, None, SPEC, uav_xy, 0, [claim], params, 0)
+    assert decision.status is Status.GO and decision.reason.startswith("coverage: lane 0")
+    assert decision.goal_xy_m[1] < uav_xy[1], "the sweep goes on north"
+    fresh = decide(states, None, SPEC, uav_xy, 0, [], params, 0)
+    assert fresh.goal_xy_m[1] > uav_xy[1], "without a standing claim nothing counts as passed"
+
+
+def spec_xy(rc: tuple[int, int]) -> tuple[float, float]:
+    return SPEC.xy_of_cell(*rc)
