@@ -77,7 +77,8 @@ class MappingParams:
     """Everything the decision can be tuned with; units in the names.
 
     ``utility_lambda_m2_per_m``: map area [m²] one metre of path cost is worth (utility selection).
-    ``min_gain_cells``: a frontier whose sweep would see fewer unknown cells is not worth a flight.
+    ``min_gain_cells``: a frontier whose sweep would see fewer unknown cells is not worth a flight;
+    nor is one whose gain [m²] is under ``min_gain_m2_per_m`` times its path cost [m] (0: any way).
     ``gain_discount``: share of a cell's worth removed when a teammate's claim covers it (ours).
     ``estimation_factor``: the thesis' over/under-estimation of the claim radius (thesis filter).
     ``piece_width_m``: frontier piece width, ``None`` = the sensor range; ``whole_regions`` keeps
@@ -105,6 +106,7 @@ class MappingParams:
     whole_regions: bool = False
     line_of_sight_gain: bool = True
     min_gain_cells: float = 3.0
+    min_gain_m2_per_m: float = 0.0
     utility_lambda_m2_per_m: float = 2.0
     gain_discount: float = 1.0
     estimation_factor: float = 1.0
@@ -149,7 +151,7 @@ def explore_params(strategy: Strategy, sensor_range_m: float, team_size: int | N
     if strategy is Strategy.FRONTIER:
         return MappingParams(sensor_range_m=sensor_range_m)
     return MappingParams(strategy=Strategy.COVERAGE, sensor_range_m=sensor_range_m, team_size=team_size,
-                         lane_spacing_factor=0.95, cleanup_min_gain_cells=30.0)
+                         lane_spacing_factor=0.95, cleanup_min_gain_cells=30.0, min_gain_m2_per_m=2.0)
 
 
 @dataclass(frozen=True)
@@ -229,7 +231,9 @@ def decide(
     frontiers = detect_frontiers(
         states, spec, cost_field, params.sensor_range_m, piece_width_m, weight, params.line_of_sight_gain
     )
-    useful = [f for f in frontiers if f.gain_cells >= params.min_gain_cells]
+    cell_area_m2 = spec.resolution_m * spec.resolution_m
+    useful = [f for f in frontiers if f.gain_cells >= params.min_gain_cells
+              and f.gain_cells * cell_area_m2 >= params.min_gain_m2_per_m * f.path_cost_m]
     if not useful:
         return Decision(Status.DONE, f"no reachable frontier left ({len(frontiers)} without useful gain)")
     if params.allocation is AllocationMode.THESIS:

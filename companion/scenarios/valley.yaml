@@ -16,4 +16,5 @@ agents: 2
 planner:
   selection: utility
   allocation: ours
+  strategy: coverage   # boustrophedon lanes per agent, then a frontier clean-up (docs/planning.md)
 time_limit_s: 7200
