@@ -51,12 +51,18 @@ class CostField:
     """Dijkstra's result: ``cost_m[r, c]`` the least path cost from ``start_rc`` (``inf`` if unreachable).
 
     ``parent[r, c]`` is the flat index of the previous cell on that path (-1 at the start and at
-    unreachable cells). Arrays are ``(rows, cols)``, float64 and int64.
+    unreachable cells). Arrays are ``(rows, cols)``, float64 and int64. ``max_cost_m``: the search's
+    bound; beyond it ``inf`` means "not searched", not "unreachable".
     """
 
     start_rc: tuple[int, int]
     cost_m: np.ndarray
     parent: np.ndarray
+    max_cost_m: float = math.inf
+
+    @property
+    def bounded(self) -> bool:
+        return math.isfinite(self.max_cost_m)
 
     def reachable(self, cell_rc: tuple[int, int]) -> bool:
         return bool(np.isfinite(self.cost_m[cell_rc]))
@@ -133,10 +139,11 @@ def _heap_pop(keys, items, pos, size):
 
 
 @numba.njit(cache=True)
-def _search(cost, start, goal, resolution_m, heuristic_factor, dist, parent):
+def _search(cost, start, goal, resolution_m, heuristic_factor, max_cost, dist, parent):
     """Dijkstra (``goal`` = -1) or A* (``goal`` a flat index) over ``cost``; fills ``dist``/``parent``.
 
-    Returns True when the goal was reached (always True for Dijkstra).
+    Dijkstra stops at cells costing more than ``max_cost`` (they are left at ``inf``). Returns
+    True when the goal was reached (always True for Dijkstra).
     """
     rows, cols = cost.shape
     flat_cost = cost.ravel()
@@ -152,6 +159,12 @@ def _search(cost, start, goal, resolution_m, heuristic_factor, dist, parent):
     size = _heap_set(keys, items, pos, 0, 0.0, start)
     while size > 0:
         cell, size = _heap_pop(keys, items, pos, size)
+        if dist[cell] > max_cost:
+            for other in range(n):  # what is not settled is not known: unreached
+                if not closed[other]:
+                    dist[other] = np.inf
+                    parent[other] = -1
+            break
         closed[cell] = True
         if cell == goal:
             return True
@@ -219,16 +232,21 @@ def _prepare(cost: np.ndarray) -> tuple[np.ndarray, float]:
     return cost, min_factor
 
 
-def cost_to_all(cost: np.ndarray, spec: GridSpec, start_rc: tuple[int, int]) -> CostField:
-    """Dijkstra from ``start_rc``: the least path cost [m·factor] to every cell, and the tree of paths."""
+def cost_to_all(cost: np.ndarray, spec: GridSpec, start_rc: tuple[int, int],
+                max_cost_m: float = math.inf) -> CostField:
+    """Dijkstra from ``start_rc``: the least path cost [m·factor] to every cell, and the tree of paths.
+
+    With ``max_cost_m``, only cells up to that cost are settled (the rest read ``inf``): a local
+    question costs a fraction of the whole grid's search.
+    """
     cost, _ = _prepare(cost)
     _check_inside(cost.shape, start_rc, start_rc, start_rc)
     n = cost.size
     dist = np.full(n, np.inf)
     parent = np.full(n, -1, dtype=np.int64)
     start = start_rc[0] * cost.shape[1] + start_rc[1]
-    _search(cost, start, _NO_GOAL, float(spec.resolution_m), 0.0, dist, parent)
-    return CostField(start_rc, dist.reshape(cost.shape), parent.reshape(cost.shape))
+    _search(cost, start, _NO_GOAL, float(spec.resolution_m), 0.0, float(max_cost_m), dist, parent)
+    return CostField(start_rc, dist.reshape(cost.shape), parent.reshape(cost.shape), float(max_cost_m))
 
 
 def astar(
@@ -251,7 +269,7 @@ def astar(
     cols = cost.shape[1]
     start = start_rc[0] * cols + start_rc[1]
     goal = goal_rc[0] * cols + goal_rc[1]
-    if not _search(cost, start, goal, float(spec.resolution_m), heuristic_factor, dist, parent):
+    if not _search(cost, start, goal, float(spec.resolution_m), heuristic_factor, math.inf, dist, parent):
         raise NoPathError(start_rc, goal_rc, "goal cut off from the start")
     return _walk_back(parent, goal, cols)
 

@@ -26,7 +26,9 @@ STARVED means there are some, but teammates hold them all.
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from enum import Enum
 
@@ -92,8 +94,10 @@ class MappingParams:
     boustrophedon order from ``home_xy_m`` (where the team took off; ``None``: the grid's centre); a
     run goes on along the lane up to ``lane_run_m``; a segment needing a detour of more than
     ``lane_detour_m`` over the straight line is left for the clean-up; a pocket the sweep has passed
-    is cleaned up on the way when within ``local_cleanup_m`` of path cost; helping in a teammate's block keeps
-    ``steal_clearance_m`` from its claims; clean-ups need ``cleanup_min_gain_cells`` of gain.
+    is cleaned up on the way when within ``local_cleanup_m`` of path cost (the lane decision first
+    searches only up to ``local_search_m`` of path cost, the whole grid when that cannot tell);
+    helping in a teammate's block keeps ``steal_clearance_m`` from its claims; clean-ups need
+    ``cleanup_min_gain_cells`` of gain.
     """
 
     selection: Selection = Selection.UTILITY
@@ -121,6 +125,7 @@ class MappingParams:
     steal_clearance_m: float = 250.0
     lane_detour_m: float = 250.0
     local_cleanup_m: float = 150.0
+    local_search_m: float = 1_000.0
     cleanup_min_gain_cells: float = 3.0
     home_xy_m: tuple[float, float] | None = None
 
@@ -214,15 +219,25 @@ def decide(
     ones are ignored). Raises ``paths.OutsideGridError`` if the UAV is off the grid.
     """
     start_rc = cell_of_xy(own_xy_m, spec)
-    cost = release_start(cost_map(states, probability, spec, params), states, start_rc, params.escape_cost)
-    cost_field = cost_to_all(cost, spec, start_rc)
+    map_cost = cost_map(states, probability, spec, params)
+    cost = release_start(map_cost, states, start_rc, params.escape_cost)
     own, teammates = alloc.split_allocations(allocations, own_id, now_ms)
+    cost_field = None
     if params.strategy is Strategy.COVERAGE:
-        lane_decision = _coverage_decision(states, spec, cost, cost_field, own_id, own, teammates, params,
-                                           now_ms)
+        blocked = blocked_cells(map_cost, states)
+        try:  # the next lane step is near: a bounded search answers most decisions at a fifth of the cost
+            local_field = cost_to_all(cost, spec, start_rc, params.local_search_m)
+            lane_decision = _coverage_decision(states, spec, cost, blocked, local_field, own_id, own,
+                                               teammates, params, now_ms)
+        except _WholeGridNeeded:
+            cost_field = cost_to_all(cost, spec, start_rc)
+            lane_decision = _coverage_decision(states, spec, cost, blocked, cost_field, own_id, own,
+                                               teammates, params, now_ms)
         if lane_decision is not None:
             return lane_decision
         params = replace(params, min_gain_cells=params.cleanup_min_gain_cells)
+    if cost_field is None:
+        cost_field = cost_to_all(cost, spec, start_rc)
     claims = alloc.winning_claims(own, teammates)
     weight = None
     if params.allocation is AllocationMode.OURS and claims:
@@ -283,12 +298,14 @@ class _Lanes:
     min_move_cells: float
     gain_radius_m: float
     max_detour_m: float
+    cost_per_m: float
 
 
 def _coverage_decision(
     states: np.ndarray,
     spec: GridSpec,
     cost: np.ndarray,
+    blocked: np.ndarray,
     field: CostField,
     own_id: int,
     own: Allocation | None,
@@ -308,8 +325,8 @@ def _coverage_decision(
     min_unknown = params.lane_min_unknown_share * float(np.median(across) * np.median(along))
     # a segment is worth a flight by the clean-up's bar: what a clean-up would leave, a lane leaves too
     lanes = _Lanes(layout, unknown > min_unknown, max(min_unknown, params.cleanup_min_gain_cells),
-                   0.5 * float(min(along.min(), across.min())),
-                   _GAIN_RANGE_SHARE * params.sensor_range_m, params.lane_detour_m)
+                   0.5 * float(min(along.min(), across.min())), _GAIN_RANGE_SHARE * params.sensor_range_m,
+                   params.lane_detour_m, _straight_cost_per_m(params))
     blocks = coverage.lane_blocks(layout.lanes, _team_size(own_id, teammates, params))
     home_xy_m = params.home_xy_m or spec.xy_of_cell(spec.rows // 2, spec.cols // 2)
     home_rc = tuple(int(v) for v in spec.cell_of_xy(*home_xy_m))
@@ -323,17 +340,37 @@ def _coverage_decision(
                    frontier=pocket)
     if ahead is not None:
         (lane, segment), goal_rc = ahead
-        run = _lane_run(lanes, lane, segment, order.step_of_lane[lane], goal_rc, field.cost_m, states, spec,
-                        params)
+        run = _lane_run(lanes, lane, segment, order.step_of_lane[lane], goal_rc, blocked, spec, params)
         return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
                    f"coverage: lane {lane} segment {segment}, run of {len(run)}")
     helped = _tail_of_busiest_block(states, spec, field, lanes, blocks, own_id, home_rc, teammates, params)
     if helped is None:
         return None
     (lane, segment), goal_rc, step = helped
-    run = _lane_run(lanes, lane, segment, step, goal_rc, field.cost_m, states, spec, params)
+    run = _lane_run(lanes, lane, segment, step, goal_rc, blocked, spec, params)
     return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
                f"coverage: helping in lane {lane} segment {segment}, run of {len(run)}")
+
+
+class _WholeGridNeeded(Exception):
+    """A coverage decision on a bounded search met a segment only the whole grid's search can judge."""
+
+
+def _cost_limit_m(lanes: _Lanes, spec: GridSpec, start_rc: tuple[int, int], lane: int, segment: int) -> float:
+    """The most a path to any cell of the segment may cost and still be flown (``_first_pending``)."""
+    rows, cols = lanes.layout.rectangle(lane, segment)
+    nearest_r = min(max(start_rc[0], rows.start), rows.stop - 1)
+    nearest_c = min(max(start_rc[1], cols.start), cols.stop - 1)
+    far_cells = math.hypot(rows.stop - rows.start, cols.stop - cols.start)  # the goal may lie across it
+    straight_cells = math.hypot(nearest_r - start_rc[0], nearest_c - start_rc[1]) + far_cells
+    return straight_cells * spec.resolution_m * lanes.cost_per_m + lanes.max_detour_m
+
+
+def _straight_cost_per_m(params: MappingParams) -> float:
+    """What a metre of straight flight costs at most away from obstacles (through unknown cells)."""
+    if params.cost_model is CostModel.INFLATION and params.inflation.unknown_cost is not None:
+        return max(1.0, params.inflation.unknown_cost)
+    return 1.0
 
 
 def _go(goal_rc: tuple[int, int], run_rc: list[tuple[int, int]], field: CostField, cost: np.ndarray,
@@ -360,35 +397,52 @@ def _first_pending(states: np.ndarray, lanes: _Lanes, segments: tuple[tuple[int,
                    ) -> tuple[tuple[int, int], tuple[int, int]] | None:
     """The first of ``segments`` that is pending, reachable, at least a half segment away and worth a look.
 
-    Reachable: without a detour of more than ``lanes.max_detour_m`` over the straight line (a
-    segment behind a ridge is left to the clean-up, not reached by flying round the ridge). Worth a
-    look: its goal sees at least ``lanes.min_gain_cells`` unknown cells (line of sight), so that
-    unknown cells no sweep can reach (inside obstacles, behind walls) do not hold an agent there.
-    A goal within ``clearance_m`` of a claim in ``avoid`` is skipped.
+    Reachable: without a detour of more than ``lanes.max_detour_m`` over the straight line, costed
+    as unknown (a segment behind a ridge is left to the clean-up, not reached by flying round the
+    ridge). Worth a look: its goal sees at least ``lanes.min_gain_cells`` unknown cells (line of
+    sight), so that unknown cells no sweep can reach (inside obstacles, behind walls) do not hold an
+    agent there. A goal within ``clearance_m`` of a claim in ``avoid`` is skipped. Gains are
+    counted ``_GAIN_BATCH`` candidates at a time, so the order is followed only as far as needed.
     """
+    candidates = _reachable_candidates(lanes, segments, field, spec, avoid, clearance_m)
+    beyond_search = False
+    while not beyond_search:
+        batch = []
+        try:
+            batch.extend(itertools.islice(candidates, _GAIN_BATCH))
+        except _WholeGridNeeded:
+            beyond_search = True  # judge the candidates before it first: the answer may be among them
+        if not batch and not beyond_search:
+            return None
+        if batch:
+            goals = np.array([goal for _, goal in batch], dtype=np.int64)
+            gains, _ = expected_gain(states, goals, spec, lanes.gain_radius_m)
+            for candidate, gain in zip(batch, gains, strict=True):
+                if gain >= lanes.min_gain_cells:
+                    return candidate
+    raise _WholeGridNeeded
+
+
+def _reachable_candidates(lanes: _Lanes, segments: tuple[tuple[int, int], ...] | list, field: CostField,
+                          spec: GridSpec, avoid: list[Allocation], clearance_m: float,
+                          ) -> Iterator[tuple[tuple[int, int], tuple[int, int]]]:
+    """The pending segments of ``segments`` with an acceptable goal, in order (see ``_first_pending``)."""
     start_r, start_c = field.start_rc
-    candidates = []
     for lane, segment in segments:
         if not lanes.pending[lane, segment]:
             continue
+        if field.bounded and _cost_limit_m(lanes, spec, field.start_rc, lane, segment) > field.max_cost_m:
+            raise _WholeGridNeeded  # an acceptable path to it may lie beyond the bounded search
         goal = coverage.segment_goal(field.cost_m, lanes.layout, lane, segment)
         if goal is None:
             continue
         straight_cells = math.hypot(goal[0] - start_r, goal[1] - start_c)
-        if straight_cells < lanes.min_move_cells or field.cost_m[goal] > straight_cells * spec.resolution_m \
-                + lanes.max_detour_m:
+        detour_limit_m = straight_cells * spec.resolution_m * lanes.cost_per_m + lanes.max_detour_m
+        if straight_cells < lanes.min_move_cells or field.cost_m[goal] > detour_limit_m:
             continue
         if avoid and any(math.dist(spec.xy_of_cell(*goal), claim.goal_xy_m) < clearance_m for claim in avoid):
             continue
-        candidates.append(((lane, segment), goal))
-    for first in range(0, len(candidates), _GAIN_BATCH):
-        batch = candidates[first:first + _GAIN_BATCH]
-        goals = np.array([goal for _, goal in batch], dtype=np.int64)
-        gains, _ = expected_gain(states, goals, spec, lanes.gain_radius_m)
-        for candidate, gain in zip(batch, gains, strict=True):
-            if gain >= lanes.min_gain_cells:
-                return candidate
-    return None
+        yield (lane, segment), goal
 
 
 def _not_passed(order: coverage.SweepOrder, own: Allocation | None, start_rc: tuple[int, int],
@@ -479,21 +533,22 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
     return None
 
 
-def _lane_run(lanes: _Lanes, lane: int, segment: int, step: int, goal_rc: tuple[int, int], cost_m: np.ndarray,
-              states: np.ndarray, spec: GridSpec, params: MappingParams) -> list[tuple[int, int]]:
+def _lane_run(lanes: _Lanes, lane: int, segment: int, step: int, goal_rc: tuple[int, int],
+              blocked: np.ndarray, spec: GridSpec, params: MappingParams) -> list[tuple[int, int]]:
     """Cells to fly on from the chosen segment along its lane (direction ``step``), while pending and clear.
 
     The run stops at ``lane_run_m``, so the next goal is already in the route and the UAV does not
-    stop at each segment.
+    stop at each segment. Clear is judged on ``blocked``, the map's own forbidden cells: a margin
+    released for the UAV to leave it (``costs.release_start``) is no place for a run, and the
+    companion's route check, which does not release it, would call the route blocked at once.
     """
     layout = lanes.layout
     segment_m = float(np.mean(np.diff(layout.segment_edges))) * spec.resolution_m
     most = max(0, int(params.lane_run_m / segment_m))
-    blocked = blocked_cells(cost_m, states)
     run, here, k = [], goal_rc, segment + step
     while 0 <= k < layout.segments and lanes.pending[lane, k] and len(run) < most:
         nxt = layout.centre_rc(lane, k)
-        if not np.isfinite(cost_m[nxt]) or not line_of_sight(blocked, here, nxt):
+        if blocked[nxt] or not line_of_sight(blocked, here, nxt):
             break
         run.append(nxt)
         here, k = nxt, k + step

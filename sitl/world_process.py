@@ -52,7 +52,7 @@ from sitl.vehicle import DEFAULT_CONTROL_HZ, DEFAULT_PHYSICS_HZ, SimVehicle, Veh
 
 log = logging.getLogger(__name__)
 
-SPAWN_SPACING_M = 5.0  # vehicles start on a grid this far apart around the base
+SPAWN_SPACING_M = 5.0  # vehicles start in a row (or on a grid) this far apart around the base
 FENCE_CEILING_ABOVE_FLIGHT_M = 100.0  # geofence ceiling = flight altitude + this
 SLOW_REPORT_WALL_S = 30.0  # while behind, say so (log + STATUSTEXT) at most this often
 OFFBOARD_LOSS_WALL_S = 0.25  # COM_OF_LOSS_T default: at least this much wall time (see _speedup_defaults)
@@ -178,8 +178,18 @@ class WorldProcess:
     # ---- construction -------------------------------------------------------------------
 
     def _spawn_points(self, count: int) -> list[tuple[float, float, float]]:
-        """Free cells around the base, nearest first, ``SPAWN_SPACING_M`` apart: (north, east, ground)."""
+        """Where the vehicles start: (north, east, ground), ``SPAWN_SPACING_M`` apart, in id order.
+
+        A west-to-east row centred on the base when it fits (no building, inside the world), so
+        that vehicles whose work lies in id order across the area (a coverage team's lane blocks)
+        fly apart from the start instead of across each other; else the free cells around the
+        base, nearest first.
+        """
         base_x, base_y = self.world.base_xy_m
+        first = -((count - 1) // 2)
+        row = [self._spawn_point(base_x + dx * SPAWN_SPACING_M, base_y) for dx in range(first, first + count)]
+        if all(point is not None for point in row):
+            return row
         reach = math.ceil(math.sqrt(count)) + 2
         offsets = sorted(
             ((dx, dy) for dx in range(-reach, reach + 1) for dy in range(-reach, reach + 1)),
@@ -187,16 +197,21 @@ class WorldProcess:
         )
         points = []
         for dx, dy in offsets:
-            x, y = base_x + dx * SPAWN_SPACING_M, base_y + dy * SPAWN_SPACING_M
-            if not (0 <= x < self.world.width_m and 0 <= y < self.world.height_m):
-                continue
-            ground_m, top_m = self.world.heights_at_xy(x, y)
-            if top_m > ground_m + 0.01:
-                continue  # a building stands there
-            points.append((-y, x, ground_m))
-            if len(points) == count:
-                return points
+            point = self._spawn_point(base_x + dx * SPAWN_SPACING_M, base_y + dy * SPAWN_SPACING_M)
+            if point is not None:
+                points.append(point)
+                if len(points) == count:
+                    return points
         raise ValueError(f"world {self.world.name}: no room for {count} vehicles around the base")
+
+    def _spawn_point(self, x: float, y: float) -> tuple[float, float, float] | None:
+        """(north, east, ground) of world ``(x, y)`` [m], or None outside the world or on a building."""
+        if not (0 <= x < self.world.width_m and 0 <= y < self.world.height_m):
+            return None
+        ground_m, top_m = self.world.heights_at_xy(x, y)
+        if top_m > ground_m + 0.01:
+            return None  # a building stands there
+        return (-y, x, ground_m)
 
     def _speedup_defaults(self) -> dict[str, float]:
         """Parameter defaults that depend on the speed-up (an explicit ``--param`` wins).

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -159,3 +160,13 @@ def test_a_shadow_the_sweep_has_passed_is_left_for_the_clean_up_not_flown_back_t
 
 def spec_xy(rc: tuple[int, int]) -> tuple[float, float]:
     return SPEC.xy_of_cell(*rc)
+
+
+@pytest.mark.parametrize("start_xy", [(20.0, 580.0), (250.0, 450.0), (480.0, 300.0), (60.0, 20.0)])
+def test_the_bounded_first_search_decides_as_the_whole_grid_search_would(start_xy):
+    states = _half_known_with_a_wall()
+    states[:30, 60:] = CellState.FREE  # a mapped corner far from some starts
+    for agent in (0, 1):
+        quick = decide(states, None, SPEC, start_xy, agent, [], replace(PARAMS, local_search_m=200.0), 0)
+        whole = decide(states, None, SPEC, start_xy, agent, [], replace(PARAMS, local_search_m=math.inf), 0)
+        assert (quick.reason, quick.waypoints_xy_m) == (whole.reason, whole.waypoints_xy_m)

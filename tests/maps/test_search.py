@@ -165,3 +165,18 @@ def test_inflation_keeps_the_safety_radius():
     cost = inflation_cost(states, spec, InflationParams(safety_radius_m=3.0))
     path = astar(cost, spec, (21, 2), (18, 37))
     assert obstacle_distance_m(states, spec)[path[:, 0], path[:, 1]].min() >= 3.0
+
+
+def test_a_bounded_search_settles_the_cells_within_its_bound_exactly_and_leaves_the_rest_unreached():
+    spec = GridSpec(60, 80, 5.0)
+    rng = np.random.default_rng(11)
+    cost = 1.0 + rng.random(spec.shape)
+    cost[20:40, 30] = np.inf  # a wall to go round
+    full = cost_to_all(cost, spec, (30, 10))
+    bounded = cost_to_all(cost, spec, (30, 10), max_cost_m=150.0)
+    inside = full.cost_m <= 150.0
+    assert bounded.bounded and not full.bounded
+    assert np.array_equal(np.isfinite(bounded.cost_m), inside)
+    assert np.allclose(bounded.cost_m[inside], full.cost_m[inside])
+    far = tuple(int(v) for v in np.argwhere(inside)[-1])
+    assert path_cost_m(cost, spec, bounded.path_to(far)) == pytest.approx(full.cost_m[far])
