@@ -5,8 +5,9 @@ milliseconds, so this module decides *when* to call it, and keeps its result bet
 
 * on request (the SelectFrontier context, or the starvation wait every ``await_period_ms``);
 * while a goal is held, each agent tick runs cheap checks and re-decides only when one fails —
-  the goal was *taken* (a teammate's claim overlaps it and beats ours), the remaining route is
-  *blocked* (``maps.paths.polyline_clear`` on the merged map), the goal was *seen* (no unknown
+  the remaining route is *blocked* (``maps.paths.polyline_clear`` on the merged map; checked
+  first, because only this re-plan replaces the route of a goal kept), the goal was *taken* (a
+  teammate's claim overlaps it and beats ours), the goal was *seen* (no unknown
   cell is left around it — an unknown lane end is still worth the flight; only once the plan is
   ``seen_hold_ms`` old, because the nearest
   frontier lies at the sensor's edge and is seen almost at once: re-deciding then, every tick,
@@ -198,10 +199,12 @@ class MappingPlanner:
         plan = self.plan
         if plan is None:
             return None
-        if self._taken(plan, claims, now_ms):
-            return ReplanReason.TAKEN
+        # blocked first: a re-plan for any other reason keeps a held goal's route, so a taken
+        # goal whose route had just become blocked flew on into the obstacle (valley, 6 agents)
         if not self.route_ahead_clear(log_odds, own_xy_m, plan.waypoints_xy_m):
             return ReplanReason.BLOCKED
+        if self._taken(plan, claims, now_ms):
+            return ReplanReason.TAKEN
         age_ms = now_ms - plan.made_ms
         goal_rc = cell_of_xy(plan.goal_xy_m, self.spec)
         if age_ms >= self.seen_hold_ms and _seen_around(log_odds, goal_rc):

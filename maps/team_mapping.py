@@ -347,7 +347,7 @@ def _coverage_decision(
     if helped is None:
         return None
     (lane, segment), goal_rc, step = helped
-    run = _lane_run(lanes, lane, segment, step, goal_rc, blocked, spec, params)
+    run = _lane_run(lanes, lane, segment, step, goal_rc, blocked, spec, params, teammates)
     return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
                f"coverage: helping in lane {lane} segment {segment}, run of {len(run)}")
 
@@ -534,13 +534,16 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
 
 
 def _lane_run(lanes: _Lanes, lane: int, segment: int, step: int, goal_rc: tuple[int, int],
-              blocked: np.ndarray, spec: GridSpec, params: MappingParams) -> list[tuple[int, int]]:
+              blocked: np.ndarray, spec: GridSpec, params: MappingParams,
+              avoid: list[Allocation] = ()) -> list[tuple[int, int]]:
     """Cells to fly on from the chosen segment along its lane (direction ``step``), while pending and clear.
 
     The run stops at ``lane_run_m``, so the next goal is already in the route and the UAV does not
     stop at each segment. Clear is judged on ``blocked``, the map's own forbidden cells: a margin
     released for the UAV to leave it (``costs.release_start``) is no place for a run, and the
-    companion's route check, which does not release it, would call the route blocked at once.
+    companion's route check, which does not release it, would call the route blocked at once. A
+    helper's run (``avoid``: the teammates' claims) stops ``steal_clearance_m`` short of them: its
+    claim sits at the run's end, and one inside a teammate's would be re-planned as taken at once.
     """
     layout = lanes.layout
     segment_m = float(np.mean(np.diff(layout.segment_edges))) * spec.resolution_m
@@ -549,6 +552,9 @@ def _lane_run(lanes: _Lanes, lane: int, segment: int, step: int, goal_rc: tuple[
     while 0 <= k < layout.segments and lanes.pending[lane, k] and len(run) < most:
         nxt = layout.centre_rc(lane, k)
         if blocked[nxt] or not line_of_sight(blocked, here, nxt):
+            break
+        if avoid and any(math.dist(spec.xy_of_cell(*nxt), claim.goal_xy_m) < params.steal_clearance_m
+                         for claim in avoid):
             break
         run.append(nxt)
         here, k = nxt, k + step
