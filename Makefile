@@ -26,7 +26,7 @@ test: $(STAMP)
 	$(BIN)/pytest -q
 
 demo: $(STAMP)
-	$(BIN)/skyscout run --world maps/worlds/valley --agents 2 --out runs/demo
+	$(BIN)/skyscout run companion/scenarios/valley.yaml --agents 2 --out runs/demo
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -10,7 +10,7 @@ Speed-up is the mean mapping time of 1 agent over the mean of N agents (thesis c
 which reached 1.91 / 3.01 / 3.17 for 2 / 4 / 6); team traffic is ``team_bytes`` per agent per
 sim second of mapping.
 
-``python -m groundstation.experiments --world valley --agents 1 2 4 6 --runs 3 --out runs/experiments``
+``python -m groundstation.experiments --scenario companion/scenarios/valley.yaml --agents 1 2 4 6 --runs 3``
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ class ExperimentPlan:
     speedup: float = 10.0
     out: Path = Path("runs/experiments")
     time_limit_s: float | None = None
+    scenario: Path | None = None  # the scenario file (its planner options); None: derived from the world
     speedup_of: tuple[tuple[int, float], ...] = ()  # (agents, speed-up) where it differs from ``speedup``
 
     def speedup_for(self, agents: int) -> float:
@@ -70,7 +71,8 @@ class Row:
 def run_once(plan: ExperimentPlan, agents: int, index: int, python: str = sys.executable) -> Summary:
     """One `skyscout run --json`; its summary from the last stdout line."""
     out = plan.out / f"{agents}-agents" / f"run-{index}"
-    argv = [python, "-m", "groundstation", "run", "--world", plan.world, "--agents", str(agents),
+    scenario = [str(plan.scenario)] if plan.scenario is not None else []
+    argv = [python, "-m", "groundstation", "run", *scenario, "--world", plan.world, "--agents", str(agents),
             "--seed", str(plan.seed), "--speedup", f"{plan.speedup_for(agents):g}", "--out", str(out),
             "--json", "--no-gcs"]
     if plan.time_limit_s is not None:
@@ -187,6 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m groundstation.experiments",
                                      description="team-size experiment with skyscout run --json")
     parser.add_argument("--world", default="valley", help="world folder or bundled world name")
+    parser.add_argument("--scenario", type=Path, help="scenario YAML (default: one derived from the world)")
     parser.add_argument("--agents", type=int, nargs="+", default=[1, 2, 4, 6], help="team sizes")
     parser.add_argument("--runs", type=int, default=3, help="runs per team size")
     parser.add_argument("--seed", type=int, default=1, help="SITL seed (fixed for every run)")
@@ -206,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         print(markdown_table(results_rows(read_results(args.table))), end="")
         return 0
     plan = ExperimentPlan(args.world, tuple(args.agents), args.runs, args.seed, args.speedup, args.out,
-                          args.time_limit, tuple(args.speedup_of))
+                          args.time_limit, scenario=args.scenario, speedup_of=tuple(args.speedup_of))
     rows = run_experiment(plan, report=lambda line: print(line, flush=True))
     print(markdown_table(rows), end="")
     return 0 if rows else 1
