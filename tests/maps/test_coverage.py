@@ -170,3 +170,32 @@ def test_the_bounded_first_search_decides_as_the_whole_grid_search_would(start_x
         quick = decide(states, None, SPEC, start_xy, agent, [], replace(PARAMS, local_search_m=200.0), 0)
         whole = decide(states, None, SPEC, start_xy, agent, [], replace(PARAMS, local_search_m=math.inf), 0)
         assert (quick.reason, quick.waypoints_xy_m) == (whole.reason, whole.waypoints_xy_m)
+
+
+def test_a_pocket_in_a_lane_behind_the_front_is_cleaned_up_on_the_way_one_in_the_front_lane_is_not():
+    layout = lane_layout(SPEC, RANGE_M)
+    home_rc = (SPEC.rows - 1, 0)
+    params = replace(PARAMS, home_xy_m=spec_xy(home_rc))
+    states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
+    lane0, lane1 = layout.rectangle(0, 0)[1], layout.rectangle(1, 0)[1]
+    states[:, lane0] = CellState.FREE  # lane 0 (first in the order) swept...
+    states[60:, lane1] = CellState.FREE  # ...lane 1 half-way north
+    pocket = (slice(70, 76), slice(lane0.start + 2, lane0.start + 8))
+    states[pocket] = CellState.UNKNOWN  # a shadow left in lane 0
+    uav_xy = spec_xy(layout.centre_rc(1, 11))
+    claim = _claim_at(spec_xy(layout.centre_rc(1, 5)))
+    decision = decide(states, None, SPEC, uav_xy, 0, [claim], params, 0)
+    assert decision.reason.startswith("coverage: clean-up of a passed pocket"), decision.reason
+    states[pocket] = CellState.FREE
+    states[70:76, lane1.start + 2:lane1.start + 8] = CellState.UNKNOWN  # a shadow in the front lane
+    decision = decide(states, None, SPEC, uav_xy, 0, [claim], params, 0)
+    assert decision.reason.startswith("coverage: lane 1"), decision.reason
+
+
+def test_a_helpers_run_ends_clear_of_the_teammates_claims():
+    states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
+    states[:, :50] = CellState.FREE  # agent 0's block is mapped
+    teammate = _claim_at((400.0, 300.0), agent=1)
+    decision = decide(states, None, SPEC, (100.0, 300.0), 0, [teammate], PARAMS, 0)
+    assert decision.status is Status.GO and decision.reason.startswith("coverage: helping"), decision.reason
+    assert math.dist(decision.goal_xy_m, teammate.goal_xy_m) >= PARAMS.steal_clearance_m
