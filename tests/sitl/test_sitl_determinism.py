@@ -56,3 +56,16 @@ def test_same_seed_same_flight_and_sweeps(port_block):
     assert finite.any() and not np.array_equal(
         sweeps_a[finite], sweeps_c[finite]
     )  # the seed drives the noise
+
+
+def test_vehicles_start_in_a_west_to_east_row_in_id_order(port_block):
+    port_base = port_block(8)
+    config = SitlConfig(world=bundled_world("valley"), vehicles=6, speedup=math.inf,
+                        companion_port_base=port_base, gcs_port=port_base + 6)
+    process = WorldProcess(config)
+    try:
+        positions = np.array([state.position_ned_m[:2] for state in process.truth()])
+    finally:
+        process.close()
+    assert np.allclose(np.diff(positions[:, 1]), 5.0), "5 m apart, vehicle 1 westernmost"
+    assert np.ptp(positions[:, 0]) < 0.1, "one row"
