@@ -451,8 +451,9 @@ def _not_passed(order: coverage.SweepOrder, own: Allocation | None, start_rc: tu
 
     The claim's lane is the lane being swept: the lanes before it in the order and its segments
     more than one behind the UAV are passed (the one just behind is not: a UAV that came to the
-    lane from the side has not flown it). A shadow left there is not flown back to at once (it went round a
-    whole obstacle for one), it is a pocket for the clean-up once the next lane has looked at it.
+    lane from the side has not flown it). A shadow left there is not flown back to at once (it
+    went round a whole hill for one); it is a pocket for the clean-up once the next lane has
+    looked at it.
     A claim in the lane next to the block (a clean-up beside its edge) stands for that edge lane; a
     claim further out is a help trip, made when the whole block had been passed. Without a claim
     (the first decision, a restart) nothing is passed.
