@@ -8,9 +8,10 @@ JSBSim. The rejected alternative, JSBSim's own brushless-motor current, assumes 
 
 The voltage is the open-circuit voltage of a 4S lithium-polymer pack as a function of the
 charge left (piecewise linear through typical cell figures) minus the sag across the pack's
-internal resistance. The default capacity is deliberately large — a 2.5-hour pack, far beyond
-a stock F450's 3-5 Ah — so that one UAV can map a whole 2.5 km world (about 1.5 h at 10 m/s)
-with room for the return; its mass is not modelled.
+internal resistance. The default capacity is deliberately large — a 3.3-hour pack, far beyond
+a stock F450's 3-5 Ah — so that one UAV can map a whole 2.5 km world (about 1.85 h at 10 m/s on
+valley) with room for the return; its mass is not modelled. 30 Ah (2.5 h) was too small: two of
+three single-UAV valley runs reached the return reserve at 6,530-6,650 s with 90 % mapped.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ _CURVE_X = tuple(point[0] for point in CELL_OCV_CURVE)
 class BatteryParams:
     """Pack and rotor figures."""
 
-    capacity_mah: float = 30000.0
+    capacity_mah: float = 40000.0
     internal_resistance_ohm: float = 0.015
     rotor_diameter_m: float = 0.239  # DJI 9450 propeller, 9.4 in
     figure_of_merit: float = 0.6

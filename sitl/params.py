@@ -124,7 +124,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     _real("BAT_LOW_THR", 0.15, 0.12, 0.5, "", "Low battery threshold (remaining fraction)"),
     _real("BAT_CRIT_THR", 0.07, 0.05, 0.5, "", "Critical battery threshold (remaining fraction)"),
     _real("BAT_EMERGEN_THR", 0.05, 0.03, 0.5, "", "Emergency battery threshold (remaining fraction)"),
-    _real("BAT1_CAPACITY", 30000.0, 100.0, 100000.0, "mAh", "Battery capacity as sitl.energy has it"),
+    _real("BAT1_CAPACITY", 40000.0, 100.0, 100000.0, "mAh", "Battery capacity as sitl.energy has it"),
     _int(
         "GF_ACTION",
         2,

@@ -37,14 +37,14 @@ def test_voltage_follows_a_4s_curve_and_sags_under_load():
     assert energy.pack_voltage_v(PARAMS, 0.5, 20.0) < half
 
 
-def test_default_pack_hovers_about_two_and_a_half_hours_before_the_last_tenth():
+def test_default_pack_hovers_about_three_and_a_third_hours_before_the_last_tenth():
     battery = energy.full(PARAMS)
     power_w = energy.rotor_power_w(PARAMS, HOVER_THRUSTS_N)
     seconds = 0
     while battery.remaining > 0.1:
         battery = energy.drain(PARAMS, battery, power_w, 10.0)
         seconds += 10
-    assert 2.3 * 3600 < seconds < 2.9 * 3600
+    assert 3.1 * 3600 < seconds < 3.6 * 3600
     assert battery.capacity_mah == PARAMS.capacity_mah
 
 
