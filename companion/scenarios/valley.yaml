@@ -17,4 +17,4 @@ planner:
   selection: utility
   allocation: ours
   strategy: coverage   # boustrophedon lanes per agent, then a frontier clean-up (docs/planning.md)
-time_limit_s: 7200
+time_limit_s: 10800   # 3 h: one UAV maps valley in 6,600-7,200 s
