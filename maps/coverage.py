@@ -147,10 +147,6 @@ class SweepOrder:
     segments: tuple[tuple[int, int], ...]
     step_of_lane: dict[int, int]
 
-    def position(self) -> dict[tuple[int, int], int]:
-        """Each segment's index in the order."""
-        return {segment: index for index, segment in enumerate(self.segments)}
-
 
 def sweep_order(layout: LaneLayout, block: range, home_rc: tuple[int, int]) -> SweepOrder:
     """The order to sweep ``block``'s lanes in, from the home cell ``home_rc``.

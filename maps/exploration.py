@@ -33,8 +33,6 @@ from maps.team_mapping import Decision, MappingParams, Status, cost_map, decide
 from maps.world import World
 from sitl.referee import coverage_bound, score_map
 
-_TIMELINE_CHECKS = 60  # the known share is sampled every 60 decision checks (60 s sim by default)
-
 
 @dataclass(frozen=True)
 class ExploreConfig:
@@ -68,16 +66,11 @@ class _Agent:
     last: Decision | None = None
     decided_ms: int = -(10**9)
     distance_m: float = 0.0
-    track_xy_m: list[tuple[float, float]] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
 class ExploreResult:
-    """What a run measured; times in s, distances in m, coverage and accuracy in [0, 1].
-
-    ``tracks_xy_m``: each UAV's position at every decision check; ``known_timeline``: (sim s, share
-    of the grid known) about once a sim minute — where a planner loses its time.
-    """
+    """What a run measured; times in s, distances in m, coverage and accuracy in [0, 1]."""
 
     agents: int
     complete: bool
@@ -90,8 +83,6 @@ class ExploreResult:
     decisions: int
     collisions: int
     states: np.ndarray = field(repr=False, compare=False)
-    tracks_xy_m: tuple[np.ndarray, ...] = field(default=(), repr=False, compare=False)
-    known_timeline: tuple[tuple[float, float], ...] = field(default=(), repr=False, compare=False)
 
     def figures(self) -> dict:
         """The JSON-ready figures (``skyscout bench maps --explore``)."""
@@ -180,7 +171,6 @@ def explore(world: World, params: MappingParams, config: ExploreConfig,
     started_ms: int | None = None
     finished_ms: int | None = None
     limit_ms = round(config.max_time_s * 1000)
-    timeline: list[tuple[float, float]] = []
     now_ms = 0
     while now_ms <= limit_ms:
         for agent in agents:
@@ -190,10 +180,6 @@ def explore(world: World, params: MappingParams, config: ExploreConfig,
         if tick % ticks_per_check == 0:
             if now_ms - shared_ms >= config.share_period_ms or now_ms == 0:
                 states, shared_ms = classify(grid.log_odds), now_ms
-            for agent in agents:
-                agent.track_xy_m.append(agent.xy_m)
-            if tick % (ticks_per_check * _TIMELINE_CHECKS) == 0:
-                timeline.append((now_ms / 1000.0, float(np.mean(states != CellState.UNKNOWN))))
             blocked = blocked_cells(cost_map(states, None, spec, params), states)
             for agent in agents:
                 if _replan_due(agent, states, blocked, world, claims, now_ms, config):
@@ -228,8 +214,6 @@ def explore(world: World, params: MappingParams, config: ExploreConfig,
         decisions=decisions,
         collisions=collisions,
         states=final,
-        tracks_xy_m=tuple(np.array(agent.track_xy_m) for agent in agents),
-        known_timeline=tuple(timeline),
     )
 
 
