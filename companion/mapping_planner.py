@@ -7,11 +7,11 @@ milliseconds, so this module decides *when* to call it, and keeps its result bet
 * while a goal is held, each agent tick runs cheap checks and re-decides only when one fails —
   the remaining route is *blocked* (``maps.paths.polyline_clear`` on the merged map; checked
   first, because only this re-plan replaces the route of a goal kept), the goal was *taken* (a
-  teammate's claim overlaps it and beats ours), the goal was *seen* (no unknown
-  cell is left around it — an unknown lane end is still worth the flight; only once the plan is
-  ``seen_hold_ms`` old, because the nearest
-  frontier lies at the sensor's edge and is seen almost at once: re-deciding then, every tick,
-  tripled the decisions for the same heading), or the plan is older than ``replan_period_ms``
+  teammate's claim overlaps it and beats ours), the goal was *seen* (no unknown cell is left
+  around it — an unknown lane end is still worth the flight; only once the plan is
+  ``seen_hold_ms`` old, because the nearest frontier lies at the sensor's edge and is seen
+  almost at once: re-deciding then, every tick, tripled the decisions for the same heading), or
+  the plan is older than ``replan_period_ms``
   (a better frontier may have appeared). The rejected alternative, deciding every agent tick,
   costs 5–10 % of a core per agent at speed-up 10 for nothing.
 
