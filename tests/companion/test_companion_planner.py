@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -58,9 +60,20 @@ def test_a_wall_across_the_route_and_a_stronger_teammate_claim_trigger_re_plans(
     goal = p.plan.goal_xy_m
     cheaper = Allocation(0, goal, 8.0, lease_expiry_ms=60_000, path_cost_m=1.0)
     assert p.replan_reason(log_odds, START_XY, [cheaper], now_ms=1_000) is ReplanReason.TAKEN
+    assert p.replan_reason(walled, START_XY, [cheaper], now_ms=1_000) is ReplanReason.BLOCKED, \
+        "blocked before taken: a taken re-plan keeps the held route"
     dearer = Allocation(2, goal, 8.0, lease_expiry_ms=60_000, path_cost_m=1e6)
     assert p.replan_reason(log_odds, START_XY, [dearer], now_ms=1_000) is None
     assert p.replan_reason(log_odds, START_XY, [], now_ms=5_000) is ReplanReason.STALE
+
+
+def test_an_unknown_goal_is_not_seen_a_lane_end_is_still_worth_the_flight():
+    p, log_odds = planner(), corridor_map()
+    p.select(log_odds, START_XY, [], now_ms=0)
+    lane_end = (55.5, 30.5)  # a coverage run's end, deep in the unknown strip
+    decision = replace(p.plan.decision, goal_xy_m=lane_end, waypoints_xy_m=(lane_end,))
+    p.plan = replace(p.plan, decision=decision)
+    assert p.replan_reason(log_odds, START_XY, [], now_ms=3_000) is None, "the goal cell is unknown"
 
 
 def test_a_stale_re_plan_to_the_same_goal_keeps_the_route_and_the_plan_id():
