@@ -561,9 +561,17 @@ def test_a_vehicle_flown_into_a_wall_crashes_alone(port_block):
         gcs.wait_type(2, "HEARTBEAT")
         take_off(gcs, 1, 10.0)
         take_off(gcs, 2, 10.0)
+        nan = math.nan
+        # vehicle 2 starts 5 m east of vehicle 1, on its way to the wall: it moves 30 m north first
+        # (altitude NaN: it keeps its hover altitude)
+        north_2, east_2, _ = process.truth()[1].position_ned_m
+        lat_2, lon_2, _ = world.origin.geodetic_from_ned(north_2 + 30.0, east_2)
+        assert gcs.command(2, mavlink.MAV_CMD_DO_REPOSITION, -1, 1, 0, nan, lat_2, lon_2, nan) \
+            == mavlink.MAV_RESULT_ACCEPTED
+        gcs.wait_type(2, "GLOBAL_POSITION_INT", 15,
+                      where=lambda _: process.truth()[1].position_ned_m[0] > north_2 + 25.0)
         north_m, _, _ = process.truth()[0].position_ned_m
         lat_deg, lon_deg, _ = world.origin.geodetic_from_ned(north_m, 135.0)  # beyond the wall at x = 120 m
-        nan = math.nan
         result = gcs.command(1, mavlink.MAV_CMD_DO_REPOSITION, -1, 1, 0, nan, lat_deg, lon_deg, 20.0)
         assert result == mavlink.MAV_RESULT_ACCEPTED
         crash = gcs.wait_type(1, "STATUSTEXT", 10, where=lambda m: "rash" in m.text)
