@@ -225,13 +225,14 @@ def decide(
     cost_field = None
     if params.strategy is Strategy.COVERAGE:
         blocked = blocked_cells(map_cost, states)
+        lanes = _lanes(states, spec, own_id, teammates, params)
         try:  # the next lane step is near: a bounded search answers most decisions at a fifth of the cost
             local_field = cost_to_all(cost, spec, start_rc, params.local_search_m)
-            lane_decision = _coverage_decision(states, spec, cost, blocked, local_field, own_id, own,
+            lane_decision = _coverage_decision(states, spec, cost, blocked, local_field, lanes, own_id, own,
                                                teammates, params, now_ms)
         except _WholeGridNeeded:
             cost_field = cost_to_all(cost, spec, start_rc)
-            lane_decision = _coverage_decision(states, spec, cost, blocked, cost_field, own_id, own,
+            lane_decision = _coverage_decision(states, spec, cost, blocked, cost_field, lanes, own_id, own,
                                                teammates, params, now_ms)
         if lane_decision is not None:
             return lane_decision
@@ -290,7 +291,11 @@ def _team_size(own_id: int, teammates: list[Allocation], params: MappingParams) 
 
 @dataclass(frozen=True)
 class _Lanes:
-    """What one coverage decision knows about the lanes: layout, pending segments, the gain bar."""
+    """What one coverage decision knows about the lanes: layout, pending segments, the bars, the order.
+
+    Built once per decision (``_lanes``): the map and the claims do not change between the bounded
+    and the whole-grid attempt.
+    """
 
     layout: coverage.LaneLayout
     pending: np.ndarray
@@ -299,6 +304,26 @@ class _Lanes:
     gain_radius_m: float
     max_detour_m: float
     cost_per_m: float
+    blocks: list[range]
+    home_rc: tuple[int, int]
+    order: coverage.SweepOrder
+
+
+def _lanes(states: np.ndarray, spec: GridSpec, own_id: int, teammates: list[Allocation],
+           params: MappingParams) -> _Lanes:
+    """The lane layout, its pending segments, the team's blocks and the own block's sweep order."""
+    layout = coverage.lane_layout(spec, params.sensor_range_m, params.lane_spacing_factor)
+    unknown = coverage.unknown_per_segment(states, layout)
+    along, across = np.diff(layout.segment_edges), np.diff(layout.lane_edges)
+    min_unknown = params.lane_min_unknown_share * float(np.median(across) * np.median(along))
+    blocks = coverage.lane_blocks(layout.lanes, _team_size(own_id, teammates, params))
+    home_xy_m = params.home_xy_m or spec.xy_of_cell(spec.rows // 2, spec.cols // 2)
+    home_rc = tuple(int(v) for v in spec.cell_of_xy(*home_xy_m))
+    order = coverage.sweep_order(layout, blocks[min(own_id, len(blocks) - 1)], home_rc)
+    # a segment is worth a flight by the clean-up's bar: what a clean-up would leave, a lane leaves too
+    return _Lanes(layout, unknown > min_unknown, max(min_unknown, params.cleanup_min_gain_cells),
+                  0.5 * float(min(along.min(), across.min())), _GAIN_RANGE_SHARE * params.sensor_range_m,
+                  params.lane_detour_m, _straight_cost_per_m(params), blocks, home_rc, order)
 
 
 def _coverage_decision(
@@ -307,6 +332,7 @@ def _coverage_decision(
     cost: np.ndarray,
     blocked: np.ndarray,
     field: CostField,
+    lanes: _Lanes,
     own_id: int,
     own: Allocation | None,
     teammates: list[Allocation],
@@ -319,19 +345,9 @@ def _coverage_decision(
     block's next pending segment in its boustrophedon order; else, when the own block is done, the
     last pending segment of the teammate's block with the most left (its owner works towards it).
     """
-    layout = coverage.lane_layout(spec, params.sensor_range_m, params.lane_spacing_factor)
-    unknown = coverage.unknown_per_segment(states, layout)
-    along, across = np.diff(layout.segment_edges), np.diff(layout.lane_edges)
-    min_unknown = params.lane_min_unknown_share * float(np.median(across) * np.median(along))
-    # a segment is worth a flight by the clean-up's bar: what a clean-up would leave, a lane leaves too
-    lanes = _Lanes(layout, unknown > min_unknown, max(min_unknown, params.cleanup_min_gain_cells),
-                   0.5 * float(min(along.min(), across.min())), _GAIN_RANGE_SHARE * params.sensor_range_m,
-                   params.lane_detour_m, _straight_cost_per_m(params))
-    blocks = coverage.lane_blocks(layout.lanes, _team_size(own_id, teammates, params))
-    home_xy_m = params.home_xy_m or spec.xy_of_cell(spec.rows // 2, spec.cols // 2)
-    home_rc = tuple(int(v) for v in spec.cell_of_xy(*home_xy_m))
-    order = coverage.sweep_order(layout, blocks[min(own_id, len(blocks) - 1)], home_rc)
-    ahead = _first_pending(states, lanes, _not_passed(order, own, field.start_rc, layout, spec), field, spec)
+    order = lanes.order
+    ahead = _first_pending(states, lanes, _not_passed(order, own, field.start_rc, lanes.layout, spec), field,
+                           spec)
     claims = alloc.winning_claims(own, teammates)
     pocket = _nearby_pocket(states, spec, field, lanes, _swept_lanes(order, ahead), claims, params)
     if pocket is not None:
@@ -343,7 +359,7 @@ def _coverage_decision(
         run = _lane_run(lanes, lane, segment, order.step_of_lane[lane], goal_rc, blocked, spec, params)
         return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
                    f"coverage: lane {lane} segment {segment}, run of {len(run)}")
-    helped = _tail_of_busiest_block(states, spec, field, lanes, blocks, own_id, home_rc, teammates, params)
+    helped = _tail_of_busiest_block(states, spec, field, lanes, own_id, teammates, params)
     if helped is None:
         return None
     (lane, segment), goal_rc, step = helped
@@ -509,8 +525,7 @@ def _nearby_pocket(states: np.ndarray, spec: GridSpec, field: CostField, lanes: 
     return min(near, key=lambda f: (f.path_cost_m, f.goal_rc)) if near else None
 
 
-def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField, lanes: _Lanes,
-                           blocks: list[range], own_id: int, home_rc: tuple[int, int],
+def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField, lanes: _Lanes, own_id: int,
                            teammates: list[Allocation], params: MappingParams,
                            ) -> tuple[tuple[int, int], tuple[int, int], int] | None:
     """Help where most is left: the last pending segment of that block, flown against its owner's order.
@@ -519,13 +534,13 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
     crossing; goals within ``steal_clearance_m`` of a teammate's claim are left to its holder.
     Returns the segment, its goal and the run's step.
     """
-    left_per_block = [int(lanes.pending[block.start:block.stop].sum()) for block in blocks]
+    left_per_block = [int(lanes.pending[block.start:block.stop].sum()) for block in lanes.blocks]
     ranked = sorted(((left, index) for index, left in enumerate(left_per_block) if index != own_id),
                     reverse=True)
     for left, index in ranked:
         if left == 0:
             break
-        order = coverage.sweep_order(lanes.layout, blocks[index], home_rc)
+        order = coverage.sweep_order(lanes.layout, lanes.blocks[index], lanes.home_rc)
         chosen = _first_pending(states, lanes, order.segments[::-1], field, spec, teammates,
                                 params.steal_clearance_m)
         if chosen is not None:
