@@ -226,7 +226,9 @@ class MappingPlanner:
         The cost map of the whole grid costs 44 ms on a 500 × 500 grid, every agent tick; the
         forbidden margin is local (the safety radius), so the route's bounding box widened by that
         radius gives the same answer for a few hundred cells. A vehicle standing in a margin may
-        leave it: the route is then judged clear.
+        leave it: the route is judged with that margin released (``costs.release_start``, as the
+        decision plans it), so occupied cells and every other margin still block it. Judging such a
+        route clear outright flew a UAV on along its lane into a hill top seen beside it (valley).
         """
         spec, res = self.spec, self.spec.resolution_m
         margin_cells = math.ceil(self.params.inflation.safety_radius_m / res) + 2
@@ -241,9 +243,10 @@ class MappingPlanner:
         window = GridSpec(r1 - r0, c1 - c0, res, origin_xy_m)
         states = classify(log_odds[r0:r1, c0:c1])
         cost = cost_map(states, None, window, self.params)
-        if polyline_clear(blocked_cells(cost, states), window, route):
-            return True
-        return _inside_margin(cost, states, route[0], window)
+        start_rc = cell_of_xy(route[0], window)
+        if states[start_rc] != CellState.OCCUPIED:
+            cost = release_start(cost, states, start_rc, self.params.escape_cost)
+        return polyline_clear(blocked_cells(cost, states), window, route)
 
     def renumber(self) -> None:
         """Give the held plan a new id, so that Transit flies it again (after an operator's pause)."""
@@ -309,15 +312,6 @@ def _seen_around(log_odds: np.ndarray, cell_rc: tuple[int, int]) -> bool:
     row, col = cell_rc
     around = classify(log_odds[max(row - 1, 0):row + 2, max(col - 1, 0):col + 2])
     return not bool((around == CellState.UNKNOWN).any())
-
-
-def _inside_margin(cost: np.ndarray, states: np.ndarray, xy_m: tuple[float, float], spec: GridSpec) -> bool:
-    """True when the vehicle itself stands in a forbidden margin (the route's first leg is then allowed)."""
-    try:
-        row, col = cell_of_xy(xy_m, spec)
-    except OutsideGridError:
-        return False
-    return not np.isfinite(cost[row, col]) and states[row, col] != CellState.OCCUPIED
 
 
 __all__ = ["MappingPlanner", "NoPathError", "Plan", "ReplanReason", "Status", "mapping_params"]

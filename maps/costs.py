@@ -152,13 +152,42 @@ def release_start(
 
     A new wall seen close by can put the vehicle inside the safety radius. The connected patch of
     forbidden but not occupied cells around it then gets the finite ``escape_cost`` factor, so the
-    search finds the shortest way out; every other forbidden cell stays forbidden.
+    search finds the shortest way out; every other forbidden cell stays forbidden. The cells that
+    touch an occupied cell (its 8 neighbours) stay forbidden too, but for the vehicle's own: a
+    route may start beside a wall, never run along it (a lane 2.5 m from a hill top, released,
+    was flown on into the hill). Where the vehicle's cell has no other way out, the touching cells
+    are released as well.
     """
     row, col = start_rc
     if np.isfinite(cost[row, col]) or states[row, col] == CellState.OCCUPIED:
         return cost
+    occupied = (states == CellState.OCCUPIED).astype(np.uint8)
+    touching = cv2.dilate(occupied, np.ones((3, 3), np.uint8)).astype(bool)
     margin = (~np.isfinite(cost)) & (states != CellState.OCCUPIED)
-    _, labels = cv2.connectedComponents(margin.astype(np.uint8), connectivity=8)
+    patch = _patch_of(margin & ~touching | _cell_mask(cost.shape, start_rc), start_rc)
+    if not _has_way_out(cost, patch, start_rc):
+        patch = _patch_of(margin, start_rc)
     released = cost.copy()
-    released[labels == labels[row, col]] = escape_cost
+    released[patch] = escape_cost
     return released
+
+
+def _cell_mask(shape: tuple[int, int], cell_rc: tuple[int, int]) -> np.ndarray:
+    mask = np.zeros(shape, dtype=bool)
+    mask[cell_rc] = True
+    return mask
+
+
+def _patch_of(mask: np.ndarray, cell_rc: tuple[int, int]) -> np.ndarray:
+    """The 8-connected component of ``mask`` holding ``cell_rc`` (bool ``(rows, cols)``)."""
+    _, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    return labels == labels[cell_rc]
+
+
+def _has_way_out(cost: np.ndarray, patch: np.ndarray, start_rc: tuple[int, int]) -> bool:
+    """Some cell of ``patch`` other than the start, or a finite cell beside the start, can be entered."""
+    if patch.sum() > 1:
+        return True
+    row, col = start_rc
+    around = cost[max(row - 1, 0):row + 2, max(col - 1, 0):col + 2]
+    return bool(np.isfinite(around).any())

@@ -160,6 +160,17 @@ def test_a_route_home_is_judged_on_what_lies_ahead_of_the_vehicle():
     assert p.route_ahead_clear(wall_behind, (40.5, 28.0), route)
 
 
+
+def test_a_vehicle_inside_a_margin_may_leave_it_but_not_fly_on_beside_or_into_the_obstacle():
+    """A hill top seen beside a lane put the UAV in its margin; its held route was judged clear and flown."""
+    p = planner()
+    log_odds = np.full((60, 60), FREE_L, dtype=np.float32)
+    log_odds[29:34, 30:35] = OCC_L  # the hill top, just north of the vehicle
+    beside = (31.5, 28.5)  # in the cell row touching it
+    assert not p.route_ahead_clear(log_odds, beside, ((45.5, 28.5),)), "along the hill's edge"
+    assert not p.route_ahead_clear(log_odds, beside, ((31.5, 45.5),)), "through the hill"
+    assert p.route_ahead_clear(log_odds, beside, ((31.5, 20.5), (45.5, 20.5))), "away from it first"
+
 def test_the_scenario_picks_the_strategy_and_coverage_lanes_are_split_by_team_size():
     from companion.mapping_planner import mapping_params
     from companion.scenario import parse_scenario
