@@ -6,7 +6,8 @@ free loopback port, the SITL with N vehicles, one companion per vehicle with the
 and, on a terminal, the ground station. It then watches without taking part: the SITL's
 ground-station port for the sim clock and crash reports, and the team's Zenoh keys as an observer
 for states, tracks and the merged map (``groundstation.launcher_watch``). The run ends when every
-agent has said ``done``, at the sim-time limit, or when every vehicle has crashed; the merged map
+agent has said ``done``, at the sim-time limit, or when no vehicle is left mapping (each crashed, or
+its companion ended the mission before done, e.g. landed on its battery reserve); the merged map
 is scored by the referee against the world's ground truth, which only the launcher and the SITL
 read, and written with the summary (``groundstation.launcher_outputs``). Whatever happens — the
 end, Ctrl-C, SIGTERM, a child that dies — every started process is stopped before ``run`` returns
@@ -19,8 +20,8 @@ OUT, so the run can be repeated from that file. The rejected alternative, compan
 the world, would hand them ground truth.
 
 Exit codes: 0 mapped; 3 stopped before the team was done (sim-time limit, every vehicle
-crashed); 1 a child died or the stack did not come up; 2 bad input (scenario, world, options);
-130 interrupted.
+crashed or landed before done); 1 a child died or the stack did not come up; 2 bad input
+(scenario, world, options); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -51,6 +52,8 @@ from groundstation.processes import ChildDied, ProcessGroup
 from groundstation.summary import Summary
 from maps.world import World, WorldError, bundled_world, load_world
 from sitl.referee import coverage_bound_s
+
+COMPANION_MISSION_FAILED = 3  # companion.cli.EXIT_FAILED (not imported: it would load MAVSDK here)
 
 DEFAULT_SPEEDUP = 10.0
 DEFAULT_SENSOR_RANGE_M = 60.0  # the SITL's SIM_RANGE_M default
@@ -326,7 +329,7 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
                       f"logs in {group.log_dir}")
         limit_s = scenario.time_limit_s
         while True:
-            _check_children(group, team, companions)
+            _check_children(group, team, companions, round((sitl.sim_s or 0.0) * 1000), progress)
             team.poll(POLL_WALL_S, round((sitl.sim_s or 0.0) * 1000))
             _check_clock(sitl)
             if gcs_attached and not progress.enabled and not group.running("gcs"):
@@ -340,8 +343,8 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
                 team.lose(sysid - 1, crash.sim_time_ms)
             if team.team_done or (sitl.sim_s or 0.0) >= limit_s:
                 break
-            if len(sitl.crashes) == agents:
-                progress.note("every vehicle has crashed: nothing left to map with")
+            if team.nobody_mapping:
+                progress.note("every vehicle has crashed or ended its mission: nothing left to map with")
                 break
         drain_until = time.monotonic() + DRAIN_WALL_S
         while time.monotonic() < drain_until:
@@ -371,17 +374,30 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
     return summary, grid, tracks
 
 
-def _check_children(group: ProcessGroup, team: TeamWatch, companions: dict[int, str]) -> None:
+def _check_children(group: ProcessGroup, team: TeamWatch, companions: dict[int, str], sim_ms: int,
+                    progress: Progress) -> None:
     """Raise ``ChildDied`` for a child that failed, or a companion that ended (even with 0) before its done.
 
-    A companion ends by itself once the team is done and it has landed (exit 0).
+    A companion ends by itself once the team is done and it has landed (exit 0). One that ends
+    with the mission-failed code (its vehicle landed on its battery reserve, or could not fly the
+    mission from where it stands) is a teammate out of the mission, not a broken stack: the run
+    goes on with the others and is scored.
     """
-    group.poll()
     for agent_id, name in companions.items():
         child = next(c for c in group.children if c.name == name)
         code = child.process.poll()
-        if code is not None and not team.finished(agent_id):
+        if code is None or team.finished(agent_id):
+            continue
+        if code != COMPANION_MISSION_FAILED:
             raise ChildDied(name, code, child.log_path)
+        team.retire(agent_id, sim_ms)
+        progress.note(f"{name} ended its mission before done (exit {code}): {_last_line(child.log_path)}")
+    group.poll(ignore={name for agent_id, name in companions.items() if team.finished(agent_id)})
+
+
+def _last_line(log_path: Path) -> str:
+    lines = log_path.read_text(errors="replace").strip().splitlines()
+    return lines[-1] if lines else "(empty log)"
 
 
 def _check_clock(sitl: SitlWatch) -> None:

@@ -211,6 +211,7 @@ class AgentRecord:
     takeoff_ms: int | None = None
     done_ms: int | None = None
     lost_ms: int | None = None  # its vehicle crashed then: a later "done" says nothing about the map
+    retired_ms: int | None = None  # its companion ended the mission before done (landed on its reserve)
 
     def add(self, state: AgentState) -> None:
         if self.latest is not None and state.sim_time_ms <= self.latest.sim_time_ms:
@@ -224,6 +225,10 @@ class AgentRecord:
             point = (state.x_m, state.y_m)
             if not self.track_xy_m or _distance_m(self.track_xy_m[-1], point) >= TRACK_MIN_STEP_M:
                 self.track_xy_m.append(point)
+
+
+def _out(record: AgentRecord) -> bool:
+    return record.lost_ms is not None or record.retired_ms is not None
 
 
 class TeamWatch:
@@ -274,18 +279,29 @@ class TeamWatch:
         if record.done_ms is not None and record.done_ms > crash_ms:
             record.done_ms = None
 
+    def retire(self, agent_id: int, sim_ms: int) -> None:
+        """Agent ``agent_id``'s companion ended its mission at ``sim_ms`` before ``done``: it is out."""
+        record = self.agents.get(agent_id)
+        if record is not None and record.retired_ms is None and record.done_ms is None:
+            record.retired_ms = sim_ms
+
     @property
     def team_done(self) -> bool:
         """Every agent of the scenario has said ``done`` (the team's agreed end of mapping), or was lost
-        on the way — but not all of them lost."""
+        or retired on the way — but not all of them."""
         records = self.agents.values()
-        return (all(r.done_ms is not None or r.lost_ms is not None for r in records)
+        return (all(r.done_ms is not None or _out(r) for r in records)
                 and any(r.done_ms is not None for r in records))
 
+    @property
+    def nobody_mapping(self) -> bool:
+        """Every agent was lost or retired: nothing is left to map with."""
+        return all(_out(r) for r in self.agents.values())
+
     def finished(self, agent_id: int) -> bool:
-        """The agent has said ``done`` or its vehicle crashed: its companion may end without harm."""
+        """The agent said ``done``, its vehicle crashed or it retired: its companion may end without harm."""
         record = self.agents[agent_id]
-        return record.done_ms is not None or record.lost_ms is not None
+        return record.done_ms is not None or _out(record)
 
     @property
     def first_takeoff_ms(self) -> int | None:

@@ -16,7 +16,7 @@ import os
 import signal
 import subprocess
 import time
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -83,11 +83,11 @@ class ProcessGroup:
         self.children.append(child)
         return child
 
-    def poll(self) -> None:
-        """Raise ``ChildDied`` for the first child that exited unexpectedly (or failed)."""
+    def poll(self, ignore: Collection[str] = ()) -> None:
+        """Raise ``ChildDied`` for the first child not in ``ignore`` that exited unexpectedly (or failed)."""
         for child in self.children:
             code = child.process.poll()
-            if code is None:
+            if code is None or child.name in ignore:
                 continue
             if code != 0 or not child.expected_exit:
                 raise ChildDied(child.name, code, child.log_path)

@@ -8,6 +8,7 @@ real MAVLink STATUSTEXT crash report.
 
 from __future__ import annotations
 
+import io
 import socket
 import sys
 import time
@@ -19,10 +20,18 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion import protocol, zenoh_config
 from companion.scenario import ScenarioError
 from companion.team import TeamLink, TeamLinkConfig
-from groundstation.launcher import ExitCode, RunConfig, main, prepare_mission
+from groundstation.launcher import (
+    COMPANION_MISSION_FAILED,
+    ExitCode,
+    Progress,
+    RunConfig,
+    _check_children,
+    main,
+    prepare_mission,
+)
 from groundstation.launcher_outputs import GridMismatch, score_team_map, states_on_world, write_run_files
 from groundstation.launcher_watch import Crash, SitlWatch, TeamWatch
-from groundstation.processes import ProcessGroup
+from groundstation.processes import ChildDied, ProcessGroup
 from groundstation.summary import Summary, read_summary
 from maps.export import load_ros_map
 from maps.grid import CellBounds, OccupancyGrid
@@ -249,3 +258,25 @@ def test_a_done_after_a_crash_does_not_count(tmp_path):
     assert watch.finished(1) and watch.agents[1].done_ms is None
     watch.lose(0, 40_000)  # had it crashed before its done too, nobody finished the map
     assert not watch.team_done and watch.done_ms is None
+
+
+def test_a_companion_that_landed_before_done_retires_but_one_that_died_stops_the_run(tmp_path):
+    """Exit 3 (mission failed: landed on its battery reserve) takes the agent out; the run goes on."""
+    mission = prepare_mission(RunConfig(world=bundled_world("small"), agents=2, out=tmp_path))
+    watch = TeamWatch(mission.scenario, zenoh_config.client("tcp/127.0.0.1:9"))  # never opened: no I/O
+    companions = {0: "companion-0", 1: "companion-1"}
+    notes = io.StringIO()
+    with ProcessGroup(tmp_path / "logs") as group:
+        landed = group.start("companion-0", [PYTHON, "-c", "import sys; print('mission failed: failed'); "
+                                             f"sys.exit({COMPANION_MISSION_FAILED})"], expected_exit=True)
+        broken = group.start("companion-1", [PYTHON, "-c", "import sys, time; time.sleep(1); sys.exit(1)"],
+                             expected_exit=True)
+        landed.process.wait()
+        _check_children(group, watch, companions, 500_000, Progress(notes))
+        assert watch.agents[0].retired_ms == 500_000 and watch.finished(0) and not watch.nobody_mapping
+        assert "companion-0 ended its mission before done (exit 3): mission failed" in notes.getvalue()
+        broken.process.wait()
+        with pytest.raises(ChildDied, match="companion-1 exited with code 1"):
+            _check_children(group, watch, companions, 600_000, Progress(notes))
+    watch.lose(1, 600_000)
+    assert watch.nobody_mapping and not watch.team_done
