@@ -50,6 +50,7 @@ from maps.paths import (
     simplify_path,
 )
 from maps.search import NoPathError, cost_to_all
+from maps.target_memory import TargetMemory
 from maps.team_mapping import (
     Decision,
     MappingParams,
@@ -128,6 +129,7 @@ class MappingPlanner:
         self.reposition: Decision | None = None
         self.reposition_id = 0
         self.decisions = 0
+        self.targets = TargetMemory()
         self._next_plan_id = 1
 
     # --- facts the contexts read -----------------------------------------------------------
@@ -174,15 +176,24 @@ class MappingPlanner:
 
     def decide(self, log_odds: np.ndarray, own_xy_m: tuple[float, float], claims: list[Allocation],
                now_ms: int) -> Decision:
-        """One pass of ``team_mapping.decide`` on the merged map, with our standing claim passed back."""
+        """One pass of ``team_mapping.decide`` on the merged map, with our standing claim passed back.
+
+        Lane segments this agent kept going back and forth between are skipped for a while
+        (``maps.target_memory``).
+        """
         states = classify(log_odds)
         allocations = self._allocations(claims)
         own_xy_m = self.clamp(own_xy_m)
-        decision = decide(states, None, self.spec, own_xy_m, self.own_id, allocations, self.params, now_ms)
+        shunned = self.targets.shunned(now_ms)
+        decision = decide(states, None, self.spec, own_xy_m, self.own_id, allocations, self.params, now_ms,
+                          shunned)
         self.decisions += 1
         self.last, self.last_ms = decision, now_ms
+        if decision.status is Status.GO:
+            self.targets.chose(decision.target, now_ms)
         if decision.status is Status.STARVED:
-            unclaimed = decide(states, None, self.spec, own_xy_m, self.own_id, [], self.params, now_ms)
+            unclaimed = decide(states, None, self.spec, own_xy_m, self.own_id, [], self.params, now_ms,
+                               shunned)
             self.decisions += 1
             if unclaimed.status is Status.GO and unclaimed.waypoints_xy_m:
                 self.reposition = unclaimed

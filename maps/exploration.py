@@ -26,9 +26,11 @@ import numpy as np
 
 from maps.allocation import Allocation
 from maps.bench import TruthSweep, advance_along
+from maps.costs import release_start
 from maps.grid import CellState, OccupancyGrid, classify
 from maps.paths import OutsideGridError, blocked_cells, cell_of_xy, polyline_clear
 from maps.sensor_model import SensorModel, integrate_sweep
+from maps.target_memory import TargetMemory
 from maps.team_mapping import Decision, MappingParams, Status, cost_map, decide
 from maps.world import World
 from sitl.referee import coverage_bound, score_map
@@ -66,6 +68,7 @@ class _Agent:
     last: Decision | None = None
     decided_ms: int = -(10**9)
     distance_m: float = 0.0
+    targets: TargetMemory = field(default_factory=TargetMemory)
 
 
 @dataclass(frozen=True)
@@ -116,6 +119,10 @@ def _replan_due(agent: _Agent, states: np.ndarray, blocked: np.ndarray, world: W
         start_rc = cell_of_xy(agent.xy_m, world.grid_spec)
         if not blocked[start_rc] or states[start_rc] == CellState.OCCUPIED:
             return True
+        # inside a margin: the route may leave it, not run on beside or into the obstacle
+        released = release_start(np.where(blocked, np.inf, 1.0), states, start_rc, 1.0)
+        if not polyline_clear(blocked_cells(released, states), world.grid_spec, [agent.xy_m, *agent.route]):
+            return True
     age_ms = now_ms - agent.decided_ms
     goal_rc = cell_of_xy(agent.goal_xy_m, world.grid_spec)
     around = states[max(goal_rc[0] - 1, 0):goal_rc[0] + 2, max(goal_rc[1] - 1, 0):goal_rc[1] + 2]
@@ -131,9 +138,11 @@ def _decide(agent: _Agent, states: np.ndarray, world: World, claims: dict[int, A
     held = [claim for claim in claims.values() if claim.agent_id != agent.agent_id]
     if agent.claim is not None:
         held.append(agent.claim)
-    decision = decide(states, None, spec, agent.xy_m, agent.agent_id, held, params, now_ms)
+    shunned = agent.targets.shunned(now_ms)
+    decision = decide(states, None, spec, agent.xy_m, agent.agent_id, held, params, now_ms, shunned)
     agent.last, agent.decided_ms = decision, now_ms
     if decision.status is Status.GO:
+        agent.targets.chose(decision.target, now_ms)
         agent.route, agent.goal_xy_m, agent.claim = list(decision.waypoints_xy_m), decision.goal_xy_m, \
             decision.allocation
         claims[agent.agent_id] = decision.allocation
@@ -142,7 +151,7 @@ def _decide(agent: _Agent, states: np.ndarray, world: World, claims: dict[int, A
     claims.pop(agent.agent_id, None)
     agent.route, agent.goal_xy_m = [], None
     if decision.status is Status.STARVED:
-        unclaimed = decide(states, None, spec, agent.xy_m, agent.agent_id, [], params, now_ms)
+        unclaimed = decide(states, None, spec, agent.xy_m, agent.agent_id, [], params, now_ms, shunned)
         if unclaimed.status is Status.GO:
             agent.route = list(unclaimed.waypoints_xy_m)
     return decision

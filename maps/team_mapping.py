@@ -164,8 +164,8 @@ class Decision:
     """The outcome of one ``decide`` call.
 
     With ``status`` GO: ``goal_xy_m``, ``waypoints_xy_m`` (world x, y [m], after the start, ending
-    at the goal), ``allocation`` to announce and the chosen ``frontier``. With STARVED or DONE those
-    are empty and ``reason`` says why.
+    at the goal), ``allocation`` to announce, the chosen ``frontier`` or, for a coverage lane step,
+    its ``target`` (lane, segment). With STARVED or DONE those are empty and ``reason`` says why.
     """
 
     status: Status
@@ -174,6 +174,7 @@ class Decision:
     waypoints_xy_m: tuple[tuple[float, float], ...] = ()
     allocation: Allocation | None = None
     frontier: Frontier | None = None
+    target: tuple[int, int] | None = None
 
 
 def cost_map(
@@ -211,12 +212,14 @@ def decide(
     allocations: list[Allocation],
     params: MappingParams,
     now_ms: int,
+    shunned: frozenset[tuple[int, int]] = frozenset(),
 ) -> Decision:
     """One pass of the team algorithm for the UAV ``own_id`` at world ``own_xy_m`` [m], sim time ``now_ms``.
 
     ``states``: uint8 ``CellState`` ``(rows, cols)``; ``probability``: float occupancy probability,
     needed only by the thesis cost model. ``allocations``: the claims heard (own included; expired
-    ones are ignored). Raises ``paths.OutsideGridError`` if the UAV is off the grid.
+    ones are ignored). ``shunned``: coverage targets (lane, segment) not to choose now
+    (``maps.target_memory``). Raises ``paths.OutsideGridError`` if the UAV is off the grid.
     """
     start_rc = cell_of_xy(own_xy_m, spec)
     map_cost = cost_map(states, probability, spec, params)
@@ -225,7 +228,7 @@ def decide(
     cost_field = None
     if params.strategy is Strategy.COVERAGE:
         blocked = blocked_cells(map_cost, states)
-        lanes = _lanes(states, spec, own_id, teammates, params)
+        lanes = _lanes(states, spec, own_id, teammates, params, shunned)
         try:  # the next lane step is near: a bounded search answers most decisions at a fifth of the cost
             local_field = cost_to_all(cost, spec, start_rc, params.local_search_m)
             lane_decision = _coverage_decision(states, spec, cost, blocked, local_field, lanes, own_id, own,
@@ -310,18 +313,25 @@ class _Lanes:
 
 
 def _lanes(states: np.ndarray, spec: GridSpec, own_id: int, teammates: list[Allocation],
-           params: MappingParams) -> _Lanes:
-    """The lane layout, its pending segments, the team's blocks and the own block's sweep order."""
+           params: MappingParams, shunned: frozenset[tuple[int, int]]) -> _Lanes:
+    """The lane layout, its pending segments, the team's blocks and the own block's sweep order.
+
+    A ``shunned`` segment is not pending: it is no lane step now, and no lane run goes through it.
+    """
     layout = coverage.lane_layout(spec, params.sensor_range_m, params.lane_spacing_factor)
     unknown = coverage.unknown_per_segment(states, layout)
     along, across = np.diff(layout.segment_edges), np.diff(layout.lane_edges)
     min_unknown = params.lane_min_unknown_share * float(np.median(across) * np.median(along))
+    pending = unknown > min_unknown
+    for lane, segment in shunned:
+        if 0 <= lane < pending.shape[0] and 0 <= segment < pending.shape[1]:
+            pending[lane, segment] = False
     blocks = coverage.lane_blocks(layout.lanes, _team_size(own_id, teammates, params))
     home_xy_m = params.home_xy_m or spec.xy_of_cell(spec.rows // 2, spec.cols // 2)
     home_rc = tuple(int(v) for v in spec.cell_of_xy(*home_xy_m))
     order = coverage.sweep_order(layout, blocks[min(own_id, len(blocks) - 1)], home_rc)
     # a segment is worth a flight by the clean-up's bar: what a clean-up would leave, a lane leaves too
-    return _Lanes(layout, unknown > min_unknown, max(min_unknown, params.cleanup_min_gain_cells),
+    return _Lanes(layout, pending, max(min_unknown, params.cleanup_min_gain_cells),
                   0.5 * float(min(along.min(), across.min())), _GAIN_RANGE_SHARE * params.sensor_range_m,
                   params.lane_detour_m, _straight_cost_per_m(params), blocks, home_rc, order)
 
@@ -358,14 +368,15 @@ def _coverage_decision(
         (lane, segment), goal_rc = ahead
         run = _lane_run(lanes, lane, segment, order.step_of_lane[lane], goal_rc, blocked, spec, params)
         return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
-                   f"coverage: lane {lane} segment {segment}, run of {len(run)}")
+                   f"coverage: lane {lane} segment {segment}, run of {len(run)}", target=(lane, segment))
     helped = _tail_of_busiest_block(states, spec, field, lanes, own_id, teammates, params)
     if helped is None:
         return None
     (lane, segment), goal_rc, step = helped
     run = _lane_run(lanes, lane, segment, step, goal_rc, blocked, spec, params, teammates)
     return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
-               f"coverage: helping in lane {lane} segment {segment}, run of {len(run)}")
+               f"coverage: helping in lane {lane} segment {segment}, run of {len(run)}",
+               target=(lane, segment))
 
 
 class _WholeGridNeeded(Exception):
@@ -391,7 +402,7 @@ def _straight_cost_per_m(params: MappingParams) -> float:
 
 def _go(goal_rc: tuple[int, int], run_rc: list[tuple[int, int]], field: CostField, cost: np.ndarray,
         states: np.ndarray, spec: GridSpec, own_id: int, params: MappingParams, now_ms: int, reason: str,
-        frontier: Frontier | None = None) -> Decision:
+        frontier: Frontier | None = None, target: tuple[int, int] | None = None) -> Decision:
     """A GO decision: the simplified path to ``goal_rc``, then on through ``run_rc``; the claim at its end."""
     path_rc = simplify_path(field.path_to(goal_rc), cost, states, spec, params.path_tolerance)
     cells = [tuple(int(v) for v in rc) for rc in (path_rc[1:] if len(path_rc) > 1 else path_rc)]
@@ -405,7 +416,7 @@ def _go(goal_rc: tuple[int, int], run_rc: list[tuple[int, int]], field: CostFiel
         path_cost_m=float(field.cost_m[goal_rc]),
     )
     return Decision(Status.GO, reason, goal_xy_m=waypoints[-1], waypoints_xy_m=waypoints, allocation=claim,
-                    frontier=frontier)
+                    frontier=frontier, target=target)
 
 
 def _first_pending(states: np.ndarray, lanes: _Lanes, segments: tuple[tuple[int, int], ...] | list,

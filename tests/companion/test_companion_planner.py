@@ -184,3 +184,23 @@ def test_the_scenario_picks_the_strategy_and_coverage_lanes_are_split_by_team_si
     coverage = mapping_params(parse_scenario({**base, "planner": {"strategy": "coverage"}}))
     assert coverage.strategy is Strategy.COVERAGE and coverage.team_size == 3
     assert coverage.lane_spacing_factor == 0.95 and coverage.cleanup_min_gain_cells == 30.0
+
+
+def test_the_planner_gives_up_a_segment_it_keeps_going_back_to(monkeypatch):
+    """Valley: a helper flew between the two ends of a lane behind a mountain for 4,700 s."""
+    import companion.mapping_planner as planner_module
+    from maps.team_mapping import Decision
+
+    asked = []
+
+    def fake_decide(states, probability, spec, own_xy_m, own_id, allocations, params, now_ms, shunned):
+        asked.append(shunned)
+        target = ((0, 0), (0, 33))[len(asked) % 2]
+        claim = Allocation(own_id, (30.5, 30.5), 8.0, now_ms + 60_000, 10.0)
+        return Decision(Status.GO, "coverage", (30.5, 30.5), ((30.5, 30.5),), claim, target=target)
+
+    monkeypatch.setattr(planner_module, "decide", fake_decide)
+    p = planner()
+    for step in range(6):
+        p.select(corridor_map(), START_XY, [], now_ms=step * 10_000)
+    assert asked[:5] == [frozenset()] * 5 and asked[5] == frozenset({(0, 33)})

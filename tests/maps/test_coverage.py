@@ -199,3 +199,16 @@ def test_a_helpers_run_ends_clear_of_the_teammates_claims():
     decision = decide(states, None, SPEC, (100.0, 300.0), 0, [teammate], PARAMS, 0)
     assert decision.status is Status.GO and decision.reason.startswith("coverage: helping"), decision.reason
     assert math.dist(decision.goal_xy_m, teammate.goal_xy_m) >= PARAMS.steal_clearance_m
+
+
+def test_a_shunned_segment_is_skipped_and_no_run_goes_through_it():
+    states = _half_known_with_a_wall()
+    start_xy = (20.0, 580.0)
+    first = decide(states, None, SPEC, start_xy, 0, [], PARAMS, 0)
+    assert first.target is not None and first.reason.startswith("coverage: lane")
+    lane, segment = first.target
+    second = decide(states, None, SPEC, start_xy, 0, [], PARAMS, 0, shunned=frozenset({first.target}))
+    assert second.status is Status.GO and second.target not in (None, first.target)
+    layout = lane_layout(SPEC, RANGE_M, PARAMS.lane_spacing_factor)
+    shunned_centre = SPEC.xy_of_cell(*layout.centre_rc(lane, segment))
+    assert all(math.dist(point, shunned_centre) > 1.0 for point in second.waypoints_xy_m)

@@ -1,0 +1,35 @@
+"""The memory that gives up lane segments an agent keeps going back and forth between."""
+
+from __future__ import annotations
+
+from maps.target_memory import TargetMemory
+
+A, B, C = (0, 0), (0, 33), (1, 5)
+
+
+def test_a_sweep_that_moves_on_shuns_nothing():
+    memory = TargetMemory()
+    for step, target in enumerate([(0, k) for k in range(10)] + [(1, k) for k in range(10)]):
+        memory.chose(target, step * 1_000)
+        memory.chose(None, step * 1_000 + 500)  # a clean-up between lane steps
+    assert memory.shunned(30_000) == frozenset()
+
+
+def test_going_back_and_forth_between_two_segments_shuns_the_one_returned_to_twice_for_a_while():
+    memory = TargetMemory(returns_to_shun=2, shun_ms=600_000)
+    for step, target in enumerate([A, B, A, B]):
+        memory.chose(target, step * 10_000)
+    assert memory.shunned(30_000) == frozenset(), "each was chosen again once"
+    memory.chose(A, 40_000)
+    assert memory.shunned(40_000) == frozenset({A}), "A was left for B and chosen again twice"
+    memory.chose(B, 50_000)
+    memory.chose(C, 60_000)
+    assert memory.shunned(60_000) == frozenset({A, B})
+    assert memory.shunned(645_000) == frozenset({B}) and memory.shunned(650_000) == frozenset()
+
+
+def test_returns_long_apart_are_forgotten():
+    memory = TargetMemory(returns_to_shun=2, shun_ms=600_000)
+    for step, target in enumerate([A, B, A, B]):
+        memory.chose(target, step * 400_000)
+    assert memory.shunned(1_300_000) == frozenset()
