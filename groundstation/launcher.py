@@ -323,6 +323,8 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
                 config, "companion", "--id", spec.id, "--mavlink", f"udpin://127.0.0.1:{port_base + spec.id}",
                 "--zenoh", endpoint, "--scenario", mission.scenario_path.resolve()), expected_exit=True)
         gcs_attached = _start_gcs(config, mission, group, sitl, endpoint, progress.stream)
+        if not gcs_attached:
+            sitl.quiet_streams()
         progress.enabled = not gcs_attached
         _write_pids(mission.out, group)
         progress.note(f"skyscout run: {agents} agent(s) on {world.name} at {config.speedup:g}x, "

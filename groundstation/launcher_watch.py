@@ -6,7 +6,9 @@ the real-time factor, and the vehicles the SITL reported crashed (its CRITICAL "
 STATUSTEXT) for the collision count. The companions never see this port, so no ground truth
 reaches them. A datagram is parsed by pymavlink only when its MAVLink 2 header names one of
 those two messages: with six vehicles at 10× that is 1,500 datagrams a second, and decoding them
-all would cost the launcher a noticeable share of a core. Rejected: reading the SITL's log for
+all would cost the launcher a noticeable share of a core. Without a ground station behind it the
+watch asks the vehicles to stop the other streams (``quiet_streams``), as a ground station asks
+only for what it shows. Rejected: reading the SITL's log for
 crash lines (a log format is not an interface) and a new SITL "truth file" option (another
 package's command line, and no live clock).
 
@@ -46,6 +48,18 @@ CRASH_TEXT = "Crash detected"
 DONE_STATUS = "done"
 RECEIVE_TIMEOUT_S = 0.2
 TRACK_MIN_STEP_M = 1.0  # closer points add nothing to a picture at cell scale
+# What a watch without a ground station behind it asks each vehicle to stop sending: every stream but
+# the clock (SYSTEM_TIME); STATUSTEXT and HEARTBEAT are not streams. By the SITL's default rates that is
+# 24.5 of its 62 messages per vehicle and sim second (with the companion's own requests), each a
+# syscall in its world process.
+UNWATCHED_STREAMS = (
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE,
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, mavlink.MAVLINK_MSG_ID_VFR_HUD,
+    mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, mavlink.MAVLINK_MSG_ID_HOME_POSITION,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+)
+WATCH_SYSTEM_ID = 254  # a ground-station system id, beside the ground station's own 255
 MAX_SAMPLES_PER_POLL = 20_000  # bounds one poll, so progress and child checks keep their pace
 
 
@@ -84,6 +98,11 @@ class SitlWatch:
         self._last: ClockSample | None = None
         self._crashes: dict[int, Crash] = {}
         self._texts: list[tuple[int, str]] = []
+        self._vehicles: dict[tuple[str, int], int] = {}  # vehicle address -> its system id
+        self._quiet = False
+        self._quieted: set[tuple[str, int]] = set()
+        self._packer = mavlink.MAVLink(None, srcSystem=WATCH_SYSTEM_ID,
+                                       srcComponent=mavlink.MAV_COMP_ID_MISSIONPLANNER)
 
     def open(self) -> SitlWatch:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -145,6 +164,17 @@ class SitlWatch:
             texts, self._texts = self._texts, []
         return texts
 
+    def quiet_streams(self) -> None:
+        """Ask every vehicle (those heard and those still to be heard) to stop its unwatched streams.
+
+        For a run without a ground station: the watch reads only the clock and the STATUSTEXTs,
+        and a real ground station asks for the streams it shows (MAV_CMD_SET_MESSAGE_INTERVAL,
+        interval -1 = off), as MAVProxy and QGroundControl do. Not with a relay: the ground
+        station behind it wants them.
+        """
+        with self._lock:
+            self._quiet = True
+
     def _receive_loop(self) -> None:
         parser = mavlink.MAVLink(None)
         while not self._stop.is_set():
@@ -161,7 +191,23 @@ class SitlWatch:
                     self._sock.sendto(data, key.data)
                     continue
                 self._relay(data, address)
+                self._note_vehicle(data, address)
                 self._inspect(parser, data)
+
+    def _note_vehicle(self, data: bytes, address: tuple[str, int]) -> None:
+        if address not in self._vehicles and len(data) >= 10 and data[0] == MAVLINK2_MAGIC:
+            self._vehicles[address] = data[5]
+        with self._lock:
+            quiet = self._quiet
+        if quiet and address in self._vehicles and address not in self._quieted:
+            self._quieted.add(address)
+            sysid = self._vehicles[address]
+            for msg_id in UNWATCHED_STREAMS:
+                command = self._packer.command_long_encode(sysid, mavlink.MAV_COMP_ID_AUTOPILOT1,
+                                                           mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                                           msg_id, -1, 0, 0, 0, 0, 0)
+                with contextlib.suppress(OSError):
+                    self._sock.sendto(command.pack(self._packer), address)
 
     def _relay(self, data: bytes, vehicle: tuple[str, int]) -> None:
         if self.relay_to is None:

@@ -280,3 +280,38 @@ def test_a_companion_that_landed_before_done_retires_but_one_that_died_stops_the
             _check_children(group, watch, companions, 600_000, Progress(notes))
     watch.lose(1, 600_000)
     assert watch.nobody_mapping and not watch.team_done
+
+
+def test_a_watch_without_a_ground_station_stops_the_streams_it_does_not_read(tmp_path, port_block):
+    """The vehicles keep their clock and stop the rest: 2 vehicles sent 51 datagrams per sim s, then 2.4."""
+    counter = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    counter.bind(("127.0.0.1", 0))
+    counter.settimeout(0.05)
+    watched = []
+
+    def datagrams_per_sim_s(wall_s: float) -> float:
+        start_sim_s, count, deadline = watch.sim_s, 0, time.monotonic() + wall_s
+        while time.monotonic() < deadline:
+            try:
+                data = counter.recv(2048)
+            except TimeoutError:
+                continue
+            count += 1
+            watched.append(data[7] | data[8] << 8 | data[9] << 16)
+        return count / (watch.sim_s - start_sim_s)
+
+    with SitlWatch(relay_to=counter.getsockname()) as watch, ProcessGroup(tmp_path) as group:
+        group.start("sitl", [PYTHON, "-m", "groundstation", "sitl", "--world", "small", "--vehicles", "2",
+                             "--speedup", "10", "--companion-port-base", str(port_block(2)),
+                             "--gcs-port", str(watch.port)])
+        wait_for(lambda: (watch.sim_s or 0.0) > 2.0, 60.0, "2 s of sim time", step=group.poll)
+        before = datagrams_per_sim_s(1.5)
+        watch.quiet_streams()
+        datagrams_per_sim_s(0.5)
+        watched.clear()
+        after = datagrams_per_sim_s(1.5)
+    counter.close()
+    assert before > 40.0 and after < 5.0, (before, after)
+    assert set(watched) <= {mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, mavlink.MAVLINK_MSG_ID_HEARTBEAT,
+                            mavlink.MAVLINK_MSG_ID_STATUSTEXT}
+    assert mavlink.MAVLINK_MSG_ID_SYSTEM_TIME in watched
