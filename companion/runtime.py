@@ -52,6 +52,7 @@ from companion.executor import Executor, Flight, Situation
 from companion.mapping_behaviours import EXTRA_FACTS, PLAN_ID, REPOSITION_ID, load_live_mission
 from companion.mapping_planner import MappingPlanner, mapping_params
 from companion.mavlink_convert import Pose, Sweep
+from companion.missions.mapping import HoldPosition
 from companion.operator import OperatorControl
 from companion.protocol import MAX_PATH_POINTS, Intent, ProtocolError
 from companion.protocol import AgentState as StateMessage
@@ -332,6 +333,10 @@ class Companion:
         if self._home_route_blocked(situation):
             self._note(now_ms, "re-plan home (blocked)")
             await self.executor.return_home(situation)
+        stop_reason = self._reposition_to_stop(situation)
+        if stop_reason is not None:
+            self._note(now_ms, f"reposition stopped ({stop_reason}): holding")
+            await self.executor.execute((HoldPosition(),), situation)
         for _ in range(self.config.rates.max_ticks_per_cycle):
             agent.update_facts(self._facts(situation))
             commands = agent.tick()
@@ -378,6 +383,20 @@ class Companion:
         if not active or active[0] != "ReturnToBase" or not path:
             return False
         return not self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, path)
+
+    def _reposition_to_stop(self, situation: Situation) -> str | None:
+        """Why a starvation route being flown must stop now ("blocked", "done"), or None.
+
+        A reposition route runs through unknown cells like any other, so it is judged on the map
+        as the Transit route is; and once the agent's own map is done it leads nowhere. Flown on
+        unchecked, one took a UAV into a mountain 75 s after it was planned (valley, 6 agents).
+        """
+        active, path = self.agent.active, self.executor.state.path_xy_m
+        if not active or active[0] != "AwaitFrontier" or not path:
+            return None
+        if not self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, path):
+            return "blocked"
+        return "done" if self.planner.own_done else None
 
     def _teammates_done(self) -> bool:
         states = self.team.states

@@ -204,3 +204,28 @@ def test_the_planner_gives_up_a_segment_it_keeps_going_back_to(monkeypatch):
     for step in range(6):
         p.select(corridor_map(), START_XY, [], now_ms=step * 10_000)
     assert asked[:5] == [frozenset()] * 5 and asked[5] == frozenset({(0, 33)})
+
+
+def test_a_starvation_route_is_stopped_when_blocked_or_once_the_own_map_is_done():
+    """A reposition flown on unchecked took a UAV into a mountain 75 s after it was planned (valley)."""
+    from types import SimpleNamespace
+
+    from companion.runtime import Companion
+
+    p = planner()
+    route = ((40.5, 30.5),)
+    free = np.full((60, 60), FREE_L, dtype=np.float32)
+    walled = free.copy()
+    walled[20:40, 30] = OCC_L  # across the route
+    companion = SimpleNamespace(agent=SimpleNamespace(active=("AwaitFrontier",)), planner=p,
+                                executor=SimpleNamespace(state=SimpleNamespace(path_xy_m=route)))
+
+    def stop_reason(log_odds):
+        return Companion._reposition_to_stop(companion, SimpleNamespace(log_odds=log_odds, own_xy_m=START_XY))
+
+    assert stop_reason(free) is None
+    assert stop_reason(walled) == "blocked"
+    p.decide(free, START_XY, [], now_ms=0)  # the whole map is known: no frontier left
+    assert p.own_done and stop_reason(free) == "done"
+    companion.agent.active = ("Explore", "Transit")
+    assert stop_reason(walled) is None, "Transit's own checks judge its route"
