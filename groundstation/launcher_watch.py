@@ -8,9 +8,9 @@ reaches them. A datagram is parsed by pymavlink only when its MAVLink 2 header n
 those two messages: with six vehicles at 10× that is 1,500 datagrams a second, and decoding them
 all would cost the launcher a noticeable share of a core. Without a ground station behind it the
 watch asks the vehicles to stop the other streams (``quiet_streams``), as a ground station asks
-only for what it shows. Rejected: reading the SITL's log for
-crash lines (a log format is not an interface) and a new SITL "truth file" option (another
-package's command line, and no live clock).
+only for what it shows. Rejected: reading the SITL's log for crash lines (a log format is not an
+interface) and a new SITL "truth file" option (another package's command line, and no live
+clock).
 
 The SITL sends to one ground-station port, and the watch holds it. When the ground station runs
 too, the watch relays (``relay_to``): every datagram from a vehicle's address goes on to the
