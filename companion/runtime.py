@@ -71,6 +71,12 @@ class CompanionError(RuntimeError):
     """The companion cannot fly this mission (bad start situation); the message says why."""
 
 
+def _route_flown_in(agent: Agent, executor: Executor, context: str) -> tuple[tuple[float, float], ...] | None:
+    """The route being flown while ``context`` is the active top context, or None."""
+    active, path = agent.active, executor.state.path_xy_m
+    return path if active and active[0] == context and path else None
+
+
 class MissionStatus(StrEnum):
     """``AgentState.status``: the mission's progress word, as the launcher and ground station read it."""
 
@@ -379,8 +385,8 @@ class Companion:
 
     def _home_route_blocked(self, situation: Situation) -> bool:
         """Flying home on a route the map now says is blocked (terrain seen late, out of the unknown)."""
-        active, path = self.agent.active, self.executor.state.path_xy_m
-        if not active or active[0] != "ReturnToBase" or not path:
+        path = _route_flown_in(self.agent, self.executor, "ReturnToBase")
+        if path is None:
             return False
         return not self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, path)
 
@@ -391,8 +397,8 @@ class Companion:
         as the Transit route is; and once the agent's own map is done it leads nowhere. Flown on
         unchecked, one took a UAV into a mountain 75 s after it was planned (valley, 6 agents).
         """
-        active, path = self.agent.active, self.executor.state.path_xy_m
-        if not active or active[0] != "AwaitFrontier" or not path:
+        path = _route_flown_in(self.agent, self.executor, "AwaitFrontier")
+        if path is None:
             return None
         if not self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, path):
             return "blocked"
