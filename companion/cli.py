@@ -82,9 +82,10 @@ def run(config: CompanionConfig) -> int:
     cpu_s = time.process_time() - cpu_start_s
     steady = companion.steady_cpu_ms_per_sim_s
     log.info("companion %d ends: agent %s, status %s, %d sweeps mapped (%d off the flight level), "
-             "%d decisions, %.1f s sim, CPU %.1f s in all, %s ms per sim s while mapping", config.agent_id,
-             final.value, companion.status.value, companion.sweeps_used, companion.sweeps_skipped,
-             companion.planner.decisions, sim_s, cpu_s, "?" if steady is None else f"{steady:.1f}")
+             "%d decisions, %.1f s sim (%.1f s below cruise speed near walls), CPU %.1f s in all, "
+             "%s ms per sim s while mapping", config.agent_id, final.value, companion.status.value,
+             companion.sweeps_used, companion.sweeps_skipped, companion.planner.decisions, sim_s,
+             companion.executor.state.slowed_ms / 1000, cpu_s, "?" if steady is None else f"{steady:.1f}")
     return EXIT_OK
 
 

@@ -15,6 +15,7 @@ the loop, would end the mission on one lost acknowledgement of a radio link.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -35,6 +36,7 @@ from companion.missions.mapping import (
     Takeoff,
 )
 from companion.protocol import Intent
+from companion.speed_governor import SpeedGovernor, SpeedLimits
 from companion.vehicle_link import VehicleCommandError, VehicleLink, Waypoint
 from maps.allocation import Allocation
 from maps.geo import GeoFrame, ned_from_world_xy
@@ -85,6 +87,7 @@ class ExecutorState:
     flown_plan_id: int = 0
     path_xy_m: tuple[tuple[float, float], ...] = ()
     failures: int = 0
+    slowed_ms: int = 0  # sim time flown below cruise speed (the speed governor's cost)
     executed: dict[str, int] = field(default_factory=dict)
 
 
@@ -102,6 +105,8 @@ class Executor:
         self.retry_period_ms = retry_period_ms
         self.max_tries = max_tries
         self.state = ExecutorState()
+        self.governor = SpeedGovernor(SpeedLimits(cruise_m_s=flight.speed_m_s))
+        self._governed_ms: int | None = None
         self._retry: tuple[Command, int, int] | None = None  # command, tries so far, due at sim ms
         self._climb_pending = False
         self._handlers = {
@@ -166,11 +171,38 @@ class Executor:
             self._announce_claim(situation.now_ms)
         return False
 
+    async def govern_speed(self, situation: Situation) -> None:
+        """Command the speed the nearest known wall allows (``companion.speed_governor``), when it changes.
+
+        A refused command is tried again on the next call: the governor keeps the speed flown.
+        """
+        before_m_s = self.governor.speed_m_s
+        if self._governed_ms is not None and before_m_s < self.flight.speed_m_s:
+            self.state.slowed_ms += situation.now_ms - self._governed_ms
+        self._governed_ms = situation.now_ms
+        clearance_m = self.planner.clearance_m(situation.log_odds, situation.own_xy_m)
+        speed_m_s = self.governor.update(clearance_m)
+        if speed_m_s is None:
+            return
+        try:
+            await self.link.set_speed(speed_m_s)
+        except VehicleCommandError as error:
+            self.governor.speed_m_s = before_m_s
+            self.state.failures += 1
+            log.warning("speed %.0f m/s not set (%s); trying again", speed_m_s, error)
+            return
+        log.debug("t=%.1f speed %.0f m/s, %.0f m from a wall", situation.now_ms / 1000, speed_m_s,
+                  clearance_m)
+
     def replan(self, situation: Situation, reason: ReplanReason) -> None:
         """Decide again for a held plan that failed a check; announce the new claim or its loss."""
         decision = self.planner.select(situation.log_odds, situation.own_xy_m, situation.claims,
                                        situation.now_ms, keep_route=reason is not ReplanReason.BLOCKED)
-        log.info("t=%.1f re-plan (%s) -> %s: %s", situation.now_ms / 1000, reason.value,
+        clearance_m = self.planner.clearance_m(situation.log_odds, situation.own_xy_m)
+        speed_m_s = math.hypot(*self.link.status.pose.velocity_ned_m_s[:2])
+        x_m, y_m = situation.own_xy_m
+        log.info("t=%.1f re-plan (%s) at (%.0f, %.0f) m, %.1f m/s, %.0f m from a wall -> %s: %s",
+                 situation.now_ms / 1000, reason.value, x_m, y_m, speed_m_s, clearance_m,
                  decision.status.value, decision.reason)
         if decision.status is Status.GO:
             self._announce_claim(situation.now_ms)
@@ -241,7 +273,7 @@ class Executor:
 
     async def _fly(self, waypoints_xy_m: tuple[tuple[float, float], ...], acceptance_m: float) -> None:
         points = [self._waypoint(xy) for xy in waypoints_xy_m]
-        await self.link.fly_waypoints(points, self.flight.speed_m_s, acceptance_m)
+        await self.link.fly_waypoints(points, self.governor.speed_m_s, acceptance_m)
         self.state.path_xy_m = tuple(waypoints_xy_m)
 
     def _waypoint(self, xy_m: tuple[float, float]) -> Waypoint:

@@ -259,6 +259,26 @@ class MappingPlanner:
             cost = release_start(cost, states, start_rc, self.params.escape_cost)
         return polyline_clear(blocked_cells(cost, states), window, route)
 
+    def clearance_m(self, log_odds: np.ndarray, xy_m: tuple[float, float], reach_m: float = 40.0) -> float:
+        """Distance [m] from ``xy_m`` to the nearest known occupied cell's centre; inf beyond ``reach_m``.
+
+        How close a re-plan is to a wall is what decides whether the vehicle can still turn away
+        (10 m of braking at 10 m/s): the flight log and the exit speed read it.
+        """
+        spec, res = self.spec, self.spec.resolution_m
+        row, col = cell_of_xy(self.clamp(xy_m), spec)
+        reach = math.ceil(reach_m / res)
+        r0, c0 = max(row - reach, 0), max(col - reach, 0)
+        window = classify(log_odds[r0:row + reach + 1, c0:col + reach + 1])
+        rows, cols = np.nonzero(window == CellState.OCCUPIED)
+        if rows.size == 0:
+            return math.inf
+        x0, y0 = spec.origin_xy_m
+        dx = x0 + (cols + c0 + 0.5) * res - xy_m[0]
+        dy = y0 + (rows + r0 + 0.5) * res - xy_m[1]
+        nearest_m = float(np.sqrt(dx * dx + dy * dy).min())
+        return nearest_m if nearest_m <= reach_m else math.inf
+
     def renumber(self) -> None:
         """Give the held plan a new id, so that Transit flies it again (after an operator's pause)."""
         if self.plan is not None:

@@ -335,6 +335,8 @@ class Companion:
         if self.operator.in_control:
             self.status = self._status()
             return
+        if self.link.status.in_air:
+            await self.executor.govern_speed(situation)
         self._planner_checks(situation)
         if self._home_route_blocked(situation):
             self._note(now_ms, "re-plan home (blocked)")

@@ -336,6 +336,10 @@ class VehicleLink:
     async def hold(self) -> None:
         await self._act("hold()", self._action.hold())
 
+    async def set_speed(self, speed_m_s: float) -> None:
+        """The horizontal speed of the mission being flown from now on (DO_CHANGE_SPEED, as a command)."""
+        await self._act("set_current_speed()", self._action.set_current_speed(float(speed_m_s)))
+
     async def fly_waypoints(self, waypoints: Sequence[Waypoint], speed_m_s: float,
                             acceptance_radius_m: float) -> None:
         """Replace the mission with ``waypoints`` at ``speed_m_s`` and fly it from its start."""

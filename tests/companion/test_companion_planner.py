@@ -229,3 +229,13 @@ def test_a_starvation_route_is_stopped_when_blocked_or_once_the_own_map_is_done(
     assert p.own_done and stop_reason(free) == "done"
     companion.agent.active = ("Explore", "Transit")
     assert stop_reason(walled) is None, "Transit's own checks judge its route"
+
+
+def test_the_clearance_is_the_distance_to_the_nearest_known_wall_within_reach():
+    p = planner()
+    log_odds = np.full((60, 60), FREE_L, dtype=np.float32)
+    assert p.clearance_m(log_odds, START_XY) == float("inf")
+    log_odds[30, 26] = OCC_L  # its centre is 6 m east of the vehicle
+    log_odds[30, 10] = OCC_L
+    assert p.clearance_m(log_odds, START_XY) == pytest.approx(6.0)
+    assert p.clearance_m(log_odds, START_XY, reach_m=5.0) == float("inf")

@@ -3,7 +3,7 @@
 One flight covers what the companion relies on: discovery (vehicle 0, system id 1, which a
 link borrowing MAVSDK's companion id would never reach), telemetry on the autopilot's clock,
 sweeps paired with the pose at their timestamp, arm and take-off, a waypoint mission flown to
-its end, a replacement mission while one is active, hold, RTL and land.
+its end, a speed change in flight, a replacement mission while one is active, hold, RTL and land.
 """
 
 from __future__ import annotations
@@ -40,6 +40,10 @@ async def until(predicate, timeout_s: float, what: str) -> None:
         await asyncio.sleep(0.05)
 
 
+def ground_speed(link: VehicleLink) -> float:
+    return math.hypot(*link.status.pose.velocity_ned_m_s[:2])
+
+
 async def fly(url: str) -> dict:
     link = VehicleLink(url, connect_timeout_s=15.0)
     async with link:
@@ -58,7 +62,12 @@ async def fly(url: str) -> dict:
         await link.fly_waypoints([Waypoint(far[0], far[1], ALT_M)], 8.0, 2.0)
         assert not link.mission_finished  # the counters start over with the upload
         await until(lambda: link.status.flight_mode == "MISSION", 5, "mission mode")
-        await asyncio.sleep(0.3)
+        await until(lambda: ground_speed(link) > 6.0, 5, "the mission's speed")
+        await link.set_speed(3.0)  # the speed governor's command, mid-mission
+        await until(lambda: ground_speed(link) < 3.3, 5, "the mission to slow down")
+        slow = link.status.pose
+        slow_ned = frame.ned_from_geodetic(slow.lat_deg, slow.lon_deg, slow.alt_amsl_m)
+        left_m = math.hypot(40.0 - slow_ned[0], 30.0 - slow_ned[1])  # slowed mid-leg, not on arrival
         back = frame.geodetic_from_ned(0.0, 10.0)
         await link.fly_waypoints([Waypoint(back[0], back[1], ALT_M)], 8.0, 2.0)  # replace it mid-flight
         await until(lambda: link.mission_finished, 30, "the replacement mission to finish")
@@ -72,7 +81,7 @@ async def fly(url: str) -> dict:
         await link.land()
         await until(lambda: not link.status.in_air, 30, "landing")
         return {"clock_advance_ms": clock_advance_ms, "end_ne_m": (north_m, east_m), "sweeps": sweeps,
-                "rejected": link.counters.rejected}
+                "rejected": link.counters.rejected, "slowed_with_m_left": left_m}
 
 
 def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_block):
@@ -87,6 +96,7 @@ def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_bloc
     assert 5_000 < result["clock_advance_ms"] < 15_000
     north_m, east_m = result["end_ne_m"]
     assert math.hypot(north_m - 0.0, east_m - 10.0) < 4.0, "the replacement mission, not the first, was flown"
+    assert result["slowed_with_m_left"] > 20.0, "DO_CHANGE_SPEED slowed the leg being flown"
     sweeps = result["sweeps"]
     assert len(sweeps) > 50
     paired = sum(sweep.time_ms == pose.time_ms for sweep, pose in sweeps)

@@ -1,0 +1,92 @@
+"""How fast the vehicle may fly, from how close the nearest known wall is (our policy, pure).
+
+A route is planned through unknown cells, so the wall that ends it is often seen only on the
+way: at the far end of a canyon, round a hill's shoulder. The companion then needs a reaction
+time (a sweep, an agent tick at 2 Hz, a mission upload) and the vehicle a braking distance
+before it turns away. At the scenario's 10 m/s that is about 10 m + 12.5 m, more than the
+10 m safety margin, and valley lost a UAV exactly there: flown at 10 m/s into the dead end of
+a canyon 25–35 m wide. So the speed is limited to the one from which the vehicle stops within
+the distance to the nearest known occupied cell (less ``buffer_m``, the half cell between a
+wall cell's centre and its face, and the vehicle):
+
+    v · reaction_s + v² / (2 · braking_m_s2) = clearance − buffer_m
+
+Open country (25 m or more from any wall) is flown at cruise speed; the middle of a 25 m canyon
+at 5 m/s. The distance is to the nearest wall in any direction, not only ahead: a wall beside
+the vehicle is what hides the next one, and the next re-plan may turn the vehicle toward it.
+
+PX4's collision prevention works the same way in position mode (MPC_ACC_HOR, CP_DIST), but not
+in missions, and it sees only the sweep in hand; this governor sees the whole map and commands
+the autopilot with DO_CHANGE_SPEED, which any PX4 obeys in a mission. The rejected alternative,
+a speed per leg set from the leg's clearance at upload, reacts to nothing seen on the way, and
+would slow for its whole length a lane that passes one wall at one point.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SpeedLimits:
+    """The governor's numbers (sim time; a real vehicle's braking is its MPC_ACC_HOR or less)."""
+
+    cruise_m_s: float
+    reaction_s: float = 1.0     # a sweep (0.1 s), an agent tick (0.5 s), a mission upload, the tilt-up
+    braking_m_s2: float = 4.0   # below the SITL's MPC_ACC_HOR_MAX (5): some tilt is left to steer
+    buffer_m: float = 2.5       # a wall cell's face is half a cell from its centre
+    min_m_s: float = 2.0        # slow enough to stop in a metre; slower only wastes time
+    step_m_s: float = 1.0       # commands go out in whole steps, so a wobbling distance sends none
+
+    def __post_init__(self) -> None:
+        for name in ("cruise_m_s", "reaction_s", "braking_m_s2", "min_m_s", "step_m_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"SpeedLimits: {name} must be > 0, got {value!r}")
+        if not (math.isfinite(self.buffer_m) and self.buffer_m >= 0):
+            raise ValueError(f"SpeedLimits: buffer_m must be >= 0, got {self.buffer_m!r}")
+
+
+def stopping_speed_m_s(distance_m: float, reaction_s: float, braking_m_s2: float) -> float:
+    """The largest speed that reacts for ``reaction_s`` and then stops within ``distance_m`` (0 if none)."""
+    if distance_m <= 0:
+        return 0.0
+    if math.isinf(distance_m):
+        return math.inf
+    a, t = braking_m_s2, reaction_s
+    return -a * t + math.sqrt(a * a * t * t + 2.0 * a * distance_m)
+
+
+class SpeedGovernor:
+    """The speed commanded now, and when to command another (see the module docstring).
+
+    Slowing down happens at once; speeding up only once the wall is ``hysteresis_m`` farther than
+    the new speed needs, so a clearance that hovers at a step's edge (it moves in cell steps)
+    does not send a command each tick.
+    """
+
+    def __init__(self, limits: SpeedLimits, hysteresis_m: float = 2.5) -> None:
+        self.limits = limits
+        self.hysteresis_m = hysteresis_m
+        self.speed_m_s = limits.cruise_m_s
+
+    def allowed_m_s(self, clearance_m: float) -> float:
+        """The speed allowed at ``clearance_m`` [m] from the nearest known wall, in whole steps."""
+        limits = self.limits
+        safe = stopping_speed_m_s(clearance_m - limits.buffer_m, limits.reaction_s, limits.braking_m_s2)
+        if safe >= limits.cruise_m_s:
+            return limits.cruise_m_s
+        return max(math.floor(safe / limits.step_m_s) * limits.step_m_s, limits.min_m_s)
+
+    def update(self, clearance_m: float) -> float | None:
+        """The new speed to command at ``clearance_m``, or None to keep the one commanded."""
+        slower = self.allowed_m_s(clearance_m)
+        faster = self.allowed_m_s(clearance_m - self.hysteresis_m)
+        if slower < self.speed_m_s:
+            self.speed_m_s = slower
+        elif faster > self.speed_m_s:
+            self.speed_m_s = faster
+        else:
+            return None
+        return self.speed_m_s

@@ -1,0 +1,118 @@
+"""The speed governor: a vehicle at the allowed speed can react and stop before the nearest known wall."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from companion.speed_governor import SpeedGovernor, SpeedLimits, stopping_speed_m_s
+
+
+def stopping_distance_m(speed_m_s: float, limits: SpeedLimits) -> float:
+    return speed_m_s * limits.reaction_s + speed_m_s**2 / (2 * limits.braking_m_s2)
+
+
+@pytest.mark.parametrize("distance_m", [0.5, 5.0, 12.0, 40.0])
+def test_the_stopping_speed_reacts_and_stops_exactly_within_the_distance(distance_m):
+    limits = SpeedLimits(cruise_m_s=10.0)
+    speed = stopping_speed_m_s(distance_m, limits.reaction_s, limits.braking_m_s2)
+    assert stopping_distance_m(speed, limits) == pytest.approx(distance_m)
+
+
+def test_no_distance_allows_no_speed_and_no_wall_any():
+    assert stopping_speed_m_s(0.0, 1.0, 4.0) == 0.0
+    assert stopping_speed_m_s(math.inf, 1.0, 4.0) == math.inf
+
+
+@pytest.mark.parametrize("clearance_m", [3.0, 8.0, 10.0, 15.0, 20.0, 24.0])
+def test_the_allowed_speed_stops_the_vehicle_short_of_the_wall(clearance_m):
+    limits = SpeedLimits(cruise_m_s=10.0)
+    allowed = SpeedGovernor(limits).allowed_m_s(clearance_m)
+    assert allowed < limits.cruise_m_s
+    assert allowed == int(allowed), "whole steps"
+    if allowed > limits.min_m_s:
+        assert stopping_distance_m(allowed, limits) <= clearance_m - limits.buffer_m
+
+
+def test_open_country_is_flown_at_cruise_and_a_canyon_slowly():
+    governor = SpeedGovernor(SpeedLimits(cruise_m_s=10.0))
+    assert governor.allowed_m_s(math.inf) == 10.0
+    assert governor.allowed_m_s(30.0) == 10.0
+    assert governor.allowed_m_s(12.5) == 5.0  # the middle of a 25 m canyon
+    assert governor.allowed_m_s(1.0) == 2.0  # never below the floor: the vehicle must still leave
+
+
+def test_the_governor_slows_at_once_and_speeds_up_only_clear_of_the_step():
+    governor = SpeedGovernor(SpeedLimits(cruise_m_s=10.0))
+    assert governor.update(100.0) is None  # cruise is what a mission starts with
+    assert governor.update(12.5) == 5.0
+    assert governor.update(12.5) is None  # one command per change
+    assert governor.update(15.0) is None  # 6 m/s would be allowed here, but only just
+    assert governor.update(17.5) == 6.0
+    assert governor.update(5.0) == 2.0
+    assert governor.update(40.0) == 10.0
+    assert governor.speed_m_s == 10.0
+
+
+def test_bad_limits_are_refused_by_name():
+    with pytest.raises(ValueError, match="braking_m_s2"):
+        SpeedLimits(cruise_m_s=10.0, braking_m_s2=0.0)
+    with pytest.raises(ValueError, match="buffer_m"):
+        SpeedLimits(cruise_m_s=10.0, buffer_m=-1.0)
+
+
+def test_the_executor_commands_each_new_speed_once_and_flies_missions_at_it():
+    """Against a recording link: near a wall the speed goes down, and the next upload keeps it."""
+    import asyncio
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from companion.executor import Executor, Flight, Situation
+    from companion.mapping_planner import MappingPlanner
+    from companion.vehicle_link import VehicleCommandError
+    from maps.geo import GeoFrame
+    from maps.grid import GridSpec
+    from maps.team_mapping import MappingParams
+
+    class RecordingLink:
+        def __init__(self):
+            self.speeds, self.missions, self.refuse = [], [], False
+            self.status = SimpleNamespace(pose=None)
+
+        async def set_speed(self, speed_m_s):
+            if self.refuse:
+                raise VehicleCommandError("set_current_speed()", "DENIED")
+            self.speeds.append(speed_m_s)
+
+        async def fly_waypoints(self, waypoints, speed_m_s, acceptance_m):
+            self.missions.append(speed_m_s)
+
+    spec = GridSpec(60, 60, 1.0)
+    planner = MappingPlanner(spec, own_id=0, params=MappingParams(sensor_range_m=8.0))
+    flight = Flight(GeoFrame(28.6, -81.2, 30.0), 20.0, 10.0, 1.0, (5.5, 5.5), 1.0)
+    link = RecordingLink()
+    executor = Executor(link, planner, flight, announce=lambda intent: None, own_id=0)
+    log_odds = np.full((60, 60), -2.0, dtype=np.float32)
+
+    def at(now_ms, log_odds):
+        return Situation(now_ms, (20.5, 30.5), log_odds, [])
+
+    async def fly():
+        await executor.govern_speed(at(0, log_odds))
+        walled = log_odds.copy()
+        walled[30, 32] = 3.0  # 12 m east: 5 m/s
+        link.refuse = True
+        await executor.govern_speed(at(500, walled))  # refused: tried again next time
+        link.refuse = False
+        await executor.govern_speed(at(1_000, walled))
+        await executor.govern_speed(at(1_500, walled))
+        await executor._fly(((30.5, 30.5),), 1.0)
+        await executor.govern_speed(at(2_000, log_odds))
+
+    asyncio.run(fly())
+    assert link.speeds == [5.0, 10.0]
+    assert link.missions == [5.0], "an upload near the wall keeps the governed speed"
+    assert executor.state.failures == 1
+    assert executor.state.slowed_ms == 1_000
