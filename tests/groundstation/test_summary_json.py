@@ -32,6 +32,13 @@ def test_no_flight_means_zero_efficiency_not_a_division_error():
     assert make_summary(mapping_time_s=0.0).efficiency == 0.0
 
 
+def test_an_unfinished_map_scores_no_efficiency():
+    """A run stopped at its sim-time limit would otherwise score far above 1."""
+    unfinished = make_summary(complete=False, mapping_time_s=40.0)
+    assert unfinished.efficiency == 0.0
+    assert json.loads(unfinished.to_json())["efficiency"] == 0.0
+
+
 def test_round_trip_through_the_file(tmp_path):
     summary = make_summary()
     path = summary.write(tmp_path / "summary.json")
