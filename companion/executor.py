@@ -39,7 +39,7 @@ from companion.protocol import Intent
 from companion.speed_governor import SpeedGovernor, SpeedLimits
 from companion.vehicle_link import VehicleCommandError, VehicleLink, Waypoint
 from maps.allocation import Allocation
-from maps.geo import GeoFrame, ned_from_world_xy
+from maps.geo import GeoFrame, ned_from_world_xy, world_xy_from_ned
 from maps.paths import OutsideGridError
 from maps.search import NoPathError
 from maps.team_mapping import Status
@@ -50,6 +50,10 @@ CLEARANCE_ALT_M = 3.0
 """Take-off height before the climb to cruise: PX4 climbs a take-off at MPC_TKO_SPEED (1.5 m/s)
 but a mission leg at MPC_Z_VEL_MAX_UP (3 m/s), so lifting off and then flying a waypoint straight
 above the base reaches 60 m in 20 s of sim time instead of 38 (measured on the SITL)."""
+
+
+HOVER_M_S = 1.0
+"""Below this ground speed the vehicle has no heading to speak of: the speed governor looks all round."""
 
 
 @dataclass(frozen=True)
@@ -180,7 +184,8 @@ class Executor:
         if self._governed_ms is not None and before_m_s < self.flight.speed_m_s:
             self.state.slowed_ms += situation.now_ms - self._governed_ms
         self._governed_ms = situation.now_ms
-        clearance_m = self.planner.clearance_m(situation.log_odds, situation.own_xy_m)
+        clearance_m = self.planner.clearance_m(situation.log_odds, situation.own_xy_m,
+                                               heading_xy=self._heading_xy())
         speed_m_s = self.governor.update(clearance_m)
         if speed_m_s is None:
             return
@@ -193,6 +198,17 @@ class Executor:
             return
         log.debug("t=%.1f speed %.0f m/s, %.0f m from a wall", situation.now_ms / 1000, speed_m_s,
                   clearance_m)
+
+    def _heading_xy(self) -> tuple[float, float] | None:
+        """Where the vehicle is going (world frame), or None when it hovers (any wall may be ahead)."""
+        pose = self.link.status.pose
+        if pose is None:
+            return None
+        north_m_s, east_m_s = pose.velocity_ned_m_s[:2]
+        if math.hypot(north_m_s, east_m_s) < HOVER_M_S:
+            return None
+        x_m_s, y_m_s, _ = world_xy_from_ned(north_m_s, east_m_s)
+        return x_m_s, y_m_s
 
     def replan(self, situation: Situation, reason: ReplanReason) -> None:
         """Decide again for a held plan that failed a check; announce the new claim or its loss."""

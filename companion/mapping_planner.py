@@ -108,6 +108,7 @@ def mapping_params(scenario: Scenario) -> MappingParams:
         estimation_factor=options.vicinity_factor,
         lease_ms=round(options.lease_s * 1000),
         min_gain_cells=options.min_gain_cells,
+        coverage_goal=options.coverage_goal,
     )
 
 
@@ -259,11 +260,14 @@ class MappingPlanner:
             cost = release_start(cost, states, start_rc, self.params.escape_cost)
         return polyline_clear(blocked_cells(cost, states), window, route)
 
-    def clearance_m(self, log_odds: np.ndarray, xy_m: tuple[float, float], reach_m: float = 40.0) -> float:
+    def clearance_m(self, log_odds: np.ndarray, xy_m: tuple[float, float], reach_m: float = 40.0,
+                    heading_xy: tuple[float, float] | None = None, half_angle_deg: float = 60.0) -> float:
         """Distance [m] from ``xy_m`` to the nearest known occupied cell's centre; inf beyond ``reach_m``.
 
-        How close a re-plan is to a wall is what decides whether the vehicle can still turn away
-        (10 m of braking at 10 m/s): the flight log and the exit speed read it.
+        With ``heading_xy`` (a world-frame direction, e.g. the velocity), only cells within
+        ``half_angle_deg`` of it count: the wall the vehicle is flying at, not the one it passes.
+        How close a wall is decides whether the vehicle can still turn away (10 m of braking at
+        10 m/s): the flight log and the speed governor read it.
         """
         spec, res = self.spec, self.spec.resolution_m
         row, col = cell_of_xy(self.clamp(xy_m), spec)
@@ -271,12 +275,16 @@ class MappingPlanner:
         r0, c0 = max(row - reach, 0), max(col - reach, 0)
         window = classify(log_odds[r0:row + reach + 1, c0:col + reach + 1])
         rows, cols = np.nonzero(window == CellState.OCCUPIED)
-        if rows.size == 0:
-            return math.inf
         x0, y0 = spec.origin_xy_m
         dx = x0 + (cols + c0 + 0.5) * res - xy_m[0]
         dy = y0 + (rows + r0 + 0.5) * res - xy_m[1]
-        nearest_m = float(np.sqrt(dx * dx + dy * dy).min())
+        distance = np.sqrt(dx * dx + dy * dy)
+        if heading_xy is not None and math.hypot(*heading_xy) > 0:
+            hx, hy = np.asarray(heading_xy, dtype=np.float64) / math.hypot(*heading_xy)
+            distance = distance[dx * hx + dy * hy >= distance * math.cos(math.radians(half_angle_deg))]
+        if distance.size == 0:
+            return math.inf
+        nearest_m = float(distance.min())
         return nearest_m if nearest_m <= reach_m else math.inf
 
     def renumber(self) -> None:

@@ -89,6 +89,7 @@ class PlannerOptions:
     vicinity_factor: float = 1.0
     lease_s: float = 60.0
     min_gain_cells: float = 3.0  # a frontier that would show fewer unknown cells is not worth a flight
+    coverage_goal: float = 0.995  # the share of the area to know before the map is done (docs/planning.md)
 
 
 @dataclass(frozen=True)
@@ -292,6 +293,8 @@ def _planner(check: _Checker, value: Any) -> PlannerOptions:
         lease_s=check.positive(entry.get("lease_s", defaults.lease_s), "planner.lease_s"),
         min_gain_cells=check.number(entry.get("min_gain_cells", defaults.min_gain_cells),
                                     "planner.min_gain_cells", 0.0),
+        coverage_goal=check.number(entry.get("coverage_goal", defaults.coverage_goal),
+                                   "planner.coverage_goal", 0.5, 1.0),
     )
 
 

@@ -2,18 +2,21 @@
 
 A route is planned through unknown cells, so the wall that ends it is often seen only on the
 way: at the far end of a canyon, round a hill's shoulder. The companion then needs a reaction
-time (a sweep, an agent tick at 2 Hz, a mission upload) and the vehicle a braking distance
-before it turns away. At the scenario's 10 m/s that is about 10 m + 12.5 m, more than the
-10 m safety margin, and valley lost a UAV exactly there: flown at 10 m/s into the dead end of
+time (an agent tick at 2 Hz, a command's round trip) and the vehicle a braking distance
+before it turns away. At the scenario's 10 m/s that is about 6 m + 11 m, more than the 10 m
+safety margin, and valley lost a UAV exactly there: flown at 10 m/s into the dead end of
 a canyon 25–35 m wide. So the speed is limited to the one from which the vehicle stops within
 the distance to the nearest known occupied cell (less ``buffer_m``, the half cell between a
 wall cell's centre and its face, and the vehicle):
 
     v · reaction_s + v² / (2 · braking_m_s2) = clearance − buffer_m
 
-Open country (25 m or more from any wall) is flown at cruise speed; the middle of a 25 m canyon
-at 5 m/s. The distance is to the nearest wall in any direction, not only ahead: a wall beside
-the vehicle is what hides the next one, and the next re-plan may turn the vehicle toward it.
+The distance is to the nearest known wall ahead: within 60° of the velocity (all round while
+the vehicle hovers). A flight 20 m or more short of any wall ahead is at cruise speed; an
+approach to a canyon's end wall slows to 7 m/s at 12.5 m and 5 m/s at 10 m. Counting the walls
+beside the flight too was rejected: the lanes run along the margins, and 6 agents on valley then
+took 1314 s (one run, with a 1 s reaction and 4 m/s² braking) against 1187 ± 5 s without a
+governor, their UAVs 140–500 s each below cruise.
 
 PX4's collision prevention works the same way in position mode (MPC_ACC_HOR, CP_DIST), but not
 in missions, and it sees only the sweep in hand; this governor sees the whole map and commands
@@ -33,8 +36,8 @@ class SpeedLimits:
     """The governor's numbers (sim time; a real vehicle's braking is its MPC_ACC_HOR or less)."""
 
     cruise_m_s: float
-    reaction_s: float = 1.0     # a sweep (0.1 s), an agent tick (0.5 s), a mission upload, the tilt-up
-    braking_m_s2: float = 4.0   # below the SITL's MPC_ACC_HOR_MAX (5): some tilt is left to steer
+    reaction_s: float = 0.6     # an agent tick (0.5 s) and a command's round trip
+    braking_m_s2: float = 4.5   # below the SITL's MPC_ACC_HOR_MAX (5): some tilt is left to steer
     buffer_m: float = 2.5       # a wall cell's face is half a cell from its centre
     min_m_s: float = 2.0        # slow enough to stop in a metre; slower only wastes time
     step_m_s: float = 1.0       # commands go out in whole steps, so a wobbling distance sends none

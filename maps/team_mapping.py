@@ -39,7 +39,7 @@ from maps import coverage
 from maps.allocation import Allocation, AllocationMode
 from maps.costs import InflationParams, ThesisCostParams, inflation_cost, release_start, thesis_cost
 from maps.frontiers import Frontier, detect_frontiers, expected_gain
-from maps.grid import GridSpec
+from maps.grid import CellState, GridSpec
 from maps.paths import blocked_cells, cell_centres_xy_m, cell_of_xy, line_of_sight, simplify_path
 from maps.search import CostField, cost_to_all
 
@@ -98,6 +98,12 @@ class MappingParams:
     searches only up to ``local_search_m`` of path cost, the whole grid when that cannot tell);
     helping in a teammate's block keeps ``steal_clearance_m`` from its claims; clean-ups need
     ``cleanup_min_gain_cells`` of gain.
+
+    ``coverage_goal``: the share of the area the mission must know. Once the useful frontiers' gains
+    add up to at most ``1 − coverage_goal`` of the known cells, the map is DONE: the last pockets
+    cost a flight across the area each (6 agents on valley: 99 % known at 1109 s, done at 1269 s).
+    A cell two pieces see counts twice, so the map is called done later, never sooner. 1.0: every
+    useful frontier is flown.
     """
 
     selection: Selection = Selection.UTILITY
@@ -128,9 +134,11 @@ class MappingParams:
     local_search_m: float = 1_000.0
     cleanup_min_gain_cells: float = 3.0
     home_xy_m: tuple[float, float] | None = None
+    coverage_goal: float = 1.0
 
     def __post_init__(self) -> None:
         for name, value, ok in (("sensor_range_m", self.sensor_range_m, self.sensor_range_m > 0),
+                                ("coverage_goal", self.coverage_goal, 0.0 < self.coverage_goal <= 1.0),
                                 ("lease_ms", self.lease_ms, self.lease_ms > 0),
                                 ("gain_discount", self.gain_discount, 0.0 <= self.gain_discount <= 1.0)):
             if not ok:
@@ -255,6 +263,10 @@ def decide(
               and f.gain_cells * cell_area_m2 >= params.min_gain_m2_per_m * f.path_cost_m]
     if not useful:
         return Decision(Status.DONE, f"no reachable frontier left ({len(frontiers)} without useful gain)")
+    left_cells = sum(f.gain_cells for f in useful)
+    if left_cells <= (1.0 - params.coverage_goal) * np.count_nonzero(states != CellState.UNKNOWN):
+        return Decision(Status.DONE, f"{len(useful)} frontiers left, {left_cells:.0f} cells: within the "
+                                     f"coverage goal {params.coverage_goal:g}")
     if params.allocation is AllocationMode.THESIS:
         candidates = alloc.thesis_filter(useful, teammates, params.estimation_factor)
     else:
@@ -543,21 +555,42 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
 
     The owner sweeps its block from the front, a helper from the back, so they meet instead of
     crossing; goals within ``steal_clearance_m`` of a teammate's claim are left to its holder.
-    Returns the segment, its goal and the run's step.
+    Only where the helper gets there before the owner would: the owner is still sweeping the block
+    (``_sweeping``) and the ride costs less than the block's pending segments are long; a helper
+    flown across the area flip-flopped between the two outer blocks (valley, 4 agents) and came
+    when their owners had finished. Returns the segment, its goal and the run's step.
     """
     left_per_block = [int(lanes.pending[block.start:block.stop].sum()) for block in lanes.blocks]
     ranked = sorted(((left, index) for index, left in enumerate(left_per_block) if index != own_id),
                     reverse=True)
+    segment_m = float(np.mean(np.diff(lanes.layout.segment_edges))) * spec.resolution_m
     for left, index in ranked:
         if left == 0:
             break
+        if not _sweeping(lanes, index, teammates, spec):
+            continue
         order = coverage.sweep_order(lanes.layout, lanes.blocks[index], lanes.home_rc)
         chosen = _first_pending(states, lanes, order.segments[::-1], field, spec, teammates,
                                 params.steal_clearance_m)
-        if chosen is not None:
+        if chosen is not None and field.cost_m[chosen[1]] < left * segment_m:
             (lane, segment), goal_rc = chosen
             return (lane, segment), goal_rc, -order.step_of_lane[lane]
     return None
+
+
+def _sweeping(lanes: _Lanes, block_index: int, teammates: list[Allocation], spec: GridSpec) -> bool:
+    """The block's owner claims a goal in its block: it is still sweeping it, so help shortens the sweep.
+
+    A block whose owner has left it keeps only what its lanes could not reach (pending segments
+    behind ridges); a helper flown across the area for those came when nothing was left for a lane
+    (valley, 4 agents: 170 s for one segment), and the clean-up's frontiers judge them better.
+    """
+    block = lanes.blocks[block_index]
+    for claim in teammates:
+        if claim.agent_id == block_index and claim.goal_xy_m is not None:
+            goal_rc = tuple(int(v) for v in spec.cell_of_xy(*claim.goal_xy_m))
+            return block.start <= coverage.lane_of_cell(lanes.layout, goal_rc) < block.stop
+    return False
 
 
 def _lane_run(lanes: _Lanes, lane: int, segment: int, step: int, goal_rc: tuple[int, int],

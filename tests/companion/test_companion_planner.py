@@ -239,3 +239,14 @@ def test_the_clearance_is_the_distance_to_the_nearest_known_wall_within_reach():
     log_odds[30, 10] = OCC_L
     assert p.clearance_m(log_odds, START_XY) == pytest.approx(6.0)
     assert p.clearance_m(log_odds, START_XY, reach_m=5.0) == float("inf")
+
+
+def test_with_a_heading_only_the_walls_ahead_count():
+    p = planner()
+    log_odds = np.full((60, 60), FREE_L, dtype=np.float32)
+    log_odds[30, 26] = OCC_L  # 6 m east
+    log_odds[20, 20] = OCC_L  # 10 m north (world y grows southward)
+    east, north, west = (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0)
+    assert p.clearance_m(log_odds, START_XY, heading_xy=east) == pytest.approx(6.0)
+    assert p.clearance_m(log_odds, START_XY, heading_xy=north) == pytest.approx(10.0)
+    assert p.clearance_m(log_odds, START_XY, heading_xy=west) == float("inf")

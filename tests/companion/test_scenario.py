@@ -33,6 +33,7 @@ def test_a_good_scenario_loads_into_typed_values(tmp_path):
     assert scenario.planner.selection is Selection.LOWEST_COST
     assert scenario.planner.allocation is Allocation.THESIS
     assert scenario.world == "small"
+    assert scenario.planner.coverage_goal == 0.995, "the default: the issue asks for 0.99"
 
 
 def test_agents_may_be_a_count_and_can_be_replaced():
@@ -50,6 +51,7 @@ def test_agents_may_be_a_count_and_can_be_replaced():
         ({"flight_altitude_m": None}, "flight_altitude_m = None: must be a number"),
         ({"colour": "red"}, "colour = 'red': unknown key"),
         ({"planner": {"selection": "random"}}, "planner.selection = 'random': must be one of greedy"),
+        ({"planner": {"coverage_goal": 1.5}}, "planner.coverage_goal = 1.5: must be <= 1.0"),
         ({"agents": [{"id": 1}, {"id": 1}]}, "agent ids must be unique"),
         ({"agents": 0}, "agents = 0: must be at least 1"),
         ({"team": "a/b"}, "team = 'a/b': must be usable as one Zenoh key segment"),

@@ -2,11 +2,20 @@
 
 from __future__ import annotations
 
+import asyncio
 import math
+from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
+from companion.executor import Executor, Flight, Situation
+from companion.mapping_planner import MappingPlanner
 from companion.speed_governor import SpeedGovernor, SpeedLimits, stopping_speed_m_s
+from companion.vehicle_link import VehicleCommandError
+from maps.geo import GeoFrame
+from maps.grid import GridSpec
+from maps.team_mapping import MappingParams
 
 
 def stopping_distance_m(speed_m_s: float, limits: SpeedLimits) -> float:
@@ -25,7 +34,7 @@ def test_no_distance_allows_no_speed_and_no_wall_any():
     assert stopping_speed_m_s(math.inf, 1.0, 4.0) == math.inf
 
 
-@pytest.mark.parametrize("clearance_m", [3.0, 8.0, 10.0, 15.0, 20.0, 24.0])
+@pytest.mark.parametrize("clearance_m", [3.0, 8.0, 10.0, 12.0, 15.0, 19.0])
 def test_the_allowed_speed_stops_the_vehicle_short_of_the_wall(clearance_m):
     limits = SpeedLimits(cruise_m_s=10.0)
     allowed = SpeedGovernor(limits).allowed_m_s(clearance_m)
@@ -38,18 +47,18 @@ def test_the_allowed_speed_stops_the_vehicle_short_of_the_wall(clearance_m):
 def test_open_country_is_flown_at_cruise_and_a_canyon_slowly():
     governor = SpeedGovernor(SpeedLimits(cruise_m_s=10.0))
     assert governor.allowed_m_s(math.inf) == 10.0
-    assert governor.allowed_m_s(30.0) == 10.0
-    assert governor.allowed_m_s(12.5) == 5.0  # the middle of a 25 m canyon
+    assert governor.allowed_m_s(20.0) == 10.0
+    assert governor.allowed_m_s(10.0) == 5.0  # 10 m short of a canyon's end wall
     assert governor.allowed_m_s(1.0) == 2.0  # never below the floor: the vehicle must still leave
 
 
 def test_the_governor_slows_at_once_and_speeds_up_only_clear_of_the_step():
     governor = SpeedGovernor(SpeedLimits(cruise_m_s=10.0))
     assert governor.update(100.0) is None  # cruise is what a mission starts with
-    assert governor.update(12.5) == 5.0
-    assert governor.update(12.5) is None  # one command per change
-    assert governor.update(15.0) is None  # 6 m/s would be allowed here, but only just
-    assert governor.update(17.5) == 6.0
+    assert governor.update(10.0) == 5.0
+    assert governor.update(10.0) is None  # one command per change
+    assert governor.update(11.0) is None  # 6 m/s would be allowed here, but only just
+    assert governor.update(13.0) == 6.0
     assert governor.update(5.0) == 2.0
     assert governor.update(40.0) == 10.0
     assert governor.speed_m_s == 10.0
@@ -62,57 +71,65 @@ def test_bad_limits_are_refused_by_name():
         SpeedLimits(cruise_m_s=10.0, buffer_m=-1.0)
 
 
+class RecordingLink:
+    """The vehicle link's speed and mission calls, recorded; ``refuse`` makes the next ones fail."""
+
+    def __init__(self, velocity_ned_m_s=None):
+        self.speeds, self.missions, self.refuse = [], [], False
+        pose = None if velocity_ned_m_s is None else SimpleNamespace(velocity_ned_m_s=velocity_ned_m_s)
+        self.status = SimpleNamespace(pose=pose)
+
+    async def set_speed(self, speed_m_s):
+        if self.refuse:
+            raise VehicleCommandError("set_current_speed()", "DENIED")
+        self.speeds.append(speed_m_s)
+
+    async def fly_waypoints(self, waypoints, speed_m_s, acceptance_m):
+        self.missions.append(speed_m_s)
+
+
+def governed(link: RecordingLink) -> Executor:
+    planner = MappingPlanner(GridSpec(60, 60, 1.0), own_id=0, params=MappingParams(sensor_range_m=8.0))
+    flight = Flight(GeoFrame(28.6, -81.2, 30.0), 20.0, 10.0, 1.0, (5.5, 5.5), 1.0)
+    return Executor(link, planner, flight, announce=lambda intent: None, own_id=0)
+
+
+def at(now_ms: int, log_odds: np.ndarray) -> Situation:
+    return Situation(now_ms, (20.5, 30.5), log_odds, [])
+
+
+OPEN = np.full((60, 60), -2.0, dtype=np.float32)
+
+
 def test_the_executor_commands_each_new_speed_once_and_flies_missions_at_it():
     """Against a recording link: near a wall the speed goes down, and the next upload keeps it."""
-    import asyncio
-    from types import SimpleNamespace
-
-    import numpy as np
-
-    from companion.executor import Executor, Flight, Situation
-    from companion.mapping_planner import MappingPlanner
-    from companion.vehicle_link import VehicleCommandError
-    from maps.geo import GeoFrame
-    from maps.grid import GridSpec
-    from maps.team_mapping import MappingParams
-
-    class RecordingLink:
-        def __init__(self):
-            self.speeds, self.missions, self.refuse = [], [], False
-            self.status = SimpleNamespace(pose=None)
-
-        async def set_speed(self, speed_m_s):
-            if self.refuse:
-                raise VehicleCommandError("set_current_speed()", "DENIED")
-            self.speeds.append(speed_m_s)
-
-        async def fly_waypoints(self, waypoints, speed_m_s, acceptance_m):
-            self.missions.append(speed_m_s)
-
-    spec = GridSpec(60, 60, 1.0)
-    planner = MappingPlanner(spec, own_id=0, params=MappingParams(sensor_range_m=8.0))
-    flight = Flight(GeoFrame(28.6, -81.2, 30.0), 20.0, 10.0, 1.0, (5.5, 5.5), 1.0)
-    link = RecordingLink()
-    executor = Executor(link, planner, flight, announce=lambda intent: None, own_id=0)
-    log_odds = np.full((60, 60), -2.0, dtype=np.float32)
-
-    def at(now_ms, log_odds):
-        return Situation(now_ms, (20.5, 30.5), log_odds, [])
+    link = RecordingLink()  # no pose yet: every wall counts
+    executor = governed(link)
+    walled = OPEN.copy()
+    walled[30, 30] = 3.0  # 10 m east: 5 m/s
 
     async def fly():
-        await executor.govern_speed(at(0, log_odds))
-        walled = log_odds.copy()
-        walled[30, 32] = 3.0  # 12 m east: 5 m/s
+        await executor.govern_speed(at(0, OPEN))
         link.refuse = True
         await executor.govern_speed(at(500, walled))  # refused: tried again next time
         link.refuse = False
         await executor.govern_speed(at(1_000, walled))
         await executor.govern_speed(at(1_500, walled))
         await executor._fly(((30.5, 30.5),), 1.0)
-        await executor.govern_speed(at(2_000, log_odds))
+        await executor.govern_speed(at(2_000, OPEN))
 
     asyncio.run(fly())
     assert link.speeds == [5.0, 10.0]
     assert link.missions == [5.0], "an upload near the wall keeps the governed speed"
     assert executor.state.failures == 1
     assert executor.state.slowed_ms == 1_000
+
+
+def test_a_wall_beside_the_flight_does_not_slow_it_one_ahead_does():
+    beside, ahead = OPEN.copy(), OPEN.copy()
+    beside[30, 30] = 3.0  # 10 m east
+    ahead[20, 20] = 3.0  # 10 m north
+    for log_odds, expected in ((beside, []), (ahead, [5.0])):
+        link = RecordingLink(velocity_ned_m_s=(10.0, 0.0, 0.0))  # flying north
+        asyncio.run(governed(link).govern_speed(at(0, log_odds)))
+        assert link.speeds == expected

@@ -117,9 +117,25 @@ def test_lane_runs_never_cross_known_obstacles_and_agents_keep_to_their_blocks()
 def test_an_agent_whose_block_is_done_helps_away_from_the_teammates_claim():
     states = _half_known_with_a_wall()
     states[:, :50] = CellState.FREE  # agent 0's block is mapped
-    decision = decide(states, None, SPEC, (100.0, 300.0), 0, [], PARAMS, 0)
+    sweeping = _claim_at((400.0, 100.0), agent=1)  # agent 1 is still sweeping its block
+    decision = decide(states, None, SPEC, (100.0, 300.0), 0, [sweeping], PARAMS, 0)
     assert decision.status is Status.GO and decision.reason.startswith("coverage: helping")
     assert decision.goal_xy_m[0] >= 250.0
+    assert math.dist(decision.goal_xy_m, sweeping.goal_xy_m) >= PARAMS.steal_clearance_m
+
+
+def test_no_help_for_a_block_its_owner_has_left_or_one_it_would_finish_first():
+    """A helper flown across valley for what its owner had left behind came 170 s too late."""
+    states = _half_known_with_a_wall()
+    states[:, :50] = CellState.FREE
+    left = _claim_at((100.0, 500.0), agent=1)  # agent 1 works outside its block
+    decision = decide(states, None, SPEC, (100.0, 300.0), 0, [left], PARAMS, 0)
+    assert not decision.reason.startswith("coverage: helping")
+    states[:, :] = CellState.FREE
+    states[0:6, 90:100] = CellState.UNKNOWN  # one segment left, 570 m of flight away
+    sweeping = _claim_at((450.0, 150.0), agent=1)
+    decision = decide(states, None, SPEC, (20.0, 580.0), 0, [sweeping], PARAMS, 0)
+    assert not decision.reason.startswith("coverage: helping")
 
 
 def test_the_clean_up_reaches_a_pocket_the_lanes_left():
@@ -132,6 +148,23 @@ def test_the_clean_up_reaches_a_pocket_the_lanes_left():
     assert 19 <= row <= 80 and 39 <= col <= 41
     states[20:80, 40] = CellState.FREE
     assert decide(states, None, SPEC, (20.0, 580.0), 0, [], params, 0).status is Status.DONE
+
+
+def test_the_map_is_done_once_what_is_left_is_within_the_coverage_goal():
+    """The last pockets cost a flight across the area each; the mission says how much it needs."""
+    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
+    states[20:80, 40] = CellState.UNKNOWN  # 60 unknown cells of 12,000, seen from 6 frontier pieces
+    params = MappingParams(strategy=Strategy.COVERAGE, sensor_range_m=RANGE_M, cleanup_min_gain_cells=10.0)
+    assert decide(states, None, SPEC, (20.0, 580.0), 0, [], params, 0).status is Status.GO
+    # the pieces' gains add up to about 150 cells, 1.3 % of the known ones (a cell seen from two
+    # pieces counts twice: the map is called done later, never sooner)
+    assert decide(states, None, SPEC, (20.0, 580.0), 0, [], replace(params, coverage_goal=0.99), 0).status \
+        is Status.GO
+    goal = replace(params, coverage_goal=0.98)
+    decision = decide(states, None, SPEC, (20.0, 580.0), 0, [], goal, 0)
+    assert decision.status is Status.DONE and "coverage goal" in decision.reason
+    with pytest.raises(ValueError, match="coverage_goal"):
+        replace(params, coverage_goal=0.0)
 
 
 def _claim_at(xy_m: tuple[float, float], agent: int = 0) -> Allocation:
