@@ -39,7 +39,7 @@ import numpy as np
 
 from companion.scenario import Scenario
 from maps.allocation import Allocation
-from maps.costs import InflationParams, ThesisCostParams, release_start
+from maps.costs import InflationParams, ThesisCostParams, escape_reach_cells, release_start
 from maps.grid import CellState, GridSpec, classify
 from maps.paths import (
     OutsideGridError,
@@ -257,7 +257,7 @@ class MappingPlanner:
         cost = cost_map(states, None, window, self.params)
         start_rc = cell_of_xy(route[0], window)
         if states[start_rc] != CellState.OCCUPIED:
-            cost = release_start(cost, states, start_rc, self.params.escape_cost)
+            cost = release_start(cost, states, start_rc, self.params.escape_cost, self._escape_reach_cells)
         return polyline_clear(blocked_cells(cost, states), window, route)
 
     def clearance_m(self, log_odds: np.ndarray, xy_m: tuple[float, float], reach_m: float = 40.0,
@@ -307,7 +307,7 @@ class MappingPlanner:
         start_rc = cell_of_xy(self.clamp(own_xy_m), self.spec)
         goal_rc = cell_of_xy(goal_xy_m, self.spec)
         cost = release_start(cost_map(states, None, self.spec, self.params), states, start_rc,
-                             self.params.escape_cost)
+                             self.params.escape_cost, self._escape_reach_cells)
         cost[goal_rc] = cost[goal_rc] if np.isfinite(cost[goal_rc]) else self.params.escape_cost
         field = cost_to_all(cost, self.spec, start_rc)
         path_rc = field.path_to(goal_rc)
@@ -330,6 +330,10 @@ class MappingPlanner:
         return min(max(x_m, x0 + half), x_max - half), min(max(y_m, y0 + half), y_max - half)
 
     # --- helpers ---------------------------------------------------------------------------
+
+    @property
+    def _escape_reach_cells(self) -> float:
+        return escape_reach_cells(self.params.inflation, self.spec.resolution_m)
 
     def _allocations(self, claims: list[Allocation]) -> list[Allocation]:
         allocations = [claim for claim in claims if claim.agent_id != self.own_id]

@@ -146,17 +146,26 @@ def inflation_cost(states: np.ndarray, spec: GridSpec, params: InflationParams) 
 
 
 def release_start(
-    cost: np.ndarray, states: np.ndarray, start_rc: tuple[int, int], escape_cost: float
+    cost: np.ndarray, states: np.ndarray, start_rc: tuple[int, int], escape_cost: float,
+    reach_cells: float = np.inf,
 ) -> np.ndarray:
     """A copy of ``cost`` in which a vehicle standing in a forbidden margin can leave it.
 
     A new wall seen close by can put the vehicle inside the safety radius. The connected patch of
     forbidden but not occupied cells around it then gets the finite ``escape_cost`` factor, so the
-    search finds the shortest way out; every other forbidden cell stays forbidden. The cells that
-    touch an occupied cell (its 8 neighbours) stay forbidden too, but for the vehicle's own: a
-    route may start beside a wall, never run along it (a lane 2.5 m from a hill top, released,
-    was flown on into the hill). Where the vehicle's cell has no other way out, the touching cells
-    are released as well.
+    search finds the shortest way out; every other forbidden cell stays forbidden. Two limits keep
+    the patch a way *out*:
+
+    - the cells that touch an occupied cell (its 8 neighbours) stay forbidden, but for the
+      vehicle's own: a route may start beside a wall, never run along it (a lane 2.5 m from a hill
+      top, released, was flown on into the hill);
+    - only cells within ``reach_cells`` of the vehicle are released (callers pass the safety
+      radius and a cell): the way out of a margin is never longer than the margin is deep, and a
+      route judged on the whole released margin ran 3–5 m along a mountain's wall for 60 m, into
+      it (valley, 4 agents).
+
+    Where no such patch borders a cell outside the margins, the limits are dropped one by one
+    (first the touching cells, then the reach), so a vehicle boxed in may still leave.
     """
     row, col = start_rc
     if np.isfinite(cost[row, col]) or states[row, col] == CellState.OCCUPIED:
@@ -164,12 +173,22 @@ def release_start(
     occupied = (states == CellState.OCCUPIED).astype(np.uint8)
     touching = cv2.dilate(occupied, np.ones((3, 3), np.uint8)).astype(bool)
     margin = (~np.isfinite(cost)) & (states != CellState.OCCUPIED)
-    patch = _patch_of(margin & ~touching | _cell_mask(cost.shape, start_rc), start_rc)
-    if not _has_way_out(cost, patch, start_rc):
-        patch = _patch_of(margin, start_rc)
+    start = _cell_mask(cost.shape, start_rc)
+    rows, cols = np.ogrid[:cost.shape[0], :cost.shape[1]]
+    near = (rows - row) ** 2 + (cols - col) ** 2 <= reach_cells**2
+    candidates = (margin & ~touching & near | start, margin & near, margin & ~touching | start, margin)
+    for mask in candidates:
+        patch = _patch_of(mask, start_rc)
+        if _leads_out(cost, patch):
+            break
     released = cost.copy()
     released[patch] = escape_cost
     return released
+
+
+def escape_reach_cells(params: InflationParams, resolution_m: float) -> float:
+    """How far from the vehicle ``release_start`` releases a margin [cells]: its depth and a cell."""
+    return params.safety_radius_m / resolution_m + 1.0
 
 
 def _cell_mask(shape: tuple[int, int], cell_rc: tuple[int, int]) -> np.ndarray:
@@ -184,10 +203,7 @@ def _patch_of(mask: np.ndarray, cell_rc: tuple[int, int]) -> np.ndarray:
     return labels == labels[cell_rc]
 
 
-def _has_way_out(cost: np.ndarray, patch: np.ndarray, start_rc: tuple[int, int]) -> bool:
-    """Some cell of ``patch`` other than the start, or a finite cell beside the start, can be entered."""
-    if patch.sum() > 1:
-        return True
-    row, col = start_rc
-    around = cost[max(row - 1, 0):row + 2, max(col - 1, 0):col + 2]
-    return bool(np.isfinite(around).any())
+def _leads_out(cost: np.ndarray, patch: np.ndarray) -> bool:
+    """Some cell beside ``patch`` is outside every margin: a route can leave through the patch."""
+    around = cv2.dilate(patch.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~patch
+    return bool(np.isfinite(cost[around]).any())

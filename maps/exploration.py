@@ -26,7 +26,7 @@ import numpy as np
 
 from maps.allocation import Allocation
 from maps.bench import TruthSweep, advance_along
-from maps.costs import release_start
+from maps.costs import escape_reach_cells, release_start
 from maps.grid import CellState, OccupancyGrid, classify
 from maps.paths import OutsideGridError, blocked_cells, cell_of_xy, polyline_clear
 from maps.sensor_model import SensorModel, integrate_sweep
@@ -105,7 +105,8 @@ class ExploreResult:
 
 
 def _replan_due(agent: _Agent, states: np.ndarray, blocked: np.ndarray, world: World,
-                claims: dict[int, Allocation], now_ms: int, config: ExploreConfig) -> bool:
+                claims: dict[int, Allocation], now_ms: int, config: ExploreConfig,
+                escape_reach: float) -> bool:
     """The companion's triggers (``MappingPlanner.replan_reason`` and the wait period)."""
     if agent.last is None or agent.last.status is not Status.GO:
         return now_ms - agent.decided_ms >= config.await_period_ms
@@ -120,7 +121,7 @@ def _replan_due(agent: _Agent, states: np.ndarray, blocked: np.ndarray, world: W
         if not blocked[start_rc] or states[start_rc] == CellState.OCCUPIED:
             return True
         # inside a margin: the route may leave it, not run on beside or into the obstacle
-        released = release_start(np.where(blocked, np.inf, 1.0), states, start_rc, 1.0)
+        released = release_start(np.where(blocked, np.inf, 1.0), states, start_rc, 1.0, escape_reach)
         if not polyline_clear(blocked_cells(released, states), world.grid_spec, [agent.xy_m, *agent.route]):
             return True
     age_ms = now_ms - agent.decided_ms
@@ -190,8 +191,9 @@ def explore(world: World, params: MappingParams, config: ExploreConfig,
             if now_ms - shared_ms >= config.share_period_ms or now_ms == 0:
                 states, shared_ms = classify(grid.log_odds), now_ms
             blocked = blocked_cells(cost_map(states, None, spec, params), states)
+            escape_reach = escape_reach_cells(params.inflation, spec.resolution_m)
             for agent in agents:
-                if _replan_due(agent, states, blocked, world, claims, now_ms, config):
+                if _replan_due(agent, states, blocked, world, claims, now_ms, config, escape_reach):
                     _decide(agent, states, world, claims, params, now_ms)
                     decisions += 1
             if all(agent.last is not None and agent.last.status is Status.DONE for agent in agents):

@@ -37,7 +37,14 @@ import numpy as np
 from maps import allocation as alloc
 from maps import coverage
 from maps.allocation import Allocation, AllocationMode
-from maps.costs import InflationParams, ThesisCostParams, inflation_cost, release_start, thesis_cost
+from maps.costs import (
+    InflationParams,
+    ThesisCostParams,
+    escape_reach_cells,
+    inflation_cost,
+    release_start,
+    thesis_cost,
+)
 from maps.frontiers import Frontier, detect_frontiers, expected_gain
 from maps.grid import CellState, GridSpec
 from maps.paths import blocked_cells, cell_centres_xy_m, cell_of_xy, line_of_sight, simplify_path
@@ -231,7 +238,8 @@ def decide(
     """
     start_rc = cell_of_xy(own_xy_m, spec)
     map_cost = cost_map(states, probability, spec, params)
-    cost = release_start(map_cost, states, start_rc, params.escape_cost)
+    cost = release_start(map_cost, states, start_rc, params.escape_cost,
+                         escape_reach_cells(params.inflation, spec.resolution_m))
     own, teammates = alloc.split_allocations(allocations, own_id, now_ms)
     cost_field = None
     if params.strategy is Strategy.COVERAGE:

@@ -171,6 +171,19 @@ def test_a_vehicle_inside_a_margin_may_leave_it_but_not_fly_on_beside_or_into_th
     assert not p.route_ahead_clear(log_odds, beside, ((31.5, 45.5),)), "through the hill"
     assert p.route_ahead_clear(log_odds, beside, ((31.5, 20.5), (45.5, 20.5))), "away from it first"
 
+
+def test_a_route_from_inside_a_margin_must_leave_it_not_run_along_the_wall_in_it():
+    """Judged on the whole released margin, a route ran 3-5 m along a mountain wall for 60 m (valley)."""
+    from maps.costs import InflationParams
+
+    p = MappingPlanner(SPEC, own_id=1, params=MappingParams(sensor_range_m=8.0,
+                                                            inflation=InflationParams(safety_radius_m=4.0)))
+    log_odds = np.full((60, 60), FREE_L, dtype=np.float32)
+    log_odds[20, :] = OCC_L  # a long wall; its margin is rows 21-23, row 21 touching it
+    in_margin = (10.5, 22.5)  # 2 m from the wall, clear of the touching row
+    assert not p.route_ahead_clear(log_odds, in_margin, ((40.5, 22.5),)), "along the wall, in its margin"
+    assert p.route_ahead_clear(log_odds, in_margin, ((10.5, 27.5), (40.5, 27.5))), "out first, then along"
+
 def test_the_scenario_picks_the_strategy_and_coverage_lanes_are_split_by_team_size():
     from companion.mapping_planner import mapping_params
     from companion.scenario import parse_scenario

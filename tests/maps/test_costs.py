@@ -99,6 +99,16 @@ def test_release_start_opens_only_the_margin_around_the_vehicle():
     assert release_start(cost, states, (3, 7), 50.0) is cost
 
 
+def test_release_start_opens_the_margin_only_as_far_as_the_way_out():
+    states = np.full((9, 30), CellState.FREE, dtype=np.uint8)
+    states[0, :] = CellState.OCCUPIED  # a long wall; safety radius 3.5: rows 1-3 are its margin
+    cost = inflation_cost(states, GridSpec(9, 30, 1.0), InflationParams(safety_radius_m=3.5))
+    released = release_start(cost, states, (2, 5), escape_cost=50.0, reach_cells=4.5)
+    assert released[3, 5] == 50.0 and released[2, 8] == 50.0, "the way out, and a little to each side"
+    assert np.isinf(released[2, 15]), "no run along the wall inside its margin"
+    assert released[2, 15] != release_start(cost, states, (2, 5), escape_cost=50.0)[2, 15], "unlimited"
+
+
 def test_a_vehicle_boxed_in_beside_a_wall_may_leave_along_it():
     states = np.full((7, 15), CellState.FREE, dtype=np.uint8)
     states[:, 3] = CellState.OCCUPIED
@@ -106,6 +116,7 @@ def test_a_vehicle_boxed_in_beside_a_wall_may_leave_along_it():
     cost = inflation_cost(states, GridSpec(7, 15, 1.0), InflationParams(safety_radius_m=1.5))
     released = release_start(cost, states, (3, 4), escape_cost=50.0)
     assert released[0, 4] == 50.0 and np.isinf(released[3, 3])
+    assert release_start(cost, states, (3, 4), 50.0, reach_cells=2.0)[0, 4] == 50.0, "the reach, dropped"
 
 
 @pytest.mark.parametrize(
