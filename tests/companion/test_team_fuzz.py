@@ -106,7 +106,8 @@ def test_fuzzed_payloads_on_every_key_are_dropped_and_counted_and_the_link_keeps
     def settled() -> bool:
         """Wait on what is asserted, not on a proxy: the spoofed samples may arrive last."""
         drops = link.drops()
-        return (2 in link.states and 2 in link.allocations and drops["spoofed"] >= 3
+        return (2 in link.states and 2 in link.allocations and link.evidence.latest(2, 1, 1) is not None
+                and drops["spoofed"] >= 3
                 and drops["wrong_version"] >= 1 and drops["oversized"] >= 1 and drops["bad_key"] >= 2
                 and drops["malformed"] >= sent // 2)
 
