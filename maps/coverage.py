@@ -50,6 +50,10 @@ class LaneLayout:
     def segments(self) -> int:
         return len(self.segment_edges) - 1
 
+    def segment_length_m(self, resolution_m: float) -> float:
+        """The mean length of a segment along the lanes [m]."""
+        return float(np.mean(np.diff(self.segment_edges))) * resolution_m
+
     def centre_rc(self, lane: int, segment: int) -> tuple[int, int]:
         """The cell at the centre of a lane segment."""
         across = int((self.lane_edges[lane] + self.lane_edges[lane + 1]) // 2)

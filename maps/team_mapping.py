@@ -571,7 +571,7 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
     left_per_block = [int(lanes.pending[block.start:block.stop].sum()) for block in lanes.blocks]
     ranked = sorted(((left, index) for index, left in enumerate(left_per_block) if index != own_id),
                     reverse=True)
-    segment_m = float(np.mean(np.diff(lanes.layout.segment_edges))) * spec.resolution_m
+    segment_m = lanes.layout.segment_length_m(spec.resolution_m)
     for left, index in ranked:
         if left == 0:
             break
@@ -614,7 +614,7 @@ def _lane_run(lanes: _Lanes, lane: int, segment: int, step: int, goal_rc: tuple[
     claim sits at the run's end, and one inside a teammate's would be re-planned as taken at once.
     """
     layout = lanes.layout
-    segment_m = float(np.mean(np.diff(layout.segment_edges))) * spec.resolution_m
+    segment_m = layout.segment_length_m(spec.resolution_m)
     most = max(0, int(params.lane_run_m / segment_m))
     run, here, k = [], goal_rc, segment + step
     while 0 <= k < layout.segments and lanes.pending[lane, k] and len(run) < most:
