@@ -53,9 +53,7 @@ class Summary:
 
     @property
     def efficiency(self) -> float:
-        """bound_s ÷ mapping_time_s; 0 for a map not completed (the bound is the time to finish it:
-        a run stopped at 400 s would otherwise score 10) or when nothing was flown."""
-        return self.bound_s / self.mapping_time_s if self.complete and self.mapping_time_s > 0 else 0.0
+        return _efficiency(self.bound_s, self.mapping_time_s, self.complete)
 
     def as_dict(self) -> dict[str, Any]:
         """The contract's keys in its order, floats rounded to what the measurement resolves."""
@@ -66,8 +64,7 @@ class Summary:
             values[key] = round(float(values[key]), digits)
         # from the rounded times, so that a summary read back from its file says the same
         mapping_s = values["mapping_time_s"]
-        finished = self.complete and mapping_s > 0
-        values["efficiency"] = round(values["bound_s"] / mapping_s, 3) if finished else 0.0
+        values["efficiency"] = round(_efficiency(values["bound_s"], mapping_s, self.complete), 3)
         values["distance_m"] = [round(float(d), 1) for d in self.distance_m]
         return {key: values[key] for key in SUMMARY_KEYS}
 
@@ -78,6 +75,12 @@ class Summary:
     def write(self, path: Path) -> Path:
         path.write_text(json.dumps(self.as_dict(), indent=2) + "\n")
         return path
+
+
+def _efficiency(bound_s: float, mapping_time_s: float, complete: bool) -> float:
+    """bound_s ÷ mapping_time_s; 0 for a map not completed (the bound is the time to finish it:
+    a run stopped at 400 s would otherwise score 10) or when nothing was flown."""
+    return bound_s / mapping_time_s if complete and mapping_time_s > 0 else 0.0
 
 
 def summary_from_dict(data: Any, source: str = "<summary>") -> Summary:
