@@ -182,6 +182,7 @@ def explore(world: World, params: MappingParams, config: ExploreConfig,
     finished_ms: int | None = None
     limit_ms = round(config.max_time_s * 1000)
     now_ms = 0
+    escape_reach = escape_reach_cells(params.inflation, spec.resolution_m)
     while now_ms <= limit_ms:
         for agent in agents:
             agent.xy_m = _clamped(agent.xy_m, world)
@@ -191,7 +192,6 @@ def explore(world: World, params: MappingParams, config: ExploreConfig,
             if now_ms - shared_ms >= config.share_period_ms or now_ms == 0:
                 states, shared_ms = classify(grid.log_odds), now_ms
             blocked = blocked_cells(cost_map(states, None, spec, params), states)
-            escape_reach = escape_reach_cells(params.inflation, spec.resolution_m)
             for agent in agents:
                 if _replan_due(agent, states, blocked, world, claims, now_ms, config, escape_reach):
                     _decide(agent, states, world, claims, params, now_ms)
