@@ -147,7 +147,7 @@ def inflation_cost(states: np.ndarray, spec: GridSpec, params: InflationParams) 
 
 def release_start(
     cost: np.ndarray, states: np.ndarray, start_rc: tuple[int, int], escape_cost: float,
-    reach_cells: float = np.inf,
+    reach_cells: float,
 ) -> np.ndarray:
     """A copy of ``cost`` in which a vehicle standing in a forbidden margin can leave it.
 
@@ -159,10 +159,10 @@ def release_start(
     - the cells that touch an occupied cell (its 8 neighbours) stay forbidden, but for the
       vehicle's own: a route may start beside a wall, never run along it (a lane 2.5 m from a hill
       top, released, was flown on into the hill);
-    - only cells within ``reach_cells`` of the vehicle are released (callers pass the safety
-      radius and a cell): the way out of a margin is never longer than the margin is deep, and a
-      route judged on the whole released margin ran 3–5 m along a mountain's wall for 60 m, into
-      it (valley, 4 agents).
+    - only cells within ``reach_cells`` of the vehicle are released (``escape_reach_cells``: the
+      safety radius and a cell; no default, since an unlimited release is the hole): the way out
+      of a margin is never longer than the margin is deep, and a route judged on the whole
+      released margin ran 3–5 m along a mountain's wall for 60 m, into it (valley, 4 agents).
 
     Where no such patch borders a cell outside the margins, the limits are dropped one by one
     (first the touching cells, then the reach), so a vehicle boxed in may still leave.

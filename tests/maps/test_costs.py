@@ -89,14 +89,14 @@ def test_release_start_opens_only_the_margin_around_the_vehicle():
     states[:, 3] = CellState.OCCUPIED
     states[:, 11] = CellState.OCCUPIED
     cost = inflation_cost(states, GridSpec(7, 15, 1.0), InflationParams(safety_radius_m=2.5))
-    released = release_start(cost, states, (3, 4), escape_cost=50.0)
+    released = release_start(cost, states, (3, 4), escape_cost=50.0, reach_cells=np.inf)
     assert released[3, 4] == 50.0, "the vehicle's own cell"
     assert released[3, 5] == 50.0 and released[0, 5] == 50.0, "the margin clear of the wall"
     assert np.isinf(released[0, 4]), "the cells along the wall stay forbidden: no route runs beside it"
     assert np.isinf(released[3, 3]), "the wall itself stays forbidden"
     assert np.isinf(released[3, 2]), "the margin behind the wall stays forbidden"
     assert np.isinf(released[3, 10]), "another wall's margin stays forbidden"
-    assert release_start(cost, states, (3, 7), 50.0) is cost
+    assert release_start(cost, states, (3, 7), 50.0, np.inf) is cost
 
 
 def test_release_start_opens_the_margin_only_as_far_as_the_way_out():
@@ -106,7 +106,7 @@ def test_release_start_opens_the_margin_only_as_far_as_the_way_out():
     released = release_start(cost, states, (2, 5), escape_cost=50.0, reach_cells=4.5)
     assert released[3, 5] == 50.0 and released[2, 8] == 50.0, "the way out, and a little to each side"
     assert np.isinf(released[2, 15]), "no run along the wall inside its margin"
-    assert released[2, 15] != release_start(cost, states, (2, 5), escape_cost=50.0)[2, 15], "unlimited"
+    assert released[2, 15] != release_start(cost, states, (2, 5), 50.0, np.inf)[2, 15], "unlimited"
 
 
 def test_a_vehicle_boxed_in_beside_a_wall_may_leave_along_it():
@@ -114,7 +114,7 @@ def test_a_vehicle_boxed_in_beside_a_wall_may_leave_along_it():
     states[:, 3] = CellState.OCCUPIED
     states[:, 5] = CellState.OCCUPIED  # a one-cell gap: only the cells along the walls lead out
     cost = inflation_cost(states, GridSpec(7, 15, 1.0), InflationParams(safety_radius_m=1.5))
-    released = release_start(cost, states, (3, 4), escape_cost=50.0)
+    released = release_start(cost, states, (3, 4), escape_cost=50.0, reach_cells=np.inf)
     assert released[0, 4] == 50.0 and np.isinf(released[3, 3])
     assert release_start(cost, states, (3, 4), 50.0, reach_cells=2.0)[0, 4] == 50.0, "the reach, dropped"
 
