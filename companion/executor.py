@@ -14,8 +14,10 @@ the loop, would end the mission on one lost acknowledgement of a radio link.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -89,7 +91,8 @@ class ExecutorState:
 
     scan_done: bool = False
     flown_plan_id: int = 0
-    path_xy_m: tuple[tuple[float, float], ...] = ()
+    path_xy_m: tuple[tuple[float, float], ...] = ()  # the waypoints uploaded
+    route_xy_m: tuple[tuple[float, float], ...] = ()  # the same, after where the vehicle was then
     failures: int = 0
     slowed_ms: int = 0  # sim time flown below cruise speed (the speed governor's cost)
     executed: dict[str, int] = field(default_factory=dict)
@@ -167,8 +170,9 @@ class Executor:
         return True
 
     async def _select(self, command: SelectFrontier, situation: Situation) -> bool:
-        decision = self.planner.select(situation.log_odds, situation.own_xy_m, situation.claims,
-                                       situation.now_ms, fresh_ms=self.planner.await_period_ms)
+        decision = await asyncio.to_thread(self.planner.select, situation.log_odds, situation.own_xy_m,
+                                           situation.claims, situation.now_ms,
+                                           fresh_ms=self.planner.await_period_ms)
         self.state.scan_done = False
         log.info("t=%.1f decision %s: %s", situation.now_ms / 1000, decision.status.value, decision.reason)
         if decision.status is Status.GO:
@@ -210,16 +214,19 @@ class Executor:
         x_m_s, y_m_s, _ = world_xy_from_ned(north_m_s, east_m_s)
         return x_m_s, y_m_s
 
-    def replan(self, situation: Situation, reason: ReplanReason) -> None:
+    async def replan(self, situation: Situation, reason: ReplanReason) -> None:
         """Decide again for a held plan that failed a check; announce the new claim or its loss."""
-        decision = self.planner.select(situation.log_odds, situation.own_xy_m, situation.claims,
-                                       situation.now_ms, keep_route=reason is not ReplanReason.BLOCKED)
+        started_s = time.perf_counter()
+        decision = await asyncio.to_thread(self.planner.select, situation.log_odds, situation.own_xy_m,
+                                           situation.claims, situation.now_ms,
+                                           keep_route=reason is not ReplanReason.BLOCKED)
+        decided_ms = 1000 * (time.perf_counter() - started_s)
         clearance_m = self.planner.clearance_m(situation.log_odds, situation.own_xy_m)
         speed_m_s = math.hypot(*self.link.status.pose.velocity_ned_m_s[:2])
         x_m, y_m = situation.own_xy_m
-        log.info("t=%.1f re-plan (%s) at (%.0f, %.0f) m, %.1f m/s, %.0f m from a wall -> %s: %s",
-                 situation.now_ms / 1000, reason.value, x_m, y_m, speed_m_s, clearance_m,
-                 decision.status.value, decision.reason)
+        log.info("t=%.1f re-plan (%s) at (%.0f, %.0f) m, %.1f m/s, %.0f m from a wall -> %s: %s "
+                 "(%.0f ms wall)", situation.now_ms / 1000, reason.value, x_m, y_m, speed_m_s, clearance_m,
+                 decision.status.value, decision.reason, decided_ms)
         if decision.status is Status.GO:
             self._announce_claim(situation.now_ms)
         else:
@@ -230,10 +237,26 @@ class Executor:
         self._announce_claim(now_ms)
 
     async def _fly_to_goal(self, command: FlyToGoal, situation: Situation) -> bool:
+        """Fly the plan's route from where the vehicle is now, or hold if that is blocked.
+
+        A decision takes sim time (seconds at speed-up 10 on a loaded machine), so the vehicle is
+        no longer where the route starts: the autopilot would fly a straight, unchecked leg from
+        here to the first waypoint. So the route is flown from its waypoint nearest the vehicle,
+        and only if the leg from here is clear; otherwise the vehicle holds and the next tick's
+        check re-plans. Flown as planned, a route decided 40 m back took a UAV into a cliff
+        (valley, 4 agents).
+        """
         plan = self.planner.plan
         if plan is None:
             return False
-        await self._fly(plan.waypoints_xy_m, self.flight.acceptance_radius_m)
+        route = self.planner.route_ahead(situation.log_odds, situation.own_xy_m, plan.route_xy_m)
+        if route is None:
+            log.info("t=%.1f plan %d blocked from (%.0f, %.0f) m: holding", situation.now_ms / 1000,
+                     plan.plan_id, *situation.own_xy_m)
+            await self._hold(HoldPosition(), situation)
+            self.planner.mark_blocked()
+            return True
+        await self._fly(route, self.flight.acceptance_radius_m, situation.own_xy_m)
         self.state.flown_plan_id = plan.plan_id
         self._announce_claim(situation.now_ms)
         return True
@@ -245,16 +268,16 @@ class Executor:
 
     async def _release(self, command: ReleaseFrontier, situation: Situation) -> bool:
         self.planner.release()
-        self.state.path_xy_m = ()
+        self.state.path_xy_m = self.state.route_xy_m = ()
         self.announce(Intent(self.own_id, situation.now_ms, None, 0.0, situation.now_ms, 0.0))
         return False
 
     async def _climb(self, command: ClimbToCruise, situation: Situation) -> bool:
-        await self._fly((self.flight.base_xy_m,), self.flight.acceptance_radius_m)
+        await self._fly((self.flight.base_xy_m,), self.flight.acceptance_radius_m, situation.own_xy_m)
         return True
 
     async def _hold(self, command: HoldPosition, situation: Situation) -> bool:
-        self.state.path_xy_m = ()
+        self.state.path_xy_m = self.state.route_xy_m = ()
         await self.link.hold()
         return True
 
@@ -262,7 +285,7 @@ class Executor:
         route = self.planner.reposition
         if route is None or not route.waypoints_xy_m:
             return False
-        await self._fly(route.waypoints_xy_m, self.flight.acceptance_radius_m)
+        await self._fly(route.waypoints_xy_m, self.flight.acceptance_radius_m, situation.own_xy_m)
         return True
 
     async def _return(self, command: ReturnToBase, situation: Situation) -> bool:
@@ -271,26 +294,41 @@ class Executor:
     async def return_home(self, situation: Situation) -> bool:
         """Fly a route home planned on the merged map; the autopilot's RTL if there is none."""
         try:
-            route = self.planner.route_to(situation.log_odds, situation.own_xy_m, self.flight.base_xy_m)
+            route = await asyncio.to_thread(self.planner.route_to, situation.log_odds, situation.own_xy_m,
+                                            self.flight.base_xy_m)
         except (NoPathError, OutsideGridError) as error:
             log.warning("no route home on the map (%s): the autopilot's RTL flies it", error)
-            self.state.path_xy_m = ()
+            self.state.path_xy_m = self.state.route_xy_m = ()
             await self.link.return_to_launch()
             return True
-        await self._fly(route, self.flight.base_acceptance_m)
+        await self._fly(route, self.flight.base_acceptance_m, situation.own_xy_m)
         return True
 
     async def _land(self, command: Land, situation: Situation) -> bool:
-        self.state.path_xy_m = ()
+        self.state.path_xy_m = self.state.route_xy_m = ()
         await self.link.land()
         return True
 
     # --- helpers ---------------------------------------------------------------------------
 
-    async def _fly(self, waypoints_xy_m: tuple[tuple[float, float], ...], acceptance_m: float) -> None:
+    async def _fly(self, waypoints_xy_m: tuple[tuple[float, float], ...], acceptance_m: float,
+                   from_xy_m: tuple[float, float]) -> None:
+        """Upload and fly a route from ``from_xy_m`` at the governed speed (again after the upload if
+        the guard changed it)."""
         points = [self._waypoint(xy) for xy in waypoints_xy_m]
-        await self.link.fly_waypoints(points, self.governor.speed_m_s, acceptance_m)
+        speed_m_s = self.governor.speed_m_s
+        await self.link.fly_waypoints(points, speed_m_s, acceptance_m)
         self.state.path_xy_m = tuple(waypoints_xy_m)
+        self.state.route_xy_m = (from_xy_m, *waypoints_xy_m)
+        if self.governor.speed_m_s != speed_m_s:
+            # the guard slowed (or sped up) the old mission during the upload; the new mission's
+            # DO_CHANGE_SPEED item would undo that
+            wanted_m_s = self.governor.speed_m_s
+            try:
+                await self.link.set_speed(wanted_m_s)
+            except VehicleCommandError as error:
+                self.governor.speed_m_s = speed_m_s  # the speed flown: the guard commands it again
+                log.warning("speed %.0f m/s not set after the upload (%s)", wanted_m_s, error)
 
     def _waypoint(self, xy_m: tuple[float, float]) -> Waypoint:
         north_m, east_m, _ = ned_from_world_xy(xy_m[0], xy_m[1])

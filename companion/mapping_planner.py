@@ -31,6 +31,7 @@ autopilot's, handed in).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, replace
 from enum import Enum
@@ -60,6 +61,12 @@ from maps.team_mapping import (
     explore_params,
 )
 
+Route = tuple[tuple[float, float], ...]
+"""Waypoints in the world frame [m]."""
+
+TRACKING_TOLERANCE_CELLS = 1.5
+"""How far off its route [cells] a vehicle is still taken to be on it (``MappingPlanner.route_ahead``)."""
+
 
 class ReplanReason(Enum):
     """Why a held goal is given up and the decision run again."""
@@ -77,10 +84,17 @@ class Plan:
     plan_id: int
     decision: Decision
     made_ms: int
+    start_xy_m: tuple[float, float] | None = None  # where the vehicle was when the route was planned
 
     @property
     def goal_xy_m(self) -> tuple[float, float]:
         return self.decision.goal_xy_m
+
+    @property
+    def route_xy_m(self) -> Route:
+        """The route with its start (when known): what ``route_ahead`` judges."""
+        start = () if self.start_xy_m is None else (self.start_xy_m,)
+        return (*start, *self.waypoints_xy_m)
 
     @property
     def waypoints_xy_m(self) -> tuple[tuple[float, float], ...]:
@@ -132,6 +146,7 @@ class MappingPlanner:
         self.decisions = 0
         self.targets = TargetMemory()
         self._next_plan_id = 1
+        self._blocked_plan_id: int | None = None
 
     # --- facts the contexts read -----------------------------------------------------------
 
@@ -167,9 +182,9 @@ class MappingPlanner:
         same_goal = held is not None and decision.goal_xy_m == held.goal_xy_m
         if decision.status is Status.GO and keep_route and same_goal:
             kept = replace(decision, waypoints_xy_m=held.waypoints_xy_m)
-            self.plan = Plan(held.plan_id, kept, now_ms)
+            self.plan = Plan(held.plan_id, kept, now_ms, held.start_xy_m)
         elif decision.status is Status.GO:
-            self.plan = Plan(self._next_plan_id, decision, now_ms)
+            self.plan = Plan(self._next_plan_id, decision, now_ms, self.clamp(own_xy_m))
             self._next_plan_id += 1
         else:
             self.plan = None
@@ -213,7 +228,8 @@ class MappingPlanner:
             return None
         # blocked first: a re-plan for any other reason keeps a held goal's route, so a taken
         # goal whose route had just become blocked flew on into the obstacle (valley, 6 agents)
-        if not self.route_ahead_clear(log_odds, own_xy_m, plan.waypoints_xy_m):
+        if plan.plan_id == self._blocked_plan_id or not self.route_ahead_clear(log_odds, own_xy_m,
+                                                                                plan.route_xy_m):
             return ReplanReason.BLOCKED
         if self._taken(plan, claims, now_ms):
             return ReplanReason.TAKEN
@@ -226,11 +242,35 @@ class MappingPlanner:
         return None
 
     def route_ahead_clear(self, log_odds: np.ndarray, own_xy_m: tuple[float, float],
-                          waypoints_xy_m: tuple[tuple[float, float], ...]) -> bool:
-        """The part of a route still ahead of the vehicle (from its nearest waypoint on) is clear."""
-        points = list(waypoints_xy_m)
-        nearest = min(range(len(points)), key=lambda i: math.dist(points[i], own_xy_m))
-        return self._route_clear(log_odds, [self.clamp(own_xy_m), *points[nearest:]])
+                          route_xy_m: Route) -> bool:
+        """The part of a route still ahead of the vehicle is clear (``route_ahead``)."""
+        return self.route_ahead(log_odds, own_xy_m, route_xy_m) is not None
+
+    def route_ahead(self, log_odds: np.ndarray, own_xy_m: tuple[float, float],
+                    route_xy_m: Route) -> Route | None:
+        """The waypoints of ``route_xy_m`` still ahead of the vehicle, or None if that part is blocked.
+
+        The vehicle is placed on the route: at the route's point nearest it. Within
+        ``TRACKING_TOLERANCE_CELLS`` of the route, the part from that point on is judged, since
+        holding the vehicle on a leg is its autopilot's job; farther off (a decision that took sim
+        time, a detour), the leg from the vehicle back to the route's next waypoint is judged too.
+        Judged from the vehicle itself, lanes planned along a margin's edge read as blocked
+        whenever the vehicle drifted into the margin by a cell: a third of the decisions of a
+        4-agent valley run were such re-plans, most of them for the same goal.
+        """
+        if not route_xy_m:
+            return None
+        here = self.clamp(own_xy_m)
+        first_ahead, nearest = _nearest_on_polyline(route_xy_m, here)
+        ahead = tuple(route_xy_m[first_ahead:]) or tuple(route_xy_m[-1:])
+        on_route = math.dist(nearest, here) <= TRACKING_TOLERANCE_CELLS * self.spec.resolution_m
+        start = nearest if on_route else here
+        return ahead if self._route_clear(log_odds, [start, *ahead]) else None
+
+    def mark_blocked(self) -> None:
+        """The held plan's route cannot be flown from where the vehicle is: the next check re-plans it."""
+        if self.plan is not None:
+            self._blocked_plan_id = self.plan.plan_id
 
     def _route_clear(self, log_odds: np.ndarray, route: list[tuple[float, float]]) -> bool:
         """The route crosses no forbidden cell, judged on a window around it only.
@@ -345,6 +385,24 @@ class MappingPlanner:
         own = plan.allocation
         return any(claim.agent_id != self.own_id and claim.active(now_ms) and own.overlaps(claim)
                    and not own.beats(claim) for claim in claims)
+
+
+def _nearest_on_polyline(points: Route, xy_m: tuple[float, float]) -> tuple[int, tuple[float, float]]:
+    """The polyline's point nearest ``xy_m`` and the index of the first vertex not yet passed there
+    (the nearest point's own, when it is a vertex)."""
+    if len(points) == 1:
+        return 0, points[0]
+    best = (math.inf, 0, points[0])
+    for i, (a, b) in enumerate(itertools.pairwise(points)):
+        dx, dy = b[0] - a[0], b[1] - a[1]
+        length2 = dx * dx + dy * dy
+        along = ((xy_m[0] - a[0]) * dx + (xy_m[1] - a[1]) * dy) / length2 if length2 else 0.0
+        t = min(max(along, 0.0), 1.0)
+        point = (a[0] + t * dx, a[1] + t * dy)
+        distance = math.dist(point, xy_m)
+        if distance < best[0]:
+            best = (distance, i if t == 0.0 else i + 1, point)
+    return best[1], best[2]
 
 
 def _seen_around(log_odds: np.ndarray, cell_rc: tuple[int, int]) -> bool:

@@ -1,6 +1,6 @@
 """The companion's loop: sweeps into the map, the team picture, the CxBR agent, commands out.
 
-One asyncio task runs everything in a fixed order, on the autopilot's clock (``now_ms`` from
+One asyncio task (the cycles) runs everything in a fixed order, on the autopilot's clock (``now_ms`` from
 GLOBAL_POSITION_INT): nothing here assumes how fast sim time runs against wall time, so the
 same code flies at speed-up 1 and 20. Each cycle wakes on the next range sweep (10 Hz sim from
 the autopilot; at most ``Rates.wake_timeout_s`` wall without one, which only bounds latency):
@@ -17,6 +17,12 @@ the autopilot; at most ``Rates.wake_timeout_s`` wall without one, which only bou
    switches (SelectFrontier → Transit) does not wait one period per step — and the executor;
 5. every ``1 / state_hz`` sim s publish ``AgentState``; the intent goes out when the claim
    changes, and again at half its lease.
+
+Decisions (``team_mapping.decide``, a route home) run in a worker thread, and a second task, the
+guard, governs the speed from the nearest wall ahead every ``1 / guard_hz`` sim s of position
+reports meanwhile (``Companion._guard``): a decision takes tens to hundreds of milliseconds of wall
+time, several seconds of flight at speed-up 10. The cycles wait for the decision, so the map it
+reads does not change under it. ``CheckGaps`` measures the longest unwatched flight.
 
 Decide() is never run on a timer of its own: only through the planner's triggers (module
 ``mapping_planner``), which keeps the companion cheap enough for six of them, a router and the
@@ -67,13 +73,17 @@ from maps.sensor_model import SensorModel, integrate_sweep
 log = logging.getLogger("skyscout.companion")
 
 
+LONG_GAP_MS = 2_000  # sim time between two speed checks worth a warning in the log (CheckGaps)
+
+
 class CompanionError(RuntimeError):
     """The companion cannot fly this mission (bad start situation); the message says why."""
 
 
 def _route_flown_in(agent: Agent, executor: Executor, context: str) -> tuple[tuple[float, float], ...] | None:
-    """The route being flown while ``context`` is the active top context, or None."""
-    active, path = agent.active, executor.state.path_xy_m
+    """The route being flown (with where it was uploaded from) while ``context`` is the active top
+    context, or None."""
+    active, path = agent.active, executor.state.route_xy_m
     return path if active and active[0] == context and path else None
 
 
@@ -112,6 +122,7 @@ class Rates:
     agent_hz: float = 2.0
     state_hz: float = 2.0
     tile_hz: float = 5.0
+    guard_hz: float = 5.0                  # the speed governor's checks (Companion._guard)
     tile_min_interval_ms: int = 1_000
     wake_timeout_s: float = 0.2            # wall: latency bound when no sweep arrives
     vehicle_lost_after_s: float = 10.0     # wall: a link is a real-time thing
@@ -128,6 +139,20 @@ class CompanionConfig:
     scenario: Scenario
     connect_timeout_s: float = 15.0
     rates: Rates = field(default_factory=Rates)
+
+
+@dataclass
+class CheckGaps:
+    """Sim time between two consecutive speed checks (``Companion._guard``): how long the vehicle
+    flew unwatched. Normally one check period (0.2 s sim); longer when the companion cannot keep
+    up with its vehicle's clock (a loaded machine at a high speed-up)."""
+
+    longest_ms: int = 0
+    over_1s: int = 0
+
+    def record(self, gap_ms: int) -> None:
+        self.longest_ms = max(self.longest_ms, gap_ms)
+        self.over_1s += gap_ms > 1_000
 
 
 @dataclass
@@ -161,6 +186,7 @@ class Companion:
         self.planner = MappingPlanner(self.spec, config.agent_id, mapping_params(scenario))
         self.trace = Trace(sink=log_sink(logging.getLogger("skyscout.companion.cxbr")))
         self.odometry = Odometry()
+        self.guard_gaps = CheckGaps()
         self.explore_mark: tuple[float, int] | None = None  # (process CPU s, sim ms) on first exploring
         self.first_ms: int | None = None
         self.last_ms: int | None = None
@@ -242,6 +268,42 @@ class Companion:
                  self.spec.resolution_m)
 
     async def _loop(self) -> AgentState:
+        guard = asyncio.create_task(self._guard())
+        try:
+            return await self._cycles()
+        finally:
+            guard.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await guard
+
+    async def _guard(self) -> None:
+        """The speed governor on every ``1 / guard_hz`` sim s of position reports, beside the cycles.
+
+        Apart from the loop because a decision runs in a worker thread for tens to hundreds of
+        milliseconds of wall time (``Executor.replan``): at speed-up 10 a 0.3 s decision on a loaded
+        machine is 3 s of flight, and a UAV flew its blocked route into a cliff during one (valley,
+        4 agents). The map is not changed meanwhile (only the loop integrates sweeps), so the guard
+        reads the one the decision plans on, with the newest position.
+        """
+        rates, next_ms, last_ms = self.config.rates, 0, None
+        while True:
+            with contextlib.suppress(TimeoutError):
+                await self.link.next_pose(rates.wake_timeout_s)
+            now_ms = self.link.now_ms
+            watching = not (self._vehicle_lost or self.operator.in_control)
+            if now_ms is None or not self.link.status.in_air or not watching:
+                last_ms = None
+                continue
+            if last_ms is not None and now_ms < last_ms:
+                next_ms = 0  # the autopilot rebooted
+            if now_ms < next_ms:
+                continue
+            if last_ms is not None:
+                self._record_gap(now_ms - last_ms, now_ms)
+            last_ms, next_ms = now_ms, now_ms + round(1000 / rates.guard_hz)
+            await self.executor.govern_speed(self._situation(now_ms))
+
+    async def _cycles(self) -> AgentState:
         rates, agent = self.config.rates, self.agent
         agent.setup()
         agent.start()
@@ -286,6 +348,12 @@ class Companion:
             if not bounds.empty:
                 self.team.mark_changed(bounds)
             self.sweeps_used += 1
+
+    def _record_gap(self, gap_ms: int, now_ms: int) -> None:
+        self.guard_gaps.record(gap_ms)
+        if gap_ms > LONG_GAP_MS:
+            log.warning("t=%.1f %.1f s sim since the last speed check: the companion fell behind its vehicle",
+                        now_ms / 1000, gap_ms / 1000)
 
     def _team_link_facts(self) -> dict:
         """``link_ok`` and ``link_lost_s`` (sim seconds down) for the LostLink context.
@@ -335,9 +403,8 @@ class Companion:
         if self.operator.in_control:
             self.status = self._status()
             return
-        if self.link.status.in_air:
-            await self.executor.govern_speed(situation)
-        self._planner_checks(situation)
+        await self._planner_checks(situation)
+        situation = self._situation(self.link.now_ms)  # a decision took sim time: the vehicle moved on
         if self._home_route_blocked(situation):
             self._note(now_ms, "re-plan home (blocked)")
             await self.executor.return_home(situation)
@@ -346,6 +413,7 @@ class Companion:
             self._note(now_ms, f"reposition stopped ({stop_reason}): holding")
             await self.executor.execute((HoldPosition(),), situation)
         for _ in range(self.config.rates.max_ticks_per_cycle):
+            situation = self._situation(self.link.now_ms)
             agent.update_facts(self._facts(situation))
             commands = agent.tick()
             self._last_chain = agent.active or self._last_chain
@@ -365,7 +433,7 @@ class Companion:
         cpu_s, mark_ms = self.explore_mark
         return 1e6 * (time.process_time() - cpu_s) / (self.last_ms - mark_ms)
 
-    def _planner_checks(self, situation: Situation) -> None:
+    async def _planner_checks(self, situation: Situation) -> None:
         active, planner = self.agent.active, self.planner
         if self._vehicle_lost or not active:
             return
@@ -373,13 +441,13 @@ class Companion:
             reason = planner.replan_reason(situation.log_odds, situation.own_xy_m, situation.claims,
                                            situation.now_ms)
             if reason is not None:
-                self.executor.replan(situation, reason)
+                await self.executor.replan(situation, reason)
                 self._note(situation.now_ms, f"re-plan ({reason.value})")
             elif self._claim_renew_ms is not None and situation.now_ms >= self._claim_renew_ms:
                 self.executor.renew_claim(situation.now_ms)
         elif active[0] == "AwaitFrontier" and planner.due_in_wait(situation.now_ms):
-            decision = planner.decide(situation.log_odds, situation.own_xy_m, situation.claims,
-                                      situation.now_ms)
+            decision = await asyncio.to_thread(planner.decide, situation.log_odds, situation.own_xy_m,
+                                               situation.claims, situation.now_ms)
             self._note(situation.now_ms, f"{decision.status.value}: {decision.reason}")
         if planner.own_done and not self.team_done and self._teammates_done():
             self.team_done = True

@@ -137,6 +137,7 @@ class VehicleLink:
         self._poses: deque[Pose] = deque(maxlen=POSE_HISTORY)
         self._pose_times: deque[int] = deque(maxlen=POSE_HISTORY)
         self._waiting: deque[Sweep] = deque()
+        self._pose_arrived = asyncio.Event()
         self._last_pose_wall_s = -math.inf
         self._uploaded_items = 0
         self._mavsdk: Mavsdk | None = None
@@ -221,6 +222,12 @@ class VehicleLink:
         """The next range sweep with the pose at its timestamp (waits up to ``timeout_s`` wall)."""
         return await asyncio.wait_for(self._sweeps.get(), timeout_s)
 
+    async def next_pose(self, timeout_s: float | None = None) -> Pose | None:
+        """The pose of the next position report (waits up to ``timeout_s`` wall; raises TimeoutError)."""
+        self._pose_arrived.clear()
+        await asyncio.wait_for(self._pose_arrived.wait(), timeout_s)
+        return self.status.pose
+
     def drain_sweeps(self) -> list[tuple[Sweep, Pose]]:
         """Every sweep received since the last call, oldest first."""
         sweeps = []
@@ -259,6 +266,7 @@ class VehicleLink:
         self._last_pose_wall_s = time.monotonic()
         self.counters.poses += 1
         self.status = replace(self.status, pose=pose)
+        self._pose_arrived.set()
         if self._waiting:
             self._release_waiting()
 

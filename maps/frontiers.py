@@ -67,7 +67,7 @@ def frontier_mask(states: np.ndarray) -> np.ndarray:
     return near_unknown & (states == CellState.FREE)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _ray_gain(occupied, unknown, weight, goals, radius_cells, rays):
     rows, cols = occupied.shape
     stamp = np.full((rows, cols), -1, dtype=np.int64)
@@ -92,7 +92,7 @@ def _ray_gain(occupied, unknown, weight, goals, radius_cells, rays):
     return gains, weighted
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _disk_gain(unknown, weight, goals, radius_cells):
     rows, cols = weight.shape
     reach = int(radius_cells)

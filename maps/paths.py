@@ -25,7 +25,7 @@ from maps.grid import CellState, GridSpec
 _NO_COST = np.zeros((0, 0))  # ``_segment`` without cost factors: a clearance check only
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _segment(blocked, cost, r0, c0, r1, c1):
     """Walk the segment's supercover: ``(clear, mean cost factor)`` over the cells after the first.
 
@@ -70,7 +70,7 @@ def _segment(blocked, cost, r0, c0, r1, c1):
     return True, total / count
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _simplify(path, blocked, cost, resolution_m, tolerance):
     n = path.shape[0]
     cumulative = np.zeros(n)

@@ -79,7 +79,7 @@ class CostField:
         return _walk_back(self.parent.ravel(), goal_rc[0] * cols + goal_rc[1], cols)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, nogil=True, inline="always")
 def _swap(keys, items, pos, i, j):
     """Exchange heap slots ``i`` and ``j``, keeping the position table in step."""
     keys[i], keys[j] = keys[j], keys[i]
@@ -88,7 +88,7 @@ def _swap(keys, items, pos, i, j):
     pos[items[j]] = j
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _sift_up(keys, items, pos, i):
     while i > 0:
         up = (i - 1) >> 1
@@ -98,7 +98,7 @@ def _sift_up(keys, items, pos, i):
         i = up
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _heap_set(keys, items, pos, size, key, item):
     """Insert ``item`` with ``key`` or lower its key if it is queued; returns the new size."""
     i = pos[item]
@@ -112,7 +112,7 @@ def _heap_set(keys, items, pos, size, key, item):
     return size
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _heap_pop(keys, items, pos, size):
     """Remove the item with the least key; returns ``(item, new size)``."""
     item = items[0]
@@ -138,7 +138,7 @@ def _heap_pop(keys, items, pos, size):
     return item, size
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _search(cost, start, goal, resolution_m, heuristic_factor, max_cost, dist, parent):
     """Dijkstra (``goal`` = -1) or A* (``goal`` a flat index) over ``cost``; fills ``dist``/``parent``.
 
@@ -201,7 +201,7 @@ def _search(cost, start, goal, resolution_m, heuristic_factor, max_cost, dist, p
     return goal < 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _walk_back(parent, goal, cols):
     length = 1
     cell = goal

@@ -161,6 +161,22 @@ def test_a_route_home_is_judged_on_what_lies_ahead_of_the_vehicle():
 
 
 
+def test_a_vehicle_a_cell_off_its_lane_is_still_on_it_farther_off_it_is_judged_from_where_it_is():
+    """Lanes run along margins: judged from the vehicle, one that drifted a cell into the margin read
+    as blocked, and a third of the decisions of a 4-agent valley run were such re-plans."""
+    p = planner()
+    log_odds = np.full((60, 60), FREE_L, dtype=np.float32)
+    log_odds[20, :] = OCC_L  # a long wall; its margin is row 21, the lane runs along row 22
+    lane = ((10.5, 22.5), (50.5, 22.5))
+    assert p.route_ahead_clear(log_odds, (10.5, 22.5), lane)
+    drifted = (30.5, 21.5)  # a cell into the margin
+    assert p.route_ahead(log_odds, drifted, lane) == ((50.5, 22.5),)
+    assert not p._route_clear(log_odds, [drifted, (50.5, 22.5)]), "from the vehicle itself: blocked"
+    log_odds[25, 35:45] = OCC_L  # a short wall between the lane and a vehicle far off it
+    assert p.route_ahead_clear(log_odds, (40.5, 23.5), lane)
+    assert not p.route_ahead_clear(log_odds, (40.5, 28.5), lane), "6 m off: the way back counts"
+
+
 def test_a_vehicle_inside_a_margin_may_leave_it_but_not_fly_on_beside_or_into_the_obstacle():
     """A hill top seen beside a lane put the UAV in its margin; its held route was judged clear and flown."""
     p = planner()
@@ -231,7 +247,7 @@ def test_a_starvation_route_is_stopped_when_blocked_or_once_the_own_map_is_done(
     walled = free.copy()
     walled[20:40, 30] = OCC_L  # across the route
     companion = SimpleNamespace(agent=SimpleNamespace(active=("AwaitFrontier",)), planner=p,
-                                executor=SimpleNamespace(state=SimpleNamespace(path_xy_m=route)))
+                                executor=SimpleNamespace(state=SimpleNamespace(route_xy_m=route)))
 
     def stop_reason(log_odds):
         return Companion._reposition_to_stop(companion, SimpleNamespace(log_odds=log_odds, own_xy_m=START_XY))

@@ -4,18 +4,21 @@ from __future__ import annotations
 
 import asyncio
 import math
+import time
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from companion.executor import Executor, Flight, Situation
-from companion.mapping_planner import MappingPlanner
+from companion.mapping_planner import MappingPlanner, Plan, ReplanReason
+from companion.missions.mapping import FlyToGoal
 from companion.speed_governor import SpeedGovernor, SpeedLimits, stopping_speed_m_s
 from companion.vehicle_link import VehicleCommandError
+from maps.allocation import Allocation
 from maps.geo import GeoFrame
 from maps.grid import GridSpec
-from maps.team_mapping import MappingParams
+from maps.team_mapping import Decision, MappingParams, Status
 
 
 def stopping_distance_m(speed_m_s: float, limits: SpeedLimits) -> float:
@@ -115,7 +118,7 @@ def test_the_executor_commands_each_new_speed_once_and_flies_missions_at_it():
         link.refuse = False
         await executor.govern_speed(at(1_000, walled))
         await executor.govern_speed(at(1_500, walled))
-        await executor._fly(((30.5, 30.5),), 1.0)
+        await executor._fly(((30.5, 30.5),), 1.0, (20.5, 30.5))
         await executor.govern_speed(at(2_000, OPEN))
 
     asyncio.run(fly())
@@ -133,3 +136,97 @@ def test_a_wall_beside_the_flight_does_not_slow_it_one_ahead_does():
         link = RecordingLink(velocity_ned_m_s=(10.0, 0.0, 0.0))  # flying north
         asyncio.run(governed(link).govern_speed(at(0, log_odds)))
         assert link.speeds == expected
+
+
+def test_a_speed_the_guard_set_during_an_upload_is_commanded_after_it():
+    """The new mission's DO_CHANGE_SPEED item is the speed at the upload's start; the guard may have
+    slowed the vehicle meanwhile, and that must win."""
+    link = RecordingLink()
+    executor = governed(link)
+    walled = OPEN.copy()
+    walled[30, 30] = 3.0  # 10 m east: 5 m/s
+
+    async def slow_upload(waypoints, speed_m_s, acceptance_m):
+        link.missions.append(speed_m_s)
+        await executor.govern_speed(at(0, walled))  # the guard's check, while the upload runs
+
+    link.fly_waypoints = slow_upload
+    asyncio.run(executor._fly(((30.5, 30.5),), 1.0, (20.5, 30.5)))
+    assert link.missions == [10.0]
+    assert link.speeds == [5.0, 5.0], "once by the guard, once more after the upload"
+
+
+def test_a_decision_runs_in_a_worker_thread_beside_the_event_loop():
+    """While ``replan`` decides, the loop's other tasks (the guard) keep running."""
+    link = RecordingLink(velocity_ned_m_s=(0.0, 0.0, 0.0))
+    executor = governed(link)
+    intents = []
+    executor.announce = intents.append
+
+    def slow_select(*args, **kwargs):
+        time.sleep(0.3)
+        return SimpleNamespace(status=Status.DONE, reason="nothing left")
+
+    executor.planner.select = slow_select
+
+    async def fly():
+        ticks = 0
+
+        async def guard():
+            nonlocal ticks
+            while True:
+                await asyncio.sleep(0.01)
+                ticks += 1
+
+        task = asyncio.create_task(guard())
+        await executor.replan(at(0, OPEN), ReplanReason.STALE)
+        task.cancel()
+        return ticks
+
+    assert asyncio.run(fly()) >= 10
+    assert [intent.goal_xy_m for intent in intents] == [None], "the lost claim is announced"
+
+
+class HoldingLink(RecordingLink):
+    """A recording link that also records hold commands and the uploaded routes' first points."""
+
+    def __init__(self):
+        super().__init__(velocity_ned_m_s=(0.0, 0.0, 0.0))
+        self.holds, self.routes = 0, []
+
+    async def hold(self):
+        self.holds += 1
+
+    async def fly_waypoints(self, waypoints, speed_m_s, acceptance_m):
+        self.routes.append(len(waypoints))
+
+
+def planned(executor: Executor, waypoints) -> None:
+    goal = waypoints[-1]
+    decision = Decision(Status.GO, "test", goal, tuple(waypoints), Allocation(0, goal, 8.0, 60_000, 1.0))
+    executor.planner.plan = Plan(7, decision, made_ms=0)
+
+
+def test_a_route_decided_further_back_is_flown_from_its_waypoint_nearest_the_vehicle():
+    link = HoldingLink()
+    executor = governed(link)
+    planned(executor, [(20.5, 20.5), (40.5, 20.5), (40.5, 50.5)])
+    moved_on = Situation(3_000, (38.5, 22.5), OPEN, [])  # the decision took 3 s of sim time
+    asyncio.run(executor._fly_to_goal(FlyToGoal(20.0, 10.0), moved_on))
+    assert link.routes == [2], "the waypoint already passed is not flown back to"
+    assert executor.state.path_xy_m == ((40.5, 20.5), (40.5, 50.5))
+    assert executor.state.flown_plan_id == 7
+
+
+def test_a_route_blocked_from_where_the_vehicle_is_now_is_not_flown():
+    link = HoldingLink()
+    executor = governed(link)
+    planned(executor, [(15.5, 45.5), (15.5, 10.5)])
+    walled = OPEN.copy()
+    walled[35:60, 30] = 3.0  # a wall 15 m east of the route: the route is clear
+    assert executor.planner.route_ahead_clear(walled, (15.5, 50.5), executor.planner.plan.waypoints_xy_m)
+    moved_on = Situation(3_000, (45.5, 45.5), walled, [])  # but the vehicle is now east of the wall
+    asyncio.run(executor._fly_to_goal(FlyToGoal(20.0, 10.0), moved_on))
+    assert link.routes == [] and link.holds == 1
+    reason = executor.planner.replan_reason(walled, (45.5, 45.5), [], 3_000)
+    assert reason is ReplanReason.BLOCKED, "the next check re-plans it"
