@@ -179,10 +179,11 @@ class Executor:
             self._announce_claim(situation.now_ms)
         return False
 
-    async def govern_speed(self, situation: Situation) -> None:
+    async def govern_speed(self, situation: Situation, reaction_s: float = 0.0) -> None:
         """Command the speed the nearest known wall allows (``companion.speed_governor``), when it changes.
 
-        A refused command is tried again on the next call: the governor keeps the speed flown.
+        ``reaction_s``: the companion's measured latency (``SpeedGovernor.allowed_m_s``). A refused
+        command is tried again on the next call: the governor keeps the speed flown.
         """
         before_m_s = self.governor.speed_m_s
         if self._governed_ms is not None and before_m_s < self.flight.speed_m_s:
@@ -190,7 +191,7 @@ class Executor:
         self._governed_ms = situation.now_ms
         clearance_m = self.planner.clearance_m(situation.log_odds, situation.own_xy_m,
                                                heading_xy=self._heading_xy())
-        speed_m_s = self.governor.update(clearance_m)
+        speed_m_s = self.governor.update(clearance_m, reaction_s)
         if speed_m_s is None:
             return
         try:

@@ -47,6 +47,7 @@ import contextlib
 import logging
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
@@ -145,14 +146,24 @@ class CompanionConfig:
 class CheckGaps:
     """Sim time between two consecutive speed checks (``Companion._guard``): how long the vehicle
     flew unwatched. Normally one check period (0.2 s sim); longer when the companion cannot keep
-    up with its vehicle's clock (a loaded machine at a high speed-up)."""
+    up with its vehicle's clock (a loaded machine at a high speed-up). The longest gap of the last
+    ``window_ms`` is the reaction time the speed governor assumes."""
 
+    window_ms: int = 10_000
     longest_ms: int = 0
     over_1s: int = 0
+    _recent: deque[tuple[int, int]] = field(default_factory=deque)  # (sim ms, gap ms)
 
-    def record(self, gap_ms: int) -> None:
+    def record(self, gap_ms: int, now_ms: int) -> None:
         self.longest_ms = max(self.longest_ms, gap_ms)
         self.over_1s += gap_ms > 1_000
+        self._recent.append((now_ms, gap_ms))
+        while self._recent and self._recent[0][0] < now_ms - self.window_ms:
+            self._recent.popleft()
+
+    @property
+    def recent_longest_s(self) -> float:
+        return max((gap for _, gap in self._recent), default=0) / 1000.0
 
 
 @dataclass
@@ -283,7 +294,8 @@ class Companion:
         milliseconds of wall time (``Executor.replan``): at speed-up 10 a 0.3 s decision on a loaded
         machine is 3 s of flight, and a UAV flew its blocked route into a cliff during one (valley,
         4 agents). The map is not changed meanwhile (only the loop integrates sweeps), so the guard
-        reads the one the decision plans on, with the newest position.
+        reads the one the decision plans on, with the newest position. Where the guard itself falls
+        behind (``CheckGaps``), the governor assumes that longer reaction time.
         """
         rates, next_ms, last_ms = self.config.rates, 0, None
         while True:
@@ -301,7 +313,7 @@ class Companion:
             if last_ms is not None:
                 self._record_gap(now_ms - last_ms, now_ms)
             last_ms, next_ms = now_ms, now_ms + round(1000 / rates.guard_hz)
-            await self.executor.govern_speed(self._situation(now_ms))
+            await self.executor.govern_speed(self._situation(now_ms), self.guard_gaps.recent_longest_s)
 
     async def _cycles(self) -> AgentState:
         rates, agent = self.config.rates, self.agent
@@ -350,7 +362,7 @@ class Companion:
             self.sweeps_used += 1
 
     def _record_gap(self, gap_ms: int, now_ms: int) -> None:
-        self.guard_gaps.record(gap_ms)
+        self.guard_gaps.record(gap_ms, now_ms)
         if gap_ms > LONG_GAP_MS:
             log.warning("t=%.1f %.1f s sim since the last speed check: the companion fell behind its vehicle",
                         now_ms / 1000, gap_ms / 1000)

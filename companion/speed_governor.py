@@ -74,18 +74,24 @@ class SpeedGovernor:
         self.hysteresis_m = hysteresis_m
         self.speed_m_s = limits.cruise_m_s
 
-    def allowed_m_s(self, clearance_m: float) -> float:
-        """The speed allowed at ``clearance_m`` [m] from the nearest known wall, in whole steps."""
+    def allowed_m_s(self, clearance_m: float, reaction_s: float = 0.0) -> float:
+        """The speed allowed at ``clearance_m`` [m] from the nearest known wall, in whole steps.
+
+        ``reaction_s``: the companion's own latency as measured (sim s between its checks), when
+        it is longer than the limits' reaction time: a companion that falls behind its vehicle (a
+        loaded machine at a high speed-up) must fly slower near walls, not into them.
+        """
         limits = self.limits
-        safe = stopping_speed_m_s(clearance_m - limits.buffer_m, limits.reaction_s, limits.braking_m_s2)
+        reaction_s = max(limits.reaction_s, reaction_s)
+        safe = stopping_speed_m_s(clearance_m - limits.buffer_m, reaction_s, limits.braking_m_s2)
         if safe >= limits.cruise_m_s:
             return limits.cruise_m_s
         return max(math.floor(safe / limits.step_m_s) * limits.step_m_s, limits.min_m_s)
 
-    def update(self, clearance_m: float) -> float | None:
+    def update(self, clearance_m: float, reaction_s: float = 0.0) -> float | None:
         """The new speed to command at ``clearance_m``, or None to keep the one commanded."""
-        slower = self.allowed_m_s(clearance_m)
-        faster = self.allowed_m_s(clearance_m - self.hysteresis_m)
+        slower = self.allowed_m_s(clearance_m, reaction_s)
+        faster = self.allowed_m_s(clearance_m - self.hysteresis_m, reaction_s)
         if slower < self.speed_m_s:
             self.speed_m_s = slower
         elif faster > self.speed_m_s:

@@ -191,14 +191,18 @@ def detect_frontiers(
     piece_width_m: float | None = None,
     weight: np.ndarray | None = None,
     line_of_sight: bool = True,
+    max_cost_m: float = math.inf,
 ) -> list[Frontier]:
     """Every reachable frontier piece with its goal, cost, distance and expected gain.
 
     ``field`` is the Dijkstra field from the vehicle (``maps.search.cost_to_all``); its start is the
     vehicle's cell. ``weight`` (from ``maps.allocation.gain_weight``) discounts cells teammates will
     see; it sets ``unclaimed_gain_cells`` while ``gain_cells`` counts every unknown cell seen.
+    Pieces whose goal costs more than ``max_cost_m`` to reach are left out before their gains are
+    counted (the ray casts are most of the cost).
     """
-    pieces = frontier_pieces(states, spec, field, piece_width_m)
+    pieces = [piece for piece in frontier_pieces(states, spec, field, piece_width_m)
+              if field.cost_m[piece.goal_rc] <= max_cost_m]
     if not pieces:
         return []
     goals = np.array([piece.goal_rc for piece in pieces], dtype=np.int64)

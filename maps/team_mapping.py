@@ -550,9 +550,8 @@ def _nearby_pocket(states: np.ndarray, spec: GridSpec, field: CostField, lanes: 
     if claims:
         weight *= alloc.gain_weight(claims, spec, params.gain_discount)
     frontiers = detect_frontiers(states, spec, field, params.sensor_range_m, params.sensor_range_m, weight,
-                                 params.line_of_sight_gain)
-    near = [f for f in frontiers if f.path_cost_m <= params.local_cleanup_m
-            and f.unclaimed_gain_cells >= params.cleanup_min_gain_cells]
+                                 params.line_of_sight_gain, max_cost_m=params.local_cleanup_m)
+    near = [f for f in frontiers if f.unclaimed_gain_cells >= params.cleanup_min_gain_cells]
     return min(near, key=lambda f: (f.path_cost_m, f.goal_rc)) if near else None
 
 

@@ -230,3 +230,24 @@ def test_a_route_blocked_from_where_the_vehicle_is_now_is_not_flown():
     assert link.routes == [] and link.holds == 1
     reason = executor.planner.replan_reason(walled, (45.5, 45.5), [], 3_000)
     assert reason is ReplanReason.BLOCKED, "the next check re-plans it"
+
+
+def test_a_companion_that_reacts_late_flies_slower_near_walls():
+    governor = SpeedGovernor(SpeedLimits(cruise_m_s=10.0))
+    assert governor.allowed_m_s(20.0, reaction_s=0.2) == 10.0, "the limits' reaction time is the least"
+    late = governor.allowed_m_s(20.0, reaction_s=2.0)
+    assert late < 10.0
+    assert late * 2.0 + late**2 / (2 * 4.5) <= 20.0 - 2.5, "it still stops short of the wall"
+
+
+def test_the_reaction_time_is_the_longest_gap_between_checks_of_the_last_ten_seconds():
+    from companion.runtime import CheckGaps
+
+    gaps = CheckGaps()
+    gaps.record(200, 1_000)
+    gaps.record(2_400, 3_400)
+    gaps.record(200, 3_600)
+    assert gaps.recent_longest_s == 2.4
+    gaps.record(200, 13_500)
+    assert gaps.recent_longest_s == 0.2, "ten seconds on, the late check is forgotten"
+    assert (gaps.longest_ms, gaps.over_1s) == (2_400, 1)
