@@ -56,6 +56,7 @@ import zenoh
 from companion.cxbr.agent import Agent, AgentState
 from companion.cxbr.trace import EventKind, Trace, TraceEvent, log_sink
 from companion.executor import Executor, Flight, Situation
+from companion.launch_spacing import Climber, LaunchSpacing
 from companion.mapping_behaviours import EXTRA_FACTS, PLAN_ID, REPOSITION_ID, load_live_mission
 from companion.mapping_planner import MappingPlanner, mapping_params
 from companion.mavlink_convert import Pose, Sweep
@@ -198,6 +199,7 @@ class Companion:
         self.trace = Trace(sink=log_sink(logging.getLogger("skyscout.companion.cxbr")))
         self.odometry = Odometry()
         self.guard_gaps = CheckGaps()
+        self.launch_spacing = LaunchSpacing()
         self.explore_mark: tuple[float, int] | None = None  # (process CPU s, sim ms) on first exploring
         self.first_ms: int | None = None
         self.last_ms: int | None = None
@@ -507,6 +509,7 @@ class Companion:
             "vehicle_lost": self._vehicle_lost,
             **self._team_link_facts(),
             "team_done": self.team_done,
+            "launch_clear": self._launch_clear(situation.now_ms),
             "frontier_available": self.planner.frontier_available,
             "goal_selected": plan is not None,
             "goal_reached": bool(goal_reached),
@@ -514,6 +517,22 @@ class Companion:
             PLAN_ID: plan.plan_id if plan is not None else 0,
             REPOSITION_ID: self.planner.reposition_id,
         }
+
+    def _launch_clear(self, now_ms: int) -> bool:
+        """No teammate climbing near this UAV's column, nor this UAV below its layer near one
+        (``companion.launch_spacing``)."""
+        scenario, status, pose = self.config.scenario, self.link.status, self.link.status.pose
+
+        def climber(agent_id: int, xy_m: tuple[float, float], alt_m: float, in_air: bool) -> Climber:
+            return Climber(xy_m, alt_m, scenario.cruise_altitude_m(agent_id), in_air)
+
+        own_id, known = self.config.agent_id, {spec.id for spec in scenario.agents}
+        own = climber(own_id, self._xy(pose), pose.alt_amsl_m - self.geo.alt0_m, status.in_air)
+        teammates = [climber(member, (state.x_m, state.y_m), state.alt_m, state.in_air)
+                     for member, state in self.team.states.items()
+                     if member in self.team.members and member in known and member != own_id]
+        ready = status.in_air and pose.relative_alt_m >= self._cruise_alt_m - self._alt_tolerance_m
+        return self.launch_spacing.clear(own, teammates, now_ms, ready)
 
     def _status(self) -> MissionStatus:
         agent = self.agent

@@ -26,6 +26,7 @@ facts:                       # input facts, with their values before the first t
   link_ok: true              # the team link (Zenoh) is up
   link_lost_s: 0.0           # how long the team link has been down (0 while up)
   team_done: false           # the team declared the map complete
+  launch_clear: true         # no teammate climbing near this UAV's column (companion/launch_spacing.py)
   frontier_available: true   # the team decision has a frontier this agent may claim
   goal_selected: false       # this agent holds a claimed frontier with a planned path
   goal_reached: false        # the vehicle arrived at the claimed frontier
@@ -63,7 +64,7 @@ contexts:
     sentinels:
       frontier_ready: >-
         in_air and altitude_m >= cruise_alt_m - alt_tolerance_m and frontier_available
-        and link_ok and not team_done
+        and link_ok and not team_done and launch_clear
     sub_contexts:
       default: SelectFrontier
       transitions:
@@ -92,7 +93,7 @@ contexts:
     sentinels:
       starved: >-
         in_air and altitude_m >= cruise_alt_m - alt_tolerance_m and not frontier_available
-        and link_ok and not team_done
+        and link_ok and not team_done and launch_clear
 
   LostLink:
     behaviour: hold

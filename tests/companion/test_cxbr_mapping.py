@@ -58,6 +58,17 @@ def test_launch_arms_and_takes_off_to_cruise_altitude():
     assert flight.active == ("Launch",)
 
 
+def test_a_teammate_climbing_beside_the_column_holds_the_launch():
+    """companion/launch_spacing.py: leave the take-off column only with the teammates near at their layers."""
+    flight = Flight()
+    flight.tick(launch_clear=False, **CRUISE)
+    assert flight.active == ("Launch",)
+    flight.tick(frontier_available=False)
+    assert flight.active == ("Launch",), "nor to wait elsewhere"
+    flight.tick(launch_clear=True, frontier_available=True)
+    assert flight.active == ("Explore", "SelectFrontier")
+
+
 def test_explore_cycles_select_transit_scan():
     flight = Flight()
     assert flight.tick(**CRUISE) == (SelectFrontier(),)
