@@ -114,6 +114,8 @@ class Executor:
         self.state = ExecutorState()
         self.governor = SpeedGovernor(SpeedLimits(cruise_m_s=flight.speed_m_s))
         self._governed_ms: int | None = None
+        self._blocked_since_ms: int | None = None  # sim ms a re-plan of a blocked route began
+        self.brake_after_ms = 1_000
         self._retry: tuple[Command, int, int] | None = None  # command, tries so far, due at sim ms
         self._climb_pending = False
         self._handlers = {
@@ -218,9 +220,14 @@ class Executor:
     async def replan(self, situation: Situation, reason: ReplanReason) -> None:
         """Decide again for a held plan that failed a check; announce the new claim or its loss."""
         started_s = time.perf_counter()
-        decision = await asyncio.to_thread(self.planner.select, situation.log_odds, situation.own_xy_m,
-                                           situation.claims, situation.now_ms,
-                                           keep_route=reason is not ReplanReason.BLOCKED)
+        if reason is ReplanReason.BLOCKED:
+            self._blocked_since_ms = situation.now_ms  # the guard brakes if this takes long
+        try:
+            decision = await asyncio.to_thread(self.planner.select, situation.log_odds, situation.own_xy_m,
+                                               situation.claims, situation.now_ms,
+                                               keep_route=reason is not ReplanReason.BLOCKED)
+        finally:
+            self._blocked_since_ms = None
         decided_ms = 1000 * (time.perf_counter() - started_s)
         clearance_m = self.planner.clearance_m(situation.log_odds, situation.own_xy_m)
         speed_m_s = math.hypot(*self.link.status.pose.velocity_ned_m_s[:2])
@@ -232,6 +239,26 @@ class Executor:
             self._announce_claim(situation.now_ms)
         else:
             self.announce(Intent(self.own_id, situation.now_ms, None, 0.0, situation.now_ms, 0.0))
+
+    async def brake_if_still_deciding(self, now_ms: int) -> None:
+        """Hold the vehicle when the re-plan of a blocked route has run ``brake_after_ms`` of sim time.
+
+        Meanwhile the vehicle flies the route the map says is blocked; a decision of 0.1 s wall is
+        1 s of that flight at speed-up 10, and one of 0.4 s on a loaded machine took a UAV 25 m on,
+        into the wall (valley, 4 agents). The speed governor only slows (to 2 m/s, so that a vehicle
+        can always leave); this stops it. The new route's upload sets the mission flying again.
+        """
+        since_ms = self._blocked_since_ms
+        if since_ms is None or now_ms - since_ms < self.brake_after_ms:
+            return
+        self._blocked_since_ms = None  # once per decision
+        log.info("t=%.1f re-plan of a blocked route still running after %.1f s sim: holding",
+                 now_ms / 1000, (now_ms - since_ms) / 1000)
+        try:
+            await self.link.hold()
+        except VehicleCommandError as error:
+            self.state.failures += 1
+            log.warning("hold before the re-plan failed (%s)", error)
 
     def renew_claim(self, now_ms: int) -> None:
         """Re-announce the held claim (its lease runs on)."""

@@ -297,7 +297,9 @@ class Companion:
         machine is 3 s of flight, and a UAV flew its blocked route into a cliff during one (valley,
         4 agents). The map is not changed meanwhile (only the loop integrates sweeps), so the guard
         reads the one the decision plans on, with the newest position. Where the guard itself falls
-        behind (``CheckGaps``), the governor assumes that longer reaction time.
+        behind (``CheckGaps``), the governor assumes that longer reaction time; and a re-plan of a
+        blocked route that runs on for a second of sim time has the vehicle hold
+        (``Executor.brake_if_still_deciding``).
         """
         rates, next_ms, last_ms = self.config.rates, 0, None
         while True:
@@ -316,6 +318,7 @@ class Companion:
                 self._record_gap(now_ms - last_ms, now_ms)
             last_ms, next_ms = now_ms, now_ms + round(1000 / rates.guard_hz)
             await self.executor.govern_speed(self._situation(now_ms), self.guard_gaps.recent_longest_s)
+            await self.executor.brake_if_still_deciding(now_ms)
 
     async def _cycles(self) -> AgentState:
         rates, agent = self.config.rates, self.agent

@@ -140,6 +140,7 @@ class VehicleLink:
         self._pose_arrived = asyncio.Event()
         self._last_pose_wall_s = -math.inf
         self._uploaded_items = 0
+        self._left_mission = False  # a mode command (hold, RTL, land) took the vehicle off its mission
         self._mavsdk: Mavsdk | None = None
         self._tasks: list[asyncio.Task] = []
 
@@ -337,12 +338,15 @@ class VehicleLink:
 
     async def land(self) -> None:
         await self._act("land()", self._action.land())
+        self._left_mission = True
 
     async def return_to_launch(self) -> None:
         await self._act("return_to_launch()", self._action.return_to_launch())
+        self._left_mission = True
 
     async def hold(self) -> None:
         await self._act("hold()", self._action.hold())
+        self._left_mission = True
 
     async def set_speed(self, speed_m_s: float) -> None:
         """The horizontal speed of the mission being flown from now on (DO_CHANGE_SPEED, as a command)."""
@@ -357,8 +361,11 @@ class VehicleLink:
         await self._act("upload_mission()", self._mission.upload_mission(items))
         self._uploaded_items = len(items)
         self.status = replace(self.status, mission_current=0, mission_total=len(items))
-        if self.status.flight_mode != "MISSION":
+        if self.status.flight_mode != "MISSION" or self._left_mission:
+            # the mode telemetry lags a mode command by up to a heartbeat: a hold sent just before
+            # would still read MISSION, and the new mission would never start
             await self._act("start_mission()", self._mission.start_mission())
+            self._left_mission = False
 
     async def _act(self, call: str, awaitable) -> None:
         try:

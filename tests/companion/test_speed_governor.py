@@ -251,3 +251,29 @@ def test_the_reaction_time_is_the_longest_gap_between_checks_of_the_last_ten_sec
     gaps.record(200, 13_500)
     assert gaps.recent_longest_s == 0.2, "ten seconds on, the late check is forgotten"
     assert (gaps.longest_ms, gaps.over_1s) == (2_400, 1)
+
+
+def test_a_re_plan_of_a_blocked_route_that_runs_on_for_a_second_of_sim_time_holds_the_vehicle():
+    link = HoldingLink()
+    executor = governed(link)
+    executor.announce = lambda intent: None
+
+    def slow_select(*args, **kwargs):
+        time.sleep(0.2)
+        return SimpleNamespace(status=Status.DONE, reason="nothing left")
+
+    executor.planner.select = slow_select
+
+    async def fly():
+        replan = asyncio.create_task(executor.replan(at(10_000, OPEN), ReplanReason.BLOCKED))
+        await asyncio.sleep(0.05)
+        await executor.brake_if_still_deciding(10_500)  # half a second in: fly on
+        holds_early = link.holds
+        await executor.brake_if_still_deciding(11_000)
+        await executor.brake_if_still_deciding(11_200)  # once per decision
+        await replan
+        await executor.brake_if_still_deciding(20_000)  # no decision running
+        return holds_early
+
+    assert asyncio.run(fly()) == 0
+    assert link.holds == 1

@@ -3,6 +3,8 @@
 import asyncio
 import math
 import time
+from dataclasses import replace
+from types import SimpleNamespace
 
 import pytest
 
@@ -48,3 +50,28 @@ def test_a_sweep_between_two_position_reports_gets_the_pose_interpolated_at_its_
     assert pose.lat_deg == pytest.approx(28.60000225, abs=1e-9)
     assert pose.relative_alt_m == pytest.approx(120.1) and pose.velocity_ned_m_s[1] == pytest.approx(0.5)
     assert interpolate_pose(before, after, 5000).lat_deg == after.lat_deg  # clamped, never extrapolated
+
+
+def test_a_mission_uploaded_right_after_a_hold_is_started_though_the_mode_still_reads_mission():
+    """The mode telemetry lags a mode command by up to a heartbeat (0.5 s wall)."""
+    calls = []
+
+    def plugin(name):
+        async def call(*args):
+            calls.append(name)
+        return call
+
+    link = VehicleLink("udpin://127.0.0.1:0")
+    link._action = SimpleNamespace(hold=plugin("hold"))
+    link._mission = SimpleNamespace(upload_mission=plugin("upload"), start_mission=plugin("start"))
+    link.status = replace(link.status, flight_mode="MISSION")
+    point = Waypoint(28.6, -81.2, 20.0)
+
+    async def fly():
+        await link.fly_waypoints([point], 8.0, 2.0)  # in MISSION already: no start
+        await link.hold()
+        await link.fly_waypoints([point], 8.0, 2.0)  # the mode still reads MISSION
+        await link.fly_waypoints([point], 8.0, 2.0)
+
+    asyncio.run(fly())
+    assert calls == ["upload", "hold", "upload", "start", "upload"]
