@@ -1,9 +1,10 @@
 """The companion's loop: sweeps into the map, the team picture, the CxBR agent, commands out.
 
-One asyncio task (the cycles) runs everything in a fixed order, on the autopilot's clock (``now_ms`` from
-GLOBAL_POSITION_INT): nothing here assumes how fast sim time runs against wall time, so the
-same code flies at speed-up 1 and 20. Each cycle wakes on the next range sweep (10 Hz sim from
-the autopilot; at most ``Rates.wake_timeout_s`` wall without one, which only bounds latency):
+One asyncio task, the cycles, runs the mapping work in a fixed order (a second, the guard, watches
+the speed: below), on the autopilot's clock (``now_ms`` from GLOBAL_POSITION_INT): nothing here
+assumes how fast sim time runs against wall time, so the same code flies at speed-up 1 and 20.
+Each cycle wakes on the next range sweep (10 Hz sim from the autopilot; at most
+``Rates.wake_timeout_s`` wall without one, which only bounds latency):
 
 1. drain the sweeps; each one taken at cruise altitude (± the mission's tolerance: a sweep on
    the climb would see terrain below the flight level as walls) is turned from lat/lon into the
