@@ -103,7 +103,7 @@ class Executor:
 
     def __init__(self, link: VehicleLink, planner: MappingPlanner, flight: Flight,
                  announce: Callable[[Intent], None], own_id: int,
-                 retry_period_ms: int = 1_000, max_tries: int = 5) -> None:
+                 retry_period_ms: int = 1_000, max_tries: int = 5, brake_after_ms: int = 1_000) -> None:
         self.link = link
         self.planner = planner
         self.flight = flight
@@ -114,8 +114,8 @@ class Executor:
         self.state = ExecutorState()
         self.governor = SpeedGovernor(SpeedLimits(cruise_m_s=flight.speed_m_s))
         self._governed_ms: int | None = None
+        self.brake_after_ms = brake_after_ms
         self._blocked_since_ms: int | None = None  # sim ms a re-plan of a blocked route began
-        self.brake_after_ms = 1_000
         self._retry: tuple[Command, int, int] | None = None  # command, tries so far, due at sim ms
         self._climb_pending = False
         self._handlers = {
@@ -271,8 +271,8 @@ class Executor:
         no longer where the route starts: the autopilot would fly a straight, unchecked leg from
         here to the first waypoint. So the route is flown from its waypoint nearest the vehicle,
         and only if the leg from here is clear; otherwise the vehicle holds and the next tick's
-        check re-plans. Flown as planned, a route decided 40 m back took a UAV into a cliff
-        (valley, 4 agents).
+        check re-plans. Flown as planned, a route decided 40 m back took a UAV into a cliff (a
+        4-agent valley run).
         """
         plan = self.planner.plan
         if plan is None:
