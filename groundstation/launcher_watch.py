@@ -32,6 +32,7 @@ import selectors
 import socket
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -42,6 +43,7 @@ from companion.team import TeamLink, TeamLinkConfig
 from companion.zenoh_config import ZenohSettings
 
 MAVLINK2_MAGIC = 0xFD
+_MAVLINK2_OVERHEAD, _MAVLINK2_SIGNATURE = 12, 13  # header + checksum; signature when flagged
 MSG_ID_SYSTEM_TIME = 2
 MSG_ID_STATUSTEXT = 253
 CRASH_TEXT = "Crash detected"
@@ -75,6 +77,21 @@ class Crash:
 class ClockSample:
     sim_s: float
     wall_s: float
+
+
+def mavlink2_packets(data: bytes) -> Iterator[tuple[int, bytes]]:
+    """``(message id, packet bytes)`` of each MAVLink 2 packet of a datagram, by its header alone.
+
+    A SITL datagram packs a step's packets; reading the headers picks out the few worth parsing
+    without parsing the rest. Framing stops at the first byte that starts no MAVLink 2 packet.
+    """
+    i, size = 0, len(data)
+    while i + 10 <= size and data[i] == MAVLINK2_MAGIC:
+        end = i + data[i + 1] + _MAVLINK2_OVERHEAD + (_MAVLINK2_SIGNATURE if data[i + 2] & 1 else 0)
+        if end > size:
+            return
+        yield data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16, data[i:end]
+        i = end
 
 
 class SitlWatch:
@@ -221,14 +238,12 @@ class SitlWatch:
             relay.sendto(data, self.relay_to)
 
     def _inspect(self, parser, data: bytes) -> None:
-        if len(data) < 10 or data[0] != MAVLINK2_MAGIC:
-            return
-        msg_id = data[7] | data[8] << 8 | data[9] << 16
-        if msg_id not in (MSG_ID_SYSTEM_TIME, MSG_ID_STATUSTEXT):
-            return
-        with contextlib.suppress(mavlink.MAVError):
-            for message in parser.parse_buffer(data) or ():
-                self._handle(message)
+        """Parse only the clock and the status texts of a datagram (it packs several packets)."""
+        for msg_id, packet in mavlink2_packets(data):
+            if msg_id in (MSG_ID_SYSTEM_TIME, MSG_ID_STATUSTEXT):
+                with contextlib.suppress(mavlink.MAVError):
+                    for message in parser.parse_buffer(packet) or ():
+                        self._handle(message)
 
     def _handle(self, message) -> None:
         sysid = message.get_srcSystem()

@@ -50,6 +50,9 @@ MAX_PEERS_PER_LINK = 8  # a link keeps answering this many distinct clients
 # a client silent this long [s wall] is no longer sent telemetry (clients heartbeat at 1 Hz)
 PEER_SILENCE_WALL_S = 10.0
 DATAGRAM_MAX_BYTES = 65535
+# a flush packs a peer's queued packets into datagrams of at most this size: under the 1500-byte
+# Ethernet MTU less IP and UDP headers, so a link to a real network is not fragmented either
+DATAGRAM_PACK_BYTES = 1400
 _V1_MARKER, _V2_MARKER = 0xFE, 0xFD
 _V1_OVERHEAD, _V2_OVERHEAD = 8, 12  # header + checksum
 _SIGNATURE_BYTES = 13
@@ -111,7 +114,13 @@ def decode_datagram(
 
 
 class UdpLink:
-    """One MAVLink link: our own UDP socket, a default peer, and the peers that talked to us."""
+    """One MAVLink link: our own UDP socket, a default peer, and the peers that talked to us.
+
+    Packets are queued per destination and sent at ``flush`` (the world flushes once per physics
+    step), packed several to a datagram as PX4's MAVLink module packs its UDP output: one
+    ``sendto`` per packet was 42 % of a 6-vehicle SITL's time, and each datagram wakes the
+    client's receive thread. Clients parse every packet of a datagram (MAVSDK, pymavlink, MAVProxy).
+    """
 
     def __init__(self, host: str, default_peer: Address, local_port: int = 0) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -124,6 +133,7 @@ class UdpLink:
         self._heard_wall_s: dict[Address, float] = {}
         self.socket_errors = 0  # sends and receives the OS refused (no listener, ICMP)
         self._seq = 0  # this link's MAVLink sequence number (clients measure loss per link)
+        self._outbox: dict[Address, bytearray] = {}  # packets queued per destination until flush
 
     def learn_peer(self, address: Address, wall_s: float) -> None:
         """Answer ``address`` from now on (it sent us valid MAVLink)."""
@@ -147,19 +157,33 @@ class UdpLink:
         return stamped
 
     def send(self, data: bytes) -> None:
-        """To every peer, with this link's next sequence number; a peer with no listener is not
-        an error worth more than a count."""
+        """Queue for every peer, with this link's next sequence number (sent at ``flush``)."""
         data = self._stamp(data)
         for peer in self.peers:
-            try:
-                self.sock.sendto(data, peer)
-            except OSError:
-                self.socket_errors += 1
+            self._queue(peer, data)
 
     def send_to(self, data: bytes, address: Address) -> None:
-        data = self._stamp(data)
+        """Queue for ``address`` alone (a reply), with this link's next sequence number."""
+        self._queue(address, self._stamp(data))
+
+    def _queue(self, address: Address, packet: bytes) -> None:
+        box = self._outbox.setdefault(address, bytearray())
+        if box and len(box) + len(packet) > DATAGRAM_PACK_BYTES:
+            self._send(address, box)
+            box.clear()
+        box += packet
+
+    def flush(self) -> None:
+        """Send what was queued: one datagram per peer, more only past ``DATAGRAM_PACK_BYTES``."""
+        for address, box in self._outbox.items():
+            if box:
+                self._send(address, box)
+                box.clear()
+
+    def _send(self, address: Address, datagram: bytearray) -> None:
+        """A peer with no listener is not an error worth more than a count."""
         try:
-            self.sock.sendto(data, address)
+            self.sock.sendto(datagram, address)
         except OSError:
             self.socket_errors += 1
 
@@ -176,6 +200,7 @@ class UdpLink:
                 return datagrams
 
     def close(self) -> None:
+        self.flush()
         self.sock.close()
 
 
@@ -575,6 +600,11 @@ class VehicleEndpoint:
             ok = self._autopilot.set_mission_current(int(params[0]))
             return mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
         return None
+
+    def flush(self) -> None:
+        """Send what this step queued on every link (``UdpLink.flush``)."""
+        for entry in self.links:
+            entry.link.flush()
 
     def close(self) -> None:
         for entry in self.links:

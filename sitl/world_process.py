@@ -363,6 +363,8 @@ class WorldProcess:
             if control_due:
                 slot.throttle = sum(slot.vehicle.motor_commands) / 4.0
             slot.endpoint.publish(slot, now_s, wall_s)
+        for slot in self.slots:
+            slot.endpoint.flush()  # every vehicle: a routed message may have queued a reply on any
         clock.pace()
         self._report_pace()
 
@@ -386,7 +388,7 @@ class WorldProcess:
         )
         slot.autopilot.crashed(reason, now_s)
         slot.setpoint = Setpoint(idle=True)
-        log.warning("vehicle %d crashed at %.1f s: %s", slot.system_id, now_s, reason)
+        log.warning("vehicle %d (sysid %d) crashed at %.1f s: %s", slot.index, slot.system_id, now_s, reason)
 
     def _report_pace(self) -> None:
         """Keep ``real_factor`` current; say so when the requested speed-up is not held, and when it is again.
@@ -412,7 +414,7 @@ class WorldProcess:
         text = f"SITL slow: {report.real_factor:.1f}x of {self.config.speedup:g}x"
         log.warning("%s real time over the last %.1f s wall", text, report.wall_s)
         for slot in self.slots:
-            slot.endpoint.statustext(MavSeverity.NOTICE, text)
+            slot.endpoint.statustext(MavSeverity.NOTICE, text)  # sent with the next step's flush
 
     def run(self, until_s: float | None = None) -> None:
         """Step until ``stop()`` (from a signal handler or another thread) or sim time ``until_s``."""
@@ -436,5 +438,6 @@ class WorldProcess:
         """Close the sockets; log what each vehicle received and dropped (``InputCounters``)."""
         self._selector.close()
         for slot in self.slots:
-            log.info("vehicle %d input: %s", slot.system_id, asdict(slot.endpoint.counters))
+            counters = asdict(slot.endpoint.counters)
+            log.info("vehicle %d (sysid %d) input: %s", slot.index, slot.system_id, counters)
             slot.endpoint.close()

@@ -30,7 +30,7 @@ from groundstation.launcher import (
     prepare_mission,
 )
 from groundstation.launcher_outputs import GridMismatch, score_team_map, states_on_world, write_run_files
-from groundstation.launcher_watch import Crash, SitlWatch, TeamWatch
+from groundstation.launcher_watch import Crash, SitlWatch, TeamWatch, mavlink2_packets
 from groundstation.processes import ChildDied, ProcessGroup
 from groundstation.summary import Summary, read_summary
 from maps.export import load_ros_map
@@ -283,21 +283,22 @@ def test_a_companion_that_landed_before_done_retires_but_one_that_died_stops_the
 
 
 def test_a_watch_without_a_ground_station_stops_the_streams_it_does_not_read(tmp_path, port_block):
-    """The vehicles keep their clock and stop the rest: 2 vehicles sent 51 datagrams per sim s, then 2.4."""
+    """The vehicles keep their clock and stop the rest: 2 vehicles sent 51 packets per sim s, then 2.4."""
     counter = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     counter.bind(("127.0.0.1", 0))
     counter.settimeout(0.05)
     watched = []
 
-    def datagrams_per_sim_s(wall_s: float) -> float:
+    def packets_per_sim_s(wall_s: float) -> float:
         start_sim_s, count, deadline = watch.sim_s, 0, time.monotonic() + wall_s
         while time.monotonic() < deadline:
             try:
                 data = counter.recv(2048)
             except TimeoutError:
                 continue
-            count += 1
-            watched.append(data[7] | data[8] << 8 | data[9] << 16)
+            ids = [msg_id for msg_id, _ in mavlink2_packets(data)]
+            count += len(ids)
+            watched.extend(ids)
         return count / (watch.sim_s - start_sim_s)
 
     with SitlWatch(relay_to=counter.getsockname()) as watch, ProcessGroup(tmp_path) as group:
@@ -305,13 +306,25 @@ def test_a_watch_without_a_ground_station_stops_the_streams_it_does_not_read(tmp
                              "--speedup", "10", "--companion-port-base", str(port_block(2)),
                              "--gcs-port", str(watch.port)])
         wait_for(lambda: (watch.sim_s or 0.0) > 2.0, 60.0, "2 s of sim time", step=group.poll)
-        before = datagrams_per_sim_s(1.5)
+        before = packets_per_sim_s(1.5)
         watch.quiet_streams()
-        datagrams_per_sim_s(0.5)
+        packets_per_sim_s(0.5)
         watched.clear()
-        after = datagrams_per_sim_s(1.5)
+        after = packets_per_sim_s(1.5)
     counter.close()
     assert before > 40.0 and after < 5.0, (before, after)
     assert set(watched) <= {mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, mavlink.MAVLINK_MSG_ID_HEARTBEAT,
                             mavlink.MAVLINK_MSG_ID_STATUSTEXT}
     assert mavlink.MAVLINK_MSG_ID_SYSTEM_TIME in watched
+
+
+def test_the_watch_frames_each_packet_of_a_packed_datagram():
+    mav = mavlink.MAVLink(None, srcSystem=3, srcComponent=1)
+    heartbeat = mav.heartbeat_encode(2, 12, 0, 0, 4).pack(mav)
+    clock = mav.system_time_encode(0, 41_000).pack(mav)
+    text = mav.statustext_encode(6, b"done").pack(mav)
+    datagram = heartbeat + clock + text + clock[:7]  # a truncated tail is not a packet
+    packets = list(mavlink2_packets(datagram))
+    assert [msg_id for msg_id, _ in packets] == [0, 2, 253]
+    assert [packet for _, packet in packets] == [heartbeat, clock, text]
+    assert mavlink.MAVLink(None).parse_buffer(packets[1][1])[0].time_boot_ms == 41_000

@@ -6,6 +6,7 @@ range sweep on the companion link, offboard setpoints and bad input.
 
 from __future__ import annotations
 
+import collections
 import math
 import os
 import socket
@@ -42,6 +43,7 @@ class Gcs:
         self.mav.robust_parsing = True
         self.addresses: dict[int, tuple[str, int]] = {}
         self.latest: dict[tuple[int, str], object] = {}
+        self._unread: collections.deque = collections.deque()  # the rest of a datagram's messages
 
     def close(self) -> None:
         self.sock.close()
@@ -65,7 +67,10 @@ class Gcs:
         """The first message for which ``predicate(message)`` holds (wall time)."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            for message in self.poll():
+            if not self._unread:
+                self._unread.extend(self.poll())
+            while self._unread:  # a datagram packs several messages: the ones after a match wait
+                message = self._unread.popleft()
                 if predicate(message):
                     return message
         raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")

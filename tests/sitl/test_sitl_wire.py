@@ -119,7 +119,7 @@ def test_a_restamped_packet_equals_pymavlink_packing_at_that_sequence(seq):
 def test_each_link_counts_its_own_sequence_numbers():
     import socket
 
-    from sitl.mavlink_endpoint import UdpLink
+    from sitl.mavlink_endpoint import InputCounters, UdpLink, decode_datagram
 
     receivers = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
     for sock in receivers:
@@ -131,10 +131,12 @@ def test_each_link_counts_its_own_sequence_numbers():
         links[0].send(packet)  # the companion link sends more than the gcs link
     links[1].send(packet)
     links[0].send_to(packet, receivers[0].getsockname())
+    for link in links:
+        link.flush()
     decoder = new_mavlink(255, 190)
-    seqs = [[decoder.decode(bytearray(sock.recv(512))).get_seq() for _ in range(n)]
-            for sock, n in zip(receivers, (4, 1), strict=True)]
-    assert seqs == [[0, 1, 2, 3], [0]]
+    seqs = [[message.get_seq() for message in decode_datagram(decoder, sock.recv(2048), InputCounters())]
+            for sock in receivers]
+    assert seqs == [[0, 1, 2, 3], [0]]  # one datagram per peer, every packet in it
     for sock in receivers:
         sock.close()
     for link in links:
