@@ -138,6 +138,18 @@ def test_no_help_for_a_block_its_owner_has_left_or_one_it_would_finish_first():
     assert not decision.reason.startswith("coverage: helping")
 
 
+def test_a_block_already_shared_with_a_helper_gets_no_further_helper_that_would_come_too_late():
+    states = _half_known_with_a_wall()
+    states[:, :60] = CellState.FREE  # blocks 0 and 1 are mapped
+    params = replace(PARAMS, team_size=3)
+    owner = _claim_at((450.0, 350.0), agent=2)
+    decision = decide(states, None, SPEC, (100.0, 300.0), 0, [owner], params, 0)
+    assert decision.reason.startswith("coverage: helping in lane 4")
+    helper = _claim_at((330.0, 480.0), agent=1)  # in block 2, far from the tail
+    decision = decide(states, None, SPEC, (100.0, 300.0), 0, [owner, helper], params, 0)
+    assert not decision.reason.startswith("coverage: helping"), "two work there: done before it came"
+
+
 def test_the_clean_up_reaches_a_pocket_the_lanes_left():
     states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
     states[20:80, 40] = CellState.UNKNOWN  # a thin strip: under a segment's share, worth a frontier
