@@ -171,7 +171,8 @@ def explore_params(strategy: Strategy, sensor_range_m: float, team_size: int | N
     if strategy is Strategy.FRONTIER:
         return MappingParams(sensor_range_m=sensor_range_m)
     return MappingParams(strategy=Strategy.COVERAGE, sensor_range_m=sensor_range_m, team_size=team_size,
-                         lane_spacing_factor=0.95, cleanup_min_gain_cells=30.0, min_gain_m2_per_m=2.0)
+                         lane_spacing_factor=0.95, cleanup_min_gain_cells=30.0, min_gain_m2_per_m=2.0,
+                         local_cleanup_m=75.0)
 
 
 @dataclass(frozen=True)

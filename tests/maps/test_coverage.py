@@ -19,7 +19,7 @@ from maps.coverage import (
 )
 from maps.grid import CellState, GridSpec
 from maps.paths import blocked_cells, polyline_clear
-from maps.team_mapping import MappingParams, Status, Strategy, cost_map, decide
+from maps.team_mapping import MappingParams, Status, Strategy, cost_map, decide, explore_params
 
 SPEC = GridSpec(120, 100, 5.0)  # 600 m × 500 m
 RANGE_M = 60.0
@@ -235,6 +235,12 @@ def test_a_pocket_in_a_lane_behind_the_front_is_cleaned_up_on_the_way_one_in_the
     states[70:76, lane1.start + 2:lane1.start + 8] = CellState.UNKNOWN  # a shadow in the front lane
     decision = decide(states, None, SPEC, uav_xy, 0, [claim], params, 0)
     assert decision.reason.startswith("coverage: lane 1"), decision.reason
+
+
+def test_the_tuned_sweep_cleans_up_only_the_pockets_close_by():
+    """Headless valley, 6 agents: within 150 m of path cost took 1165 s, 300 m 1275 s, 75 m 1113 s."""
+    tuned = explore_params(Strategy.COVERAGE, RANGE_M, 6)
+    assert tuned.local_cleanup_m == 75.0 < MappingParams().local_cleanup_m
 
 
 def test_a_helpers_run_ends_clear_of_the_teammates_claims():
