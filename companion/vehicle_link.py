@@ -72,7 +72,7 @@ POSE_HISTORY = 64
 MAX_WAITING_SWEEPS = 8  # sweeps newer than every pose, held for their pose (0.8 s sim at 10 Hz)
 # GLOBAL_POSITION_INT rate asked of the autopilot [Hz sim]: the guard checks the speed at 5 Hz
 # (``Rates.guard_hz``) and sweeps are placed between two reports; PX4 sends 50 Hz on an onboard
-# link, and at a 10x speed-up every report is a callback into Python (12 % of the loop's time at 10 Hz)
+# link, and at a 10x speed-up every report is a callback into Python (about 180 µs of CPU each)
 POSITION_RATE_HZ = 5.0
 LINK_LOST_AFTER_S = 3.0  # wall seconds without a position: what MAVSDK itself uses for heartbeats
 

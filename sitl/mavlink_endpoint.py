@@ -117,9 +117,10 @@ class UdpLink:
     """One MAVLink link: our own UDP socket, a default peer, and the peers that talked to us.
 
     Packets are queued per destination and sent at ``flush`` (the world flushes once per physics
-    step), packed several to a datagram as PX4's MAVLink module packs its UDP output: one
-    ``sendto`` per packet was 42 % of a 6-vehicle SITL's time, and each datagram wakes the
-    client's receive thread. Clients parse every packet of a datagram (MAVSDK, pymavlink, MAVProxy).
+    step), packed several to a datagram as PX4's MAVLink module packs its UDP output: the streams
+    due at one step (the 10 Hz ones fall on the same steps) wake a client's receive thread once
+    instead of once each. Clients parse every packet of a datagram (MAVSDK, pymavlink, MAVProxy).
+    The world's own CPU per sim second did not change measurably (41–45 ms for 6 vehicles).
     """
 
     def __init__(self, host: str, default_peer: Address, local_port: int = 0) -> None:
