@@ -171,8 +171,7 @@ def explore_params(strategy: Strategy, sensor_range_m: float, team_size: int | N
     if strategy is Strategy.FRONTIER:
         return MappingParams(sensor_range_m=sensor_range_m)
     return MappingParams(strategy=Strategy.COVERAGE, sensor_range_m=sensor_range_m, team_size=team_size,
-                         lane_spacing_factor=0.95, cleanup_min_gain_cells=30.0, min_gain_m2_per_m=2.0,
-                         local_cleanup_m=75.0)
+                         lane_spacing_factor=0.95, cleanup_min_gain_cells=30.0, min_gain_m2_per_m=2.0)
 
 
 @dataclass(frozen=True)
@@ -563,12 +562,10 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
 
     The owner sweeps its block from the front, a helper from the back, so they meet instead of
     crossing; goals within ``steal_clearance_m`` of a teammate's claim are left to its holder.
-    Only where the helper gets there before the block's workers would finish it: the owner is still
-    sweeping the block (``_workers_in``) and the ride, times the teammates working there, costs
-    less than the block's pending segments are long; a helper flown across the area flip-flopped
-    between the two outer blocks (valley, 4 agents) and came when their owners had finished, and
-    helpers that each judged a block by its owner alone all flocked to it (valley, 4 agents: 16.8
-    km of help trips). Returns the segment, its goal and the run's step.
+    Only where the helper gets there before the owner would: the owner is still sweeping the block
+    (``_sweeping``) and the ride costs less than the block's pending segments are long; a helper
+    flown across the area flip-flopped between the two outer blocks (valley, 4 agents) and came
+    when their owners had finished. Returns the segment, its goal and the run's step.
     """
     left_per_block = [int(lanes.pending[block.start:block.stop].sum()) for block in lanes.blocks]
     ranked = sorted(((left, index) for index, left in enumerate(left_per_block) if index != own_id),
@@ -577,33 +574,30 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
     for left, index in ranked:
         if left == 0:
             break
-        workers = _workers_in(lanes, index, teammates, spec)
-        if index not in workers:
+        if not _sweeping(lanes, index, teammates, spec):
             continue
         order = coverage.sweep_order(lanes.layout, lanes.blocks[index], lanes.home_rc)
         chosen = _first_pending(states, lanes, order.segments[::-1], field, spec, teammates,
                                 params.steal_clearance_m)
-        if chosen is not None and field.cost_m[chosen[1]] * len(workers) < left * segment_m:
+        if chosen is not None and field.cost_m[chosen[1]] < left * segment_m:
             (lane, segment), goal_rc = chosen
             return (lane, segment), goal_rc, -order.step_of_lane[lane]
     return None
 
 
-def _workers_in(lanes: _Lanes, block_index: int, teammates: list[Allocation], spec: GridSpec) -> set[int]:
-    """The teammates whose claims lie in the block: its owner, while it still sweeps it, and its helpers.
+def _sweeping(lanes: _Lanes, block_index: int, teammates: list[Allocation], spec: GridSpec) -> bool:
+    """The block's owner claims a goal in its block: it is still sweeping it, so help shortens the sweep.
 
     A block whose owner has left it keeps only what its lanes could not reach (pending segments
     behind ridges); a helper flown across the area for those came when nothing was left for a lane
     (valley, 4 agents: 170 s for one segment), and the clean-up's frontiers judge them better.
     """
     block = lanes.blocks[block_index]
-    workers = set()
     for claim in teammates:
-        if claim.goal_xy_m is not None:
+        if claim.agent_id == block_index and claim.goal_xy_m is not None:
             goal_rc = tuple(int(v) for v in spec.cell_of_xy(*claim.goal_xy_m))
-            if block.start <= coverage.lane_of_cell(lanes.layout, goal_rc) < block.stop:
-                workers.add(claim.agent_id)
-    return workers
+            return block.start <= coverage.lane_of_cell(lanes.layout, goal_rc) < block.stop
+    return False
 
 
 def _lane_run(lanes: _Lanes, lane: int, segment: int, step: int, goal_rc: tuple[int, int],

@@ -19,7 +19,7 @@ from maps.coverage import (
 )
 from maps.grid import CellState, GridSpec
 from maps.paths import blocked_cells, polyline_clear
-from maps.team_mapping import MappingParams, Status, Strategy, cost_map, decide, explore_params
+from maps.team_mapping import MappingParams, Status, Strategy, cost_map, decide
 
 SPEC = GridSpec(120, 100, 5.0)  # 600 m × 500 m
 RANGE_M = 60.0
@@ -138,18 +138,6 @@ def test_no_help_for_a_block_its_owner_has_left_or_one_it_would_finish_first():
     assert not decision.reason.startswith("coverage: helping")
 
 
-def test_a_block_already_shared_with_a_helper_gets_no_further_helper_that_would_come_too_late():
-    states = _half_known_with_a_wall()
-    states[:, :60] = CellState.FREE  # blocks 0 and 1 are mapped
-    params = replace(PARAMS, team_size=3)
-    owner = _claim_at((450.0, 350.0), agent=2)
-    decision = decide(states, None, SPEC, (100.0, 300.0), 0, [owner], params, 0)
-    assert decision.reason.startswith("coverage: helping in lane 4")
-    helper = _claim_at((330.0, 480.0), agent=1)  # in block 2, far from the tail
-    decision = decide(states, None, SPEC, (100.0, 300.0), 0, [owner, helper], params, 0)
-    assert not decision.reason.startswith("coverage: helping"), "two work there: done before it came"
-
-
 def test_the_clean_up_reaches_a_pocket_the_lanes_left():
     states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
     states[20:80, 40] = CellState.UNKNOWN  # a thin strip: under a segment's share, worth a frontier
@@ -235,12 +223,6 @@ def test_a_pocket_in_a_lane_behind_the_front_is_cleaned_up_on_the_way_one_in_the
     states[70:76, lane1.start + 2:lane1.start + 8] = CellState.UNKNOWN  # a shadow in the front lane
     decision = decide(states, None, SPEC, uav_xy, 0, [claim], params, 0)
     assert decision.reason.startswith("coverage: lane 1"), decision.reason
-
-
-def test_the_tuned_sweep_cleans_up_only_the_pockets_close_by():
-    """Headless valley, 6 agents: within 150 m of path cost took 1165 s, 300 m 1275 s, 75 m 1113 s."""
-    tuned = explore_params(Strategy.COVERAGE, RANGE_M, 6)
-    assert tuned.local_cleanup_m == 75.0 < MappingParams().local_cleanup_m
 
 
 def test_a_helpers_run_ends_clear_of_the_teammates_claims():
