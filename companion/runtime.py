@@ -144,6 +144,18 @@ class CompanionConfig:
     rates: Rates = field(default_factory=Rates)
 
 
+def next_guard_check_ms(now_ms: int, guard_hz: float) -> int:
+    """The sim time from which the next position report gets a speed check: a period on, less a quarter.
+
+    The reports come at the guard's own rate (the link asks for 5 Hz), stamped at the physics step
+    they leave on, so two of them are 192–208 ms apart at 120 Hz physics; a check due a full period
+    on skipped every report that came a step early and checked at 2.5–5 Hz (valley, 2 agents: the
+    longest gap between checks doubled to 1.2–1.4 s).
+    """
+    period_ms = round(1000 / guard_hz)
+    return now_ms + period_ms - period_ms // 4
+
+
 @dataclass
 class CheckGaps:
     """Sim time between two consecutive speed checks (``Companion._guard``): how long the vehicle
@@ -317,7 +329,7 @@ class Companion:
                 continue
             if last_ms is not None:
                 self._record_gap(now_ms - last_ms, now_ms)
-            last_ms, next_ms = now_ms, now_ms + round(1000 / rates.guard_hz)
+            last_ms, next_ms = now_ms, next_guard_check_ms(now_ms, rates.guard_hz)
             await self.executor.govern_speed(self._situation(now_ms), self.guard_gaps.recent_longest_s)
             await self.executor.brake_if_still_deciding(now_ms)
 

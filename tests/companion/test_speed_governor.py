@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import math
 import time
 from types import SimpleNamespace
@@ -251,6 +252,22 @@ def test_the_reaction_time_is_the_longest_gap_between_checks_of_the_last_ten_sec
     gaps.record(200, 13_500)
     assert gaps.recent_longest_s == 0.2, "ten seconds on, the late check is forgotten"
     assert (gaps.longest_ms, gaps.over_1s) == (2_400, 1)
+
+
+@pytest.mark.parametrize(("report_hz", "checks_every"), [(5.0, 1), (10.0, 2)])
+def test_the_guard_checks_at_its_rate_though_reports_jitter_by_a_physics_step(report_hz, checks_every):
+    from companion.runtime import next_guard_check_ms
+
+    step_s = 1 / 120  # the SITL's physics step: a report leaves at the first step on or after its due time
+    reports_ms = [math.floor(math.ceil(k / report_hz / step_s - 1e-9 + (k % 3 == 1)) * step_s * 1000)
+                  for k in range(1, 60)]  # every third report a step late
+    checks, next_ms = [], 0
+    for now_ms in reports_ms:
+        if now_ms >= next_ms:
+            checks.append(now_ms)
+            next_ms = next_guard_check_ms(now_ms, guard_hz=5.0)
+    assert len(checks) == math.ceil(len(reports_ms) / checks_every)
+    assert max(b - a for a, b in itertools.pairwise(checks)) <= 210
 
 
 def test_a_re_plan_of_a_blocked_route_that_runs_on_for_a_second_of_sim_time_holds_the_vehicle():
