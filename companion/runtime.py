@@ -147,10 +147,10 @@ class CompanionConfig:
 def next_guard_check_ms(now_ms: int, guard_hz: float) -> int:
     """The sim time from which the next position report gets a speed check: a period on, less a quarter.
 
-    The reports come at the guard's own rate (the link asks for 5 Hz), stamped at the physics step
-    they leave on, so two of them are 192–208 ms apart at 120 Hz physics; a check due a full period
-    on skipped every report that came a step early and checked at 2.5–5 Hz (valley, 2 agents: the
-    longest gap between checks doubled to 1.2–1.4 s).
+    Reports are stamped at the physics step they leave on, so at the guard's own rate two of them
+    are 192–208 ms apart at 120 Hz physics: a check due a full period on skipped every report that
+    came a step early and checked at 2.5–5 Hz (valley, 2 agents, with 5 Hz reports: the longest
+    gap between checks doubled to 1.2–1.4 s). At the SITL's 10 Hz every second report is checked.
     """
     period_ms = round(1000 / guard_hz)
     return now_ms + period_ms - period_ms // 4

@@ -48,7 +48,6 @@ from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.plugins.action import ActionError
 from mavsdk.plugins.mission_raw import MissionItem, MissionRawError
-from mavsdk.plugins.telemetry import TelemetryError as RateRefused
 
 from companion.mavlink_convert import (
     Pose,
@@ -70,10 +69,6 @@ MAV_COMP_ID_ONBOARD_COMPUTER = 191
 COMPANION_SYSTEM_ID = 199  # our own MAVLink system id; see the module docstring
 POSE_HISTORY = 64
 MAX_WAITING_SWEEPS = 8  # sweeps newer than every pose, held for their pose (0.8 s sim at 10 Hz)
-# GLOBAL_POSITION_INT rate asked of the autopilot [Hz sim]: the guard checks the speed at 5 Hz
-# (``Rates.guard_hz``) and sweeps are placed between two reports; PX4 sends 50 Hz on an onboard
-# link, and at a 10x speed-up every report is a callback into Python (about 180 µs of CPU each)
-POSITION_RATE_HZ = 5.0
 LINK_LOST_AFTER_S = 3.0  # wall seconds without a position: what MAVSDK itself uses for heartbeats
 
 
@@ -175,7 +170,6 @@ class VehicleLink:
         direct = MavlinkDirectAsync(system)
         self.status = replace(self.status, connected=True)
         telemetry = self._telemetry
-        await self._ask_position_rate()
         streams = [
             (direct.subscribe_message("GLOBAL_POSITION_INT"), self._on_position),
             (direct.subscribe_message("OBSTACLE_DISTANCE"), self._on_sweep),
@@ -188,15 +182,6 @@ class VehicleLink:
             (self._mission.subscribe_mission_progress(), self._on_progress),
         ]
         self._tasks = [asyncio.create_task(self._follow(stream, handler)) for stream, handler in streams]
-
-    async def _ask_position_rate(self) -> None:
-        """Ask for ``POSITION_RATE_HZ`` position reports; an autopilot that refuses keeps its own rate."""
-        try:
-            request = self._telemetry.set_rate_position(POSITION_RATE_HZ)
-            await asyncio.wait_for(request, self.connect_timeout_s)
-        except (RateRefused, TimeoutError) as err:
-            log.warning("position rate %g Hz not set (%s): the autopilot's own rate is used",
-                        POSITION_RATE_HZ, err)
 
     async def close(self) -> None:
         for task in self._tasks:
@@ -405,8 +390,8 @@ def mission_items(waypoints: Sequence[Waypoint], speed_m_s: float, acceptance_ra
 
 
 def interpolate_pose(before: Pose, after: Pose, time_ms: int) -> Pose:
-    """The pose at ``time_ms`` between two reports, linear in position and velocity (5 Hz reports
-    are 2 m apart at 10 m/s, so a sweep paired with the nearest report could be 1 m off)."""
+    """The pose at ``time_ms`` between two reports, linear in position and velocity (10 Hz reports
+    are 1 m apart at 10 m/s, so a sweep paired with the nearest report could be 0.5 m off)."""
     span_ms = after.time_ms - before.time_ms
     if span_ms <= 0:
         return after

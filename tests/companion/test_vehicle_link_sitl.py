@@ -49,10 +49,9 @@ async def fly(url: str) -> dict:
     async with link:
         await until(lambda: link.status.pose is not None and link.status.landed_state == "ON_GROUND",
                     10, "telemetry")
-        first_ms, first_poses = link.now_ms, link.counters.poses
+        first_ms = link.now_ms
         await asyncio.sleep(0.5)
         clock_advance_ms = link.now_ms - first_ms
-        poses_per_sim_s = (link.counters.poses - first_poses) / (clock_advance_ms / 1000.0)
         home = link.status.pose
         await link.arm()
         await link.takeoff(ALT_M)
@@ -81,8 +80,7 @@ async def fly(url: str) -> dict:
         await until(lambda: link.status.flight_mode == "RETURN_TO_LAUNCH", 5, "RTL")
         await link.land()
         await until(lambda: not link.status.in_air, 30, "landing")
-        return {"clock_advance_ms": clock_advance_ms, "poses_per_sim_s": poses_per_sim_s,
-                "end_ne_m": (north_m, east_m), "sweeps": sweeps,
+        return {"clock_advance_ms": clock_advance_ms, "end_ne_m": (north_m, east_m), "sweeps": sweeps,
                 "rejected": link.counters.rejected, "slowed_with_m_left": left_m}
 
 
@@ -96,7 +94,6 @@ def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_bloc
         sitl.wait(timeout=10)
     # "now" is the autopilot's clock: 0.5 s wall at speed-up 20 is about 10 s of it
     assert 5_000 < result["clock_advance_ms"] < 15_000
-    assert 4.0 < result["poses_per_sim_s"] < 6.0, "the link asked for 5 Hz positions (the SITL sends 10)"
     north_m, east_m = result["end_ne_m"]
     assert math.hypot(north_m - 0.0, east_m - 10.0) < 4.0, "the replacement mission, not the first, was flown"
     assert result["slowed_with_m_left"] > 20.0, "DO_CHANGE_SPEED slowed the leg being flown"
