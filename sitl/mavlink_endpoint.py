@@ -120,7 +120,7 @@ class UdpLink:
     step), packed several to a datagram as PX4's MAVLink module packs its UDP output: the streams
     due at one step (the 10 Hz ones fall on the same steps) wake a client's receive thread once
     instead of once each. Clients parse every packet of a datagram (MAVSDK, pymavlink, MAVProxy).
-    The world's own CPU per sim second did not change measurably (41–45 ms for 6 vehicles).
+    The world's own CPU did not change measurably (41–53 ms per sim second for 6 vehicles).
     """
 
     def __init__(self, host: str, default_peer: Address, local_port: int = 0) -> None:
