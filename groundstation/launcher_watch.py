@@ -41,9 +41,8 @@ from companion.protocol import AgentState
 from companion.scenario import Scenario
 from companion.team import TeamLink, TeamLinkConfig
 from companion.zenoh_config import ZenohSettings
+from sitl.mavlink_convert import MAVLINK2_MARKER, packet_size
 
-MAVLINK2_MAGIC = 0xFD
-_MAVLINK2_OVERHEAD, _MAVLINK2_SIGNATURE = 12, 13  # header + checksum; signature when flagged
 MSG_ID_SYSTEM_TIME = 2
 MSG_ID_STATUSTEXT = 253
 CRASH_TEXT = "Crash detected"
@@ -86,8 +85,8 @@ def mavlink2_packets(data: bytes) -> Iterator[tuple[int, bytes]]:
     without parsing the rest. Framing stops at the first byte that starts no MAVLink 2 packet.
     """
     i, size = 0, len(data)
-    while i + 10 <= size and data[i] == MAVLINK2_MAGIC:
-        end = i + data[i + 1] + _MAVLINK2_OVERHEAD + (_MAVLINK2_SIGNATURE if data[i + 2] & 1 else 0)
+    while i + 10 <= size and data[i] == MAVLINK2_MARKER:
+        end = i + packet_size(data, i)
         if end > size:
             return
         yield data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16, data[i:end]
@@ -212,7 +211,7 @@ class SitlWatch:
                 self._inspect(parser, data)
 
     def _note_vehicle(self, data: bytes, address: tuple[str, int]) -> None:
-        if address not in self._vehicles and len(data) >= 10 and data[0] == MAVLINK2_MAGIC:
+        if address not in self._vehicles and len(data) >= 10 and data[0] == MAVLINK2_MARKER:
             self._vehicles[address] = data[5]
         with self._lock:
             quiet = self._quiet

@@ -35,10 +35,8 @@ from groundstation.recorder import (
     RecordKind,
 )
 from maps.grid import GridSpec
+from sitl.mavlink_convert import packet_size
 
-MAVLINK1_MAGIC, MAVLINK2_MAGIC = 0xFE, 0xFD
-MAVLINK2_SIGNED = 0x01
-SIGNATURE_BYTES = 13
 LISTENER_TIMEOUT_S = 10.0  # longest wait for the ground station's subscriber before playing anyway
 
 
@@ -85,13 +83,9 @@ def read_tlog(path: Path) -> list[tuple[int, bytes]]:
             raise RecordingError(f"{path}: truncated record at byte {offset}")
         (stamp_us,) = TLOG_STAMP.unpack_from(data, offset)
         start = offset + TLOG_STAMP.size
-        magic, payload_len = data[start], data[start + 1]
-        if magic == MAVLINK2_MAGIC:
-            length = payload_len + 12 + (SIGNATURE_BYTES if data[start + 2] & MAVLINK2_SIGNED else 0)
-        elif magic == MAVLINK1_MAGIC:
-            length = payload_len + 8
-        else:
-            raise RecordingError(f"{path}: byte {start} is not a MAVLink start byte ({magic:#x})")
+        length = packet_size(data, start)
+        if length is None:
+            raise RecordingError(f"{path}: byte {start} is not a MAVLink start byte ({data[start]:#x})")
         if start + length > len(data):
             raise RecordingError(f"{path}: truncated packet at byte {start}")
         packets.append((stamp_us, data[start : start + length]))

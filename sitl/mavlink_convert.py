@@ -204,8 +204,24 @@ class Packer:
 
 
 _CRC = struct.Struct("<H")
-MAVLINK2_MARKER = 0xFD
+MAVLINK1_MARKER, MAVLINK2_MARKER = 0xFE, 0xFD
 _MAVLINK2_HEADER_LEN = 10
+_MAVLINK1_OVERHEAD, _MAVLINK2_OVERHEAD = 8, 12  # header + checksum
+_SIGNATURE_BYTES = 13
+
+
+def packet_size(data: bytes, start: int) -> int | None:
+    """Bytes of the MAVLink 1 or 2 packet that starts at ``data[start]``, read from its header alone.
+
+    None when no packet marker is there or the length byte is cut off; the caller checks that the
+    whole packet fits (a datagram may pack several, and its tail may be truncated).
+    """
+    marker, size = data[start], len(data)
+    if marker == MAVLINK2_MARKER and start + 3 <= size:
+        return data[start + 1] + _MAVLINK2_OVERHEAD + (_SIGNATURE_BYTES if data[start + 2] & 1 else 0)
+    if marker == MAVLINK1_MARKER and start + 2 <= size:
+        return data[start + 1] + _MAVLINK1_OVERHEAD
+    return None
 
 
 def with_sequence(packet: bytes, seq: int) -> bytes:

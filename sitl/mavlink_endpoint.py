@@ -53,9 +53,6 @@ DATAGRAM_MAX_BYTES = 65535
 # a flush packs a peer's queued packets into datagrams of at most this size: under the 1500-byte
 # Ethernet MTU less IP and UDP headers, so a link to a real network is not fragmented either
 DATAGRAM_PACK_BYTES = 1400
-_V1_MARKER, _V2_MARKER = 0xFE, 0xFD
-_V1_OVERHEAD, _V2_OVERHEAD = 8, 12  # header + checksum
-_SIGNATURE_BYTES = 13
 
 
 @dataclass
@@ -86,12 +83,8 @@ def decode_datagram(
     messages: list[mavlink.MAVLink_message] = []
     i, size = 0, len(data)
     while i < size:
-        marker = data[i]
-        if marker == _V2_MARKER and i + 3 <= size:
-            total = data[i + 1] + _V2_OVERHEAD + (_SIGNATURE_BYTES if data[i + 2] & 1 else 0)
-        elif marker == _V1_MARKER and i + 2 <= size:
-            total = data[i + 1] + _V1_OVERHEAD
-        else:
+        total = convert.packet_size(data, i)
+        if total is None:
             counters.bad_bytes += 1
             i += 1
             continue
