@@ -25,12 +25,17 @@ gives paths that graze obstacles and cannot trade a short risky route for a long
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 from maps.grid import CellState, GridSpec
+
+_OCCUPIED = np.uint8(CellState.OCCUPIED)
+_UNKNOWN = np.uint8(CellState.UNKNOWN)
 
 
 @dataclass(frozen=True)
@@ -131,17 +136,31 @@ def obstacle_distance_m(states: np.ndarray, spec: GridSpec) -> np.ndarray:
 
 def inflation_cost(states: np.ndarray, spec: GridSpec, params: InflationParams) -> np.ndarray:
     """Cost factors from obstacle distance (float64; ``inf`` = forbidden), our default model."""
-    distance_m = obstacle_distance_m(states, spec).astype(np.float64)
-    beyond_m = distance_m - params.safety_radius_m
-    with np.errstate(over="ignore"):
-        cost = 1.0 + params.falloff_gain * np.exp(-np.maximum(beyond_m, 0.0) / params.falloff_m)
-    cost[distance_m < params.safety_radius_m] = np.inf
-    cost[states == CellState.OCCUPIED] = np.inf
-    unknown = states == CellState.UNKNOWN
-    if params.unknown_cost is None:
-        cost[unknown] = np.inf
-    else:
-        cost[unknown] = np.maximum(cost[unknown], params.unknown_cost)
+    distance_m = np.ascontiguousarray(obstacle_distance_m(states, spec))
+    unknown_cost = math.nan if params.unknown_cost is None else float(params.unknown_cost)
+    return _inflate(distance_m, np.ascontiguousarray(states), float(params.safety_radius_m),
+                    float(params.falloff_gain), float(params.falloff_m), unknown_cost)
+
+
+@numba.njit(cache=True, nogil=True)
+def _inflate(distance_m, states, safety_m, gain, falloff_m, unknown_cost):
+    """``inflation_cost`` cell by cell in one pass (``unknown_cost`` NaN: unknown cells forbidden);
+    the NumPy expression of it made seven whole-grid temporaries, 6 ms a 500 × 500 grid."""
+    rows, cols = states.shape
+    cost = np.empty((rows, cols), dtype=np.float64)
+    exactly_one = 40.0 + math.log1p(gain)  # beyond this decay 1 + gain·e^-decay rounds to 1.0: no exp
+    for r in range(rows):
+        for c in range(cols):
+            d = float(distance_m[r, c])
+            state = states[r, c]
+            if d < safety_m or state == _OCCUPIED:
+                cost[r, c] = math.inf
+                continue
+            decay = (d - safety_m) / falloff_m
+            value = 1.0 if decay > exactly_one else 1.0 + gain * math.exp(-decay)
+            if state == _UNKNOWN:
+                value = math.inf if math.isnan(unknown_cost) else max(value, unknown_cost)
+            cost[r, c] = value
     return cost
 
 

@@ -122,12 +122,20 @@ def expected_gain(
     unknown cell is worth to this agent. With ``line_of_sight`` a cell counts only if a ray from the
     goal reaches it before an occupied cell; without, the whole disk of ``sensor_range_m`` counts.
     """
-    goals = np.ascontiguousarray(np.asarray(goals_rc, dtype=np.int64).reshape(-1, 2))
-    unknown = np.ascontiguousarray(states == CellState.UNKNOWN)
-    if weight is None:
-        weight = np.ones(states.shape)
-    weight = np.ascontiguousarray(weight, dtype=np.float64)
+    goals = np.asarray(goals_rc, dtype=np.int64).reshape(-1, 2)
     radius_cells = sensor_range_m / spec.resolution_m
+    if len(goals) == 0:
+        return np.zeros(0), np.zeros(0)
+    # Only cells within the radius of a goal count: the kernels run on that window of the grid, so
+    # the gain of a few goals (a lane decision asks for one to sixteen) costs no whole-grid arrays.
+    reach = math.ceil(radius_cells) + 1
+    r0, c0 = np.maximum(goals.min(axis=0) - reach, 0)
+    r1, c1 = np.minimum(goals.max(axis=0) + reach + 1, states.shape)
+    states = states[r0:r1, c0:c1]
+    goals = np.ascontiguousarray(goals - (r0, c0))
+    unknown = np.ascontiguousarray(states == CellState.UNKNOWN)
+    weight = np.ones(states.shape) if weight is None else np.ascontiguousarray(weight[r0:r1, c0:c1],
+                                                                               dtype=np.float64)
     if not line_of_sight:
         return _disk_gain(unknown, weight, goals, radius_cells)
     rays = max(16, math.ceil(2.0 * math.pi * radius_cells))

@@ -20,7 +20,6 @@ early exit for a single goal, and its per-call set-up was slower than the numba 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -29,7 +28,6 @@ from maps.grid import GridSpec
 
 _DR = np.array([-1, 1, 0, 0, -1, -1, 1, 1], dtype=np.int64)
 _DC = np.array([0, 0, -1, 1, -1, 1, -1, 1], dtype=np.int64)
-_NO_GOAL = -1
 # The heuristic is scaled by 1 + 1e-7: among the many cells of equal f on open ground, the one
 # nearer the goal is taken first, so A* runs down one optimal path instead of widening over all of
 # them; a path found so is at most 1e-7 (relative) dearer than the optimum.
@@ -46,23 +44,51 @@ class NoPathError(Exception):
         self.reason = reason
 
 
-@dataclass(frozen=True)
 class CostField:
-    """Dijkstra's result: ``cost_m[r, c]`` the least path cost from ``start_rc`` (``inf`` if unreachable).
+    """Dijkstra's result: ``cost_m[r, c]`` the least path cost from ``start_rc`` (``inf`` if not reached).
 
-    ``parent[r, c]`` is the flat index of the previous cell on that path (-1 at the start and at
-    unreachable cells). Arrays are ``(rows, cols)``, float64 and int64. ``max_cost_m``: the search's
-    bound; beyond it ``inf`` means "not searched", not "unreachable".
+    ``parent[r, c]`` is the flat index of the previous cell on that path (-1 at the start; only
+    settled cells' entries are final). Arrays are ``(rows, cols)``, float64 and int64. The search
+    settles cells up to ``max_cost_m`` of path cost; beyond it ``inf`` means "not searched", not
+    "unreachable", and :meth:`reach` carries the same search on to a higher bound. A decision
+    asks for as much of the grid as its candidates need (the next lane step is near, a help trip
+    may cross the area) without searching any cell twice: the rejected alternative, a fixed local
+    bound and a whole-grid search when that could not tell, settled half of a 500 × 500 grid for
+    most valley decisions and searched twice for a fifth of them.
     """
 
-    start_rc: tuple[int, int]
-    cost_m: np.ndarray
-    parent: np.ndarray
-    max_cost_m: float = math.inf
+    def __init__(self, cost: np.ndarray, spec: GridSpec, start_rc: tuple[int, int],
+                 max_cost_m: float = math.inf) -> None:
+        cost, _ = _prepare(cost)
+        _check_inside(cost.shape, start_rc, start_rc, start_rc)
+        n = cost.size
+        self.start_rc = start_rc
+        self.cost_m = np.full(cost.shape, np.inf)
+        self.parent = np.full(cost.shape, -1, dtype=np.int64)
+        self.max_cost_m = -math.inf
+        self._cost = cost
+        self._resolution_m = float(spec.resolution_m)
+        self._dist = np.full(n, np.inf)  # tentative costs; ``cost_m`` holds the settled ones
+        self._closed = np.zeros(n, dtype=np.bool_)
+        self._keys = np.empty(n, dtype=np.float64)
+        self._items = np.empty(n, dtype=np.int32)  # int32 halves the heap's cache footprint
+        self._pos = np.full(n, -1, dtype=np.int32)
+        start = start_rc[0] * cost.shape[1] + start_rc[1]
+        self._dist[start] = 0.0
+        self._size = np.array([_heap_set(self._keys, self._items, self._pos, 0, 0.0, start)], dtype=np.int64)
+        self.reach(max_cost_m)
 
     @property
     def bounded(self) -> bool:
         return math.isfinite(self.max_cost_m)
+
+    def reach(self, max_cost_m: float) -> None:
+        """Settle every cell whose path cost is at most ``max_cost_m`` (``inf``: the whole grid)."""
+        if max_cost_m <= self.max_cost_m:
+            return
+        _expand(self._cost, self._resolution_m, float(max_cost_m), self._dist, self._closed, self._keys,
+                self._items, self._pos, self._size, self.cost_m.ravel(), self.parent.ravel())
+        self.max_cost_m = max_cost_m
 
     def reachable(self, cell_rc: tuple[int, int]) -> bool:
         return bool(np.isfinite(self.cost_m[cell_rc]))
@@ -70,7 +96,7 @@ class CostField:
     def path_to(self, goal_rc: tuple[int, int]) -> np.ndarray:
         """The cells from the start to ``goal_rc``, ``(n, 2)`` int64 rows of ``(row, col)``.
 
-        Raises ``NoPathError`` when the goal is unreachable.
+        Raises ``NoPathError`` when the goal is unreachable (or beyond the search's bound).
         """
         _check_inside(self.cost_m.shape, goal_rc, self.start_rc, goal_rc)
         if not self.reachable(goal_rc):
@@ -138,67 +164,87 @@ def _heap_pop(keys, items, pos, size):
     return item, size
 
 
-@numba.njit(cache=True, nogil=True)
-def _search(cost, start, goal, resolution_m, heuristic_factor, max_cost, dist, parent):
-    """Dijkstra (``goal`` = -1) or A* (``goal`` a flat index) over ``cost``; fills ``dist``/``parent``.
+@numba.njit(cache=True, nogil=True, inline="always")
+def _relax(cost, flat_cost, rows, cols, resolution_m, diagonal_m, cell, dist, closed, parent, keys, items,
+           pos, size, goal_r, goal_c, heuristic_factor):
+    """Offer ``cell``'s 8 neighbours a path through it; returns the heap's new size.
 
-    Dijkstra stops at cells costing more than ``max_cost`` (they are left at ``inf``). Returns
-    True when the goal was reached (always True for Dijkstra).
+    ``goal_r`` < 0: Dijkstra (key = path cost), else A* towards (``goal_r``, ``goal_c``).
     """
+    r = cell // cols
+    c = cell % cols
+    here = flat_cost[cell]
+    if not math.isfinite(here):
+        here = 1.0
+    for k in range(8):
+        nr = r + _DR[k]
+        nc = c + _DC[k]
+        if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+            continue
+        nxt = nr * cols + nc
+        there = flat_cost[nxt]
+        if closed[nxt] or not math.isfinite(there):
+            continue
+        if k < 4:
+            step_m = resolution_m
+        else:
+            if not (math.isfinite(cost[r, nc]) and math.isfinite(cost[nr, c])):
+                continue
+            step_m = diagonal_m
+        candidate = dist[cell] + step_m * 0.5 * (here + there)
+        if candidate < dist[nxt]:
+            dist[nxt] = candidate
+            parent[nxt] = cell
+            key = candidate
+            if goal_r >= 0:
+                dr = abs(nr - goal_r)
+                dc = abs(nc - goal_c)
+                key += heuristic_factor * (max(dr, dc) + (math.sqrt(2.0) - 1.0) * min(dr, dc))
+            size = _heap_set(keys, items, pos, size, key, nxt)
+    return size
+
+
+@numba.njit(cache=True, nogil=True)
+def _search(cost, start, goal, resolution_m, heuristic_factor, dist, parent):
+    """A* from ``start`` to ``goal`` (flat indices) over ``cost``; fills ``dist``/``parent``.
+
+    Returns True when the goal was reached.
+    """
+    n = cost.size
     rows, cols = cost.shape
     flat_cost = cost.ravel()
-    n = rows * cols
     closed = np.zeros(n, dtype=np.bool_)
     keys = np.empty(n, dtype=np.float64)
-    items = np.empty(n, dtype=np.int32)  # int32 halves the heap's cache footprint (grids < 2^31 cells)
+    items = np.empty(n, dtype=np.int32)
     pos = np.full(n, -1, dtype=np.int32)
     diagonal_m = resolution_m * math.sqrt(2.0)
-    goal_r = goal // cols
-    goal_c = goal % cols
     dist[start] = 0.0
     size = _heap_set(keys, items, pos, 0, 0.0, start)
     while size > 0:
         cell, size = _heap_pop(keys, items, pos, size)
-        if dist[cell] > max_cost:
-            for other in range(n):  # what is not settled is not known: unreached
-                if not closed[other]:
-                    dist[other] = np.inf
-                    parent[other] = -1
-            break
         closed[cell] = True
         if cell == goal:
             return True
-        r = cell // cols
-        c = cell % cols
-        here = flat_cost[cell]
-        if not math.isfinite(here):
-            here = 1.0
-        for k in range(8):
-            nr = r + _DR[k]
-            nc = c + _DC[k]
-            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
-                continue
-            nxt = nr * cols + nc
-            there = flat_cost[nxt]
-            if closed[nxt] or not math.isfinite(there):
-                continue
-            if k < 4:
-                step_m = resolution_m
-            else:
-                if not (math.isfinite(cost[r, nc]) and math.isfinite(cost[nr, c])):
-                    continue
-                step_m = diagonal_m
-            candidate = dist[cell] + step_m * 0.5 * (here + there)
-            if candidate < dist[nxt]:
-                dist[nxt] = candidate
-                parent[nxt] = cell
-                key = candidate
-                if goal >= 0:
-                    dr = abs(nr - goal_r)
-                    dc = abs(nc - goal_c)
-                    key += heuristic_factor * (max(dr, dc) + (math.sqrt(2.0) - 1.0) * min(dr, dc))
-                size = _heap_set(keys, items, pos, size, key, nxt)
-    return goal < 0
+        size = _relax(cost, flat_cost, rows, cols, resolution_m, diagonal_m, cell, dist, closed, parent, keys,
+                      items, pos, size, goal // cols, goal % cols, heuristic_factor)
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
+def _expand(cost, resolution_m, max_cost, dist, closed, keys, items, pos, size_box, settled, parent):
+    """Dijkstra on from where it stopped (the heap in ``keys``/``items``/``pos``, its size in
+    ``size_box[0]``), settling every cell of path cost up to ``max_cost`` into ``settled``."""
+    diagonal_m = resolution_m * math.sqrt(2.0)
+    rows, cols = cost.shape
+    flat_cost = cost.ravel()
+    size = size_box[0]
+    while size > 0 and keys[0] <= max_cost:
+        cell, size = _heap_pop(keys, items, pos, size)
+        closed[cell] = True
+        settled[cell] = dist[cell]
+        size = _relax(cost, flat_cost, rows, cols, resolution_m, diagonal_m, cell, dist, closed, parent, keys,
+                      items, pos, size, -1, -1, 0.0)
+    size_box[0] = size
 
 
 @numba.njit(cache=True, nogil=True)
@@ -236,17 +282,10 @@ def cost_to_all(cost: np.ndarray, spec: GridSpec, start_rc: tuple[int, int],
                 max_cost_m: float = math.inf) -> CostField:
     """Dijkstra from ``start_rc``: the least path cost [m·factor] to every cell, and the tree of paths.
 
-    With ``max_cost_m``, only cells up to that cost are settled (the rest read ``inf``): a local
-    question costs a fraction of the whole grid's search.
+    With ``max_cost_m``, only cells up to that cost are settled (the rest read ``inf``) until the
+    field is asked to ``reach`` further: a local question costs a fraction of the whole grid's search.
     """
-    cost, _ = _prepare(cost)
-    _check_inside(cost.shape, start_rc, start_rc, start_rc)
-    n = cost.size
-    dist = np.full(n, np.inf)
-    parent = np.full(n, -1, dtype=np.int64)
-    start = start_rc[0] * cost.shape[1] + start_rc[1]
-    _search(cost, start, _NO_GOAL, float(spec.resolution_m), 0.0, float(max_cost_m), dist, parent)
-    return CostField(start_rc, dist.reshape(cost.shape), parent.reshape(cost.shape), float(max_cost_m))
+    return CostField(cost, spec, start_rc, max_cost_m)
 
 
 def astar(
@@ -269,7 +308,7 @@ def astar(
     cols = cost.shape[1]
     start = start_rc[0] * cols + start_rc[1]
     goal = goal_rc[0] * cols + goal_rc[1]
-    if not _search(cost, start, goal, float(spec.resolution_m), heuristic_factor, math.inf, dist, parent):
+    if not _search(cost, start, goal, float(spec.resolution_m), heuristic_factor, dist, parent):
         raise NoPathError(start_rc, goal_rc, "goal cut off from the start")
     return _walk_back(parent, goal, cols)
 

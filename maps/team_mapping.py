@@ -26,9 +26,7 @@ STARVED means there are some, but teammates hold them all.
 
 from __future__ import annotations
 
-import itertools
 import math
-from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from enum import Enum
 
@@ -101,8 +99,8 @@ class MappingParams:
     boustrophedon order from ``home_xy_m`` (where the team took off; ``None``: the grid's centre); a
     run goes on along the lane up to ``lane_run_m``; a segment needing a detour of more than
     ``lane_detour_m`` over the straight line is left for the clean-up; a pocket the sweep has passed
-    is cleaned up on the way when within ``local_cleanup_m`` of path cost (the lane decision first
-    searches only up to ``local_search_m`` of path cost, the whole grid when that cannot tell);
+    is cleaned up on the way when within ``local_cleanup_m`` of path cost (the lane decision's
+    search settles only as far as its candidates need, ``CostField.reach``);
     helping in a teammate's block keeps ``steal_clearance_m`` from its claims; clean-ups need
     ``cleanup_min_gain_cells`` of gain.
 
@@ -138,7 +136,6 @@ class MappingParams:
     steal_clearance_m: float = 250.0
     lane_detour_m: float = 250.0
     local_cleanup_m: float = 150.0
-    local_search_m: float = 1_000.0
     cleanup_min_gain_cells: float = 3.0
     home_xy_m: tuple[float, float] | None = None
     coverage_goal: float = 1.0
@@ -241,22 +238,18 @@ def decide(
     cost = release_start(map_cost, states, start_rc, params.escape_cost,
                          escape_reach_cells(params.inflation, spec.resolution_m))
     own, teammates = alloc.split_allocations(allocations, own_id, now_ms)
-    cost_field = None
     if params.strategy is Strategy.COVERAGE:
         blocked = blocked_cells(map_cost, states)
         lanes = _lanes(states, spec, own_id, teammates, params, shunned)
-        try:  # the next lane step is near: a bounded search answers most decisions at a fifth of the cost
-            local_field = cost_to_all(cost, spec, start_rc, params.local_search_m)
-            lane_decision = _coverage_decision(states, spec, cost, blocked, local_field, lanes, own_id, own,
-                                               teammates, params, now_ms)
-        except _WholeGridNeeded:
-            cost_field = cost_to_all(cost, spec, start_rc)
-            lane_decision = _coverage_decision(states, spec, cost, blocked, cost_field, lanes, own_id, own,
-                                               teammates, params, now_ms)
+        # the next lane step is near: the search settles only what the candidates need (CostField.reach)
+        cost_field = cost_to_all(cost, spec, start_rc, params.local_cleanup_m)
+        lane_decision = _coverage_decision(states, spec, cost, blocked, cost_field, lanes, own_id, own,
+                                           teammates, params, now_ms)
         if lane_decision is not None:
             return lane_decision
         params = replace(params, min_gain_cells=params.cleanup_min_gain_cells)
-    if cost_field is None:
+        cost_field.reach(math.inf)
+    else:
         cost_field = cost_to_all(cost, spec, start_rc)
     claims = alloc.winning_claims(own, teammates)
     weight = None
@@ -399,10 +392,6 @@ def _coverage_decision(
                target=(lane, segment))
 
 
-class _WholeGridNeeded(Exception):
-    """A coverage decision on a bounded search met a segment only the whole grid's search can judge."""
-
-
 def _cost_limit_m(lanes: _Lanes, spec: GridSpec, start_rc: tuple[int, int], lane: int, segment: int) -> float:
     """The most a path to any cell of the segment may cost and still be flown (``_first_pending``)."""
     rows, cols = lanes.layout.rectangle(lane, segment)
@@ -449,47 +438,56 @@ def _first_pending(states: np.ndarray, lanes: _Lanes, segments: tuple[tuple[int,
     ridge). Worth a look: its goal sees at least ``lanes.min_gain_cells`` unknown cells (line of
     sight), so that unknown cells no sweep can reach (inside obstacles, behind walls) do not hold an
     agent there. A goal within ``clearance_m`` of a claim in ``avoid`` is skipped. Gains are
-    counted ``_GAIN_BATCH`` candidates at a time, so the order is followed only as far as needed.
+    counted ``_GAIN_BATCH`` candidates at a time, and the search (``field``) is carried further only
+    when the next candidate lies beyond it, so the order is followed only as far as needed.
     """
-    candidates = _reachable_candidates(lanes, segments, field, spec, avoid, clearance_m)
-    beyond_search = False
-    while not beyond_search:
-        batch = []
-        try:
-            batch.extend(itertools.islice(candidates, _GAIN_BATCH))
-        except _WholeGridNeeded:
-            beyond_search = True  # judge the candidates before it first: the answer may be among them
-        if not batch and not beyond_search:
-            return None
-        if batch:
-            goals = np.array([goal for _, goal in batch], dtype=np.int64)
-            gains, _ = expected_gain(states, goals, spec, lanes.gain_radius_m)
-            for candidate, gain in zip(batch, gains, strict=True):
-                if gain >= lanes.min_gain_cells:
-                    return candidate
-    raise _WholeGridNeeded
-
-
-def _reachable_candidates(lanes: _Lanes, segments: tuple[tuple[int, int], ...] | list, field: CostField,
-                          spec: GridSpec, avoid: list[Allocation], clearance_m: float,
-                          ) -> Iterator[tuple[tuple[int, int], tuple[int, int]]]:
-    """The pending segments of ``segments`` with an acceptable goal, in order (see ``_first_pending``)."""
-    start_r, start_c = field.start_rc
+    batch = []
     for lane, segment in segments:
         if not lanes.pending[lane, segment]:
             continue
-        if field.bounded and _cost_limit_m(lanes, spec, field.start_rc, lane, segment) > field.max_cost_m:
-            raise _WholeGridNeeded  # an acceptable path to it may lie beyond the bounded search
-        goal = coverage.segment_goal(field.cost_m, lanes.layout, lane, segment)
-        if goal is None:
-            continue
-        straight_cells = math.hypot(goal[0] - start_r, goal[1] - start_c)
-        detour_limit_m = straight_cells * spec.resolution_m * lanes.cost_per_m + lanes.max_detour_m
-        if straight_cells < lanes.min_move_cells or field.cost_m[goal] > detour_limit_m:
-            continue
-        if avoid and any(math.dist(spec.xy_of_cell(*goal), claim.goal_xy_m) < clearance_m for claim in avoid):
-            continue
-        yield (lane, segment), goal
+        limit_m = _cost_limit_m(lanes, spec, field.start_rc, lane, segment)
+        if limit_m > field.max_cost_m:  # judge the nearer candidates before searching further
+            if (chosen := _first_worth_a_look(states, lanes, spec, batch)) is not None:
+                return chosen
+            batch = []
+            field.reach(limit_m)
+        goal = _acceptable_goal(lanes, lane, segment, field, spec, avoid, clearance_m)
+        if goal is not None:
+            batch.append(((lane, segment), goal))
+        if len(batch) == _GAIN_BATCH:
+            if (chosen := _first_worth_a_look(states, lanes, spec, batch)) is not None:
+                return chosen
+            batch = []
+    return _first_worth_a_look(states, lanes, spec, batch)
+
+
+def _acceptable_goal(lanes: _Lanes, lane: int, segment: int, field: CostField, spec: GridSpec,
+                     avoid: list[Allocation], clearance_m: float) -> tuple[int, int] | None:
+    """The segment's goal if it is reachable without too long a detour, far enough and clear of
+    ``avoid`` (see ``_first_pending``); None otherwise. ``field`` must reach the segment's cost limit."""
+    goal = coverage.segment_goal(field.cost_m, lanes.layout, lane, segment)
+    if goal is None:
+        return None
+    start_r, start_c = field.start_rc
+    straight_cells = math.hypot(goal[0] - start_r, goal[1] - start_c)
+    detour_limit_m = straight_cells * spec.resolution_m * lanes.cost_per_m + lanes.max_detour_m
+    if straight_cells < lanes.min_move_cells or field.cost_m[goal] > detour_limit_m:
+        return None
+    if avoid and any(math.dist(spec.xy_of_cell(*goal), claim.goal_xy_m) < clearance_m for claim in avoid):
+        return None
+    return goal
+
+
+def _first_worth_a_look(states: np.ndarray, lanes: _Lanes, spec: GridSpec,
+                        batch: list[tuple[tuple[int, int], tuple[int, int]]],
+                        ) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """The first candidate of ``batch`` whose goal sees at least ``lanes.min_gain_cells`` unknown cells."""
+    if not batch:
+        return None
+    goals = np.array([goal for _, goal in batch], dtype=np.int64)
+    gains, _ = expected_gain(states, goals, spec, lanes.gain_radius_m)
+    return next((candidate for candidate, gain in zip(batch, gains, strict=True)
+                 if gain >= lanes.min_gain_cells), None)
 
 
 def _not_passed(order: coverage.SweepOrder, own: Allocation | None, start_rc: tuple[int, int],

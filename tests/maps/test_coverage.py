@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from maps import team_mapping
 from maps.allocation import Allocation
 from maps.coverage import (
     lane_blocks,
@@ -19,6 +20,7 @@ from maps.coverage import (
 )
 from maps.grid import CellState, GridSpec
 from maps.paths import blocked_cells, polyline_clear
+from maps.search import cost_to_all
 from maps.team_mapping import MappingParams, Status, Strategy, cost_map, decide
 
 SPEC = GridSpec(120, 100, 5.0)  # 600 m × 500 m
@@ -196,13 +198,18 @@ def spec_xy(rc: tuple[int, int]) -> tuple[float, float]:
 
 
 @pytest.mark.parametrize("start_xy", [(20.0, 580.0), (250.0, 450.0), (480.0, 300.0), (60.0, 20.0)])
-def test_the_bounded_first_search_decides_as_the_whole_grid_search_would(start_xy):
+def test_the_growing_search_decides_as_the_whole_grid_search_would(start_xy, monkeypatch):
     states = _half_known_with_a_wall()
     states[:30, 60:] = CellState.FREE  # a mapped corner far from some starts
-    for agent in (0, 1):
-        quick = decide(states, None, SPEC, start_xy, agent, [], replace(PARAMS, local_search_m=200.0), 0)
-        whole = decide(states, None, SPEC, start_xy, agent, [], replace(PARAMS, local_search_m=math.inf), 0)
-        assert (quick.reason, quick.waypoints_xy_m) == (whole.reason, whole.waypoints_xy_m)
+    quick = [decide(states, None, SPEC, start_xy, agent, [], PARAMS, 0) for agent in (0, 1)]
+
+    def whole_grid(cost, spec, start_rc, max_cost_m=math.inf):
+        return cost_to_all(cost, spec, start_rc)
+
+    monkeypatch.setattr(team_mapping, "cost_to_all", whole_grid)
+    for agent, decision in zip((0, 1), quick, strict=True):
+        whole = decide(states, None, SPEC, start_xy, agent, [], PARAMS, 0)
+        assert (decision.reason, decision.waypoints_xy_m) == (whole.reason, whole.waypoints_xy_m)
 
 
 def test_a_pocket_in_a_lane_behind_the_front_is_cleaned_up_on_the_way_one_in_the_front_lane_is_not():

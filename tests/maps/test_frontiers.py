@@ -83,3 +83,21 @@ def test_weights_discount_gain():
     gain, weighted = expected_gain(states, [(10, 10)], spec, 8.0, weight, line_of_sight=False)
     assert weighted[0] == pytest.approx(np.sum(np.hypot(*np.mgrid[-8:9, -8:0]) <= 8.0))
     assert gain[0] > weighted[0]
+
+
+@pytest.mark.parametrize("line_of_sight", [True, False])
+def test_the_gain_of_a_goal_does_not_depend_on_the_other_goals_asked_with_it(line_of_sight):
+    """Each call works on the window its goals' sensor disks cover: one goal alone, near an edge
+    or a corner, gets the gain it gets in a batch spanning the whole grid."""
+    spec = GridSpec(70, 90, 5.0)
+    rng = np.random.default_rng(5)
+    states = rng.choice([CellState.FREE, CellState.UNKNOWN, CellState.OCCUPIED], size=spec.shape,
+                        p=[0.5, 0.4, 0.1]).astype(np.uint8)
+    weight = rng.random(spec.shape)
+    goals = np.array([(0, 0), (69, 89), (3, 45), (35, 2), (35, 45), (66, 50)])
+    together = expected_gain(states, goals, spec, 30.0, weight, line_of_sight)
+    for i, goal in enumerate(goals):
+        alone = expected_gain(states, goal[None, :], spec, 30.0, weight, line_of_sight)
+        assert alone[0][0] == together[0][i] and alone[1][0] == pytest.approx(together[1][i])
+    assert together[0].min() > 0
+    assert [len(a) for a in expected_gain(states, np.empty((0, 2)), spec, 30.0)] == [0, 0]

@@ -180,3 +180,24 @@ def test_a_bounded_search_settles_the_cells_within_its_bound_exactly_and_leaves_
     assert np.allclose(bounded.cost_m[inside], full.cost_m[inside])
     far = tuple(int(v) for v in np.argwhere(inside)[-1])
     assert path_cost_m(cost, spec, bounded.path_to(far)) == pytest.approx(full.cost_m[far])
+
+
+def test_a_bounded_search_reached_further_settles_what_a_search_to_that_bound_would():
+    spec = GridSpec(60, 80, 5.0)
+    rng = np.random.default_rng(12)
+    cost = 1.0 + rng.random(spec.shape)
+    cost[10:50, 40] = np.inf
+    full = cost_to_all(cost, spec, (30, 10))
+    growing = cost_to_all(cost, spec, (30, 10), max_cost_m=60.0)
+    for bound_m in (60.0, 200.0, 350.0):
+        growing.reach(bound_m)
+        inside = full.cost_m <= bound_m
+        assert growing.max_cost_m == bound_m
+        assert np.array_equal(np.isfinite(growing.cost_m), inside)
+        assert np.allclose(growing.cost_m[inside], full.cost_m[inside])
+    growing.reach(100.0)  # a lower bound keeps what is settled
+    growing.reach(math.inf)
+    assert not growing.bounded
+    assert np.array_equal(growing.cost_m, full.cost_m)
+    far = tuple(int(v) for v in np.argwhere(np.isfinite(full.cost_m))[-1])
+    assert np.array_equal(growing.path_to(far), full.path_to(far))
