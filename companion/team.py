@@ -7,16 +7,19 @@ evidence merged by ``maps.merge.EvidenceStore``, membership from liveliness toke
 FIPA messages addressed to it. It is configured in ``__init__`` (no I/O), connects in
 :meth:`open` and leaves in :meth:`close` (or as a context manager).
 
-Threads. Zenoh calls subscriber, liveliness, reply and query callbacks on its own threads.
-Inbound callbacks only copy the key and payload into a bounded ``queue.Queue`` and return;
-:meth:`poll`, called by the owner on its own thread, drains it, validates and applies. So the
-team picture, the evidence store and the merged map are touched by one thread only, without
-a lock the planner would have to take on every read, and a slow agent never stalls Zenoh's
-threads (when the queue is full the sample is dropped and counted as ``backlog``). The
-rejected alternative, a lock around the picture taken by the callbacks, would put NumPy tile
-merges on Zenoh's threads and make every reader lock. The only state shared with Zenoh's
-threads is the traffic counters and the snapshot of the latest published tiles that the
-queryable serves; each has its own small lock.
+Threads. The subscribers hand their samples to Zenoh's own FIFO channels (Rust, no Python on
+Zenoh's threads); liveliness changes and catch-up replies, which are rare, come through
+callbacks that only copy the key and payload into a bounded ``queue.Queue`` (full: the item is
+dropped and counted as ``backlog``). :meth:`poll`, called by the owner on its own thread, drains
+both, validates and applies. So the team picture, the evidence store and the merged map are
+touched by one thread only, without a lock the planner would have to take on every read. A
+channel holds ``inbox_limit`` samples, minutes of a team's traffic; an owner that stops polling
+for longer than that stalls its own session. Callbacks for the samples too (the design before)
+cost a Python call, a GIL hand-over and a thread switch on every sample: 40 a sim second per
+companion of six. The rejected alternative, a lock around the picture taken by the callbacks,
+would put NumPy tile merges on Zenoh's threads and make every reader lock. The only state shared
+with Zenoh's threads is the traffic counters and the snapshot of the latest published tiles that
+the queryable serves; each has its own small lock.
 
 Late joiners. Each agent declares queryables on ``map/<id>/**`` and ``agent/<id>/*`` answering
 with the latest publication of each of its tiles, its state and its intent; a link that opens
@@ -45,6 +48,7 @@ reliable (Zenoh's default on TCP).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import queue
 import threading
@@ -66,6 +70,7 @@ from maps.tiles import DEFAULT_TILE_CELLS, Publication, TileLayout, TileStore
 LOG = logging.getLogger("skyscout.team")
 
 DEFAULT_INBOX_LIMIT = 200_000
+CHANNEL_WAIT_S = 0.005  # wall: how often a blocking poll looks at the channels again (its latency)
 ACCOUNTED_CLASSES = (KeyClass.STATE, KeyClass.INTENT, KeyClass.MAP, KeyClass.MSG)
 
 
@@ -159,6 +164,10 @@ class _Inbound(Enum):
     LEFT = "left"
 
 
+def _inbound_sample(sample: zenoh.Sample) -> tuple[_Inbound, str, bytes]:
+    return _Inbound.SAMPLE, str(sample.key_expr), sample.payload.to_bytes()
+
+
 class TeamLink:
     """One process's link to its team over Zenoh; see the module docstring for threads and semantics.
 
@@ -194,6 +203,7 @@ class TeamLink:
         self._drops_unlogged: dict[DropReason, int] = {}
         self._session: zenoh.Session | None = None
         self._declared: list = []
+        self._channels: list[zenoh.Subscriber] = []  # subscribers whose samples wait in Zenoh's FIFO channels
         self._state_pub = None
         self._intent_pub = None
 
@@ -224,7 +234,9 @@ class TeamLink:
             subscriptions += [self._selectors.msg_all, protocol.msg_key(cfg.team, cfg.agent_id)]
         declare, remote = self._declared.append, zenoh.Locality.REMOTE
         for selector in subscriptions:
-            declare(session.declare_subscriber(selector, self._handle_sample, allowed_origin=remote))
+            channel = zenoh.handlers.FifoChannel(cfg.inbox_limit)
+            self._channels.append(session.declare_subscriber(selector, channel, allowed_origin=remote))
+            declare(self._channels[-1])
         liveliness = session.liveliness()
         declare(liveliness.declare_subscriber(self._selectors.alive, self._handle_liveliness, history=True))
         if not cfg.observer:
@@ -249,6 +261,7 @@ class TeamLink:
         for declared in reversed(self._declared):
             declared.undeclare()
         self._declared.clear()
+        self._channels.clear()
         self._state_pub = self._intent_pub = None
         self._session.close()
         self._session = None
@@ -349,14 +362,10 @@ class TeamLink:
         except queue.Full:
             self._count_drop(ProtocolError(DropReason.BACKLOG, "inbox", f"{self.config.inbox_limit} waiting"))
 
-    def _handle_sample(self, sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.PUT:
-            self._enqueue((_Inbound.SAMPLE, str(sample.key_expr), sample.payload.to_bytes()))
-
     def _handle_reply(self, reply: zenoh.Reply) -> None:
         sample = reply.ok
-        if sample is not None:
-            self._handle_sample(sample)
+        if sample is not None and sample.kind == zenoh.SampleKind.PUT:
+            self._enqueue(_inbound_sample(sample))
 
     def _handle_liveliness(self, sample: zenoh.Sample) -> None:
         kind = _Inbound.JOINED if sample.kind == zenoh.SampleKind.PUT else _Inbound.LEFT
@@ -390,13 +399,13 @@ class TeamLink:
         raised by a teammate's data escapes.
         """
         handled, dropped, joined, left = 0, 0, [], []
-        block = timeout_s > 0.0
+        deadline_s = time.monotonic() + timeout_s if timeout_s > 0.0 else None
         while max_items is None or handled + dropped < max_items:
-            try:
-                kind, key, payload = self._inbox.get(timeout=timeout_s) if block else self._inbox.get_nowait()
-            except queue.Empty:
+            item = self._take(deadline_s)
+            if item is None:
                 break
-            block = False
+            deadline_s = None
+            kind, key, payload = item
             try:
                 change = self._apply(kind, key, payload)
             except ProtocolError as error:
@@ -408,6 +417,22 @@ class TeamLink:
                 (joined if kind is _Inbound.JOINED else left).append(change)
         released = self._expire(now_ms)
         return PollReport(handled, tuple(joined), tuple(left), tuple(released), dropped)
+
+    def _take(self, deadline_s: float | None) -> tuple[_Inbound, str, bytes] | None:
+        """The next inbound item: membership and replies first, then the channels' samples; None
+        when nothing waits, after waiting until ``deadline_s`` (monotonic) if given."""
+        while True:
+            with contextlib.suppress(queue.Empty):
+                return self._inbox.get_nowait()
+            for subscriber in self._channels:
+                while (sample := subscriber.try_recv()) is not None:
+                    if sample.kind == zenoh.SampleKind.PUT:
+                        return _inbound_sample(sample)
+            remaining_s = None if deadline_s is None else deadline_s - time.monotonic()
+            if remaining_s is None or remaining_s <= 0.0:
+                return None
+            with contextlib.suppress(queue.Empty):  # channels cannot be waited on together: look again soon
+                return self._inbox.get(timeout=min(remaining_s, CHANNEL_WAIT_S))
 
     def _apply(self, kind: _Inbound, key_text: str, payload: bytes) -> int | None:
         key = protocol.parse_key(key_text)
