@@ -3,8 +3,10 @@
 One asyncio task, the cycles, runs the mapping work in a fixed order (a second, the guard, watches
 the speed: below), on the autopilot's clock (``now_ms`` from GLOBAL_POSITION_INT): nothing here
 assumes how fast sim time runs against wall time, so the same code flies at speed-up 1 and 20.
-Each cycle wakes on the next range sweep (10 Hz sim from the autopilot; at most
-``Rates.wake_timeout_s`` wall without one, which only bounds latency):
+Each cycle wakes at ``Rates.cycle_hz`` (5 Hz sim) of range sweeps: on every second one of the
+autopilot's 10 Hz, at most ``Rates.wake_timeout_s`` wall without one, which only bounds latency.
+A wake-up costs more than most of a cycle's work, and the map is at most 0.2 s sim (2 m of flight)
+behind its sweeps:
 
 1. drain the sweeps; each one taken at cruise altitude (± the mission's tolerance: a sweep on
    the climb would see terrain below the flight level as walls) is turned from lat/lon into the
@@ -122,6 +124,7 @@ _CONTEXT_STATUS = {
 class Rates:
     """The loop's declared rates (sim time unless the name says wall)."""
 
+    cycle_hz: float = 5.0                  # the cycles wake on every second sweep (the SITL's are 10 Hz)
     agent_hz: float = 2.0
     state_hz: float = 2.0
     tile_hz: float = 5.0
@@ -144,16 +147,26 @@ class CompanionConfig:
     rates: Rates = field(default_factory=Rates)
 
 
-def next_guard_check_ms(now_ms: int, guard_hz: float) -> int:
-    """The sim time from which the next position report gets a speed check: a period on, less a quarter.
+def next_wake_ms(now_ms: int, rate_hz: float) -> int:
+    """The sim time from which the next report wakes a loop running at ``rate_hz`` (the guard's
+    speed checks, the cycles): a period on, less a quarter.
 
     Reports are stamped at the physics step they leave on, so at the guard's own rate two of them
     are 192–208 ms apart at 120 Hz physics: a check due a full period on skipped every report that
     came a step early and checked at 2.5–5 Hz (valley, 2 agents, with 5 Hz reports: the longest
     gap between checks doubled to 1.2–1.4 s). At the SITL's 10 Hz every second report is checked.
     """
-    period_ms = round(1000 / guard_hz)
+    period_ms = round(1000 / rate_hz)
     return now_ms + period_ms - period_ms // 4
+
+
+def next_due_ms(due_ms: int, now_ms: int, rate_hz: float) -> int:
+    """When a periodic step of the cycles is due next: a period after it was last due, so that the
+    cycles' own period does not stretch it (2 Hz on 5 Hz cycles runs at 0, 600, 1000, 1600 ms...,
+    not every 600 ms); a period from now when that is already past (a start, a stall)."""
+    period_ms = round(1000 / rate_hz)
+    due_ms += period_ms
+    return due_ms if due_ms > now_ms else now_ms + period_ms
 
 
 @dataclass
@@ -317,7 +330,7 @@ class Companion:
         rates, next_ms, last_ms = self.config.rates, 0, None
         while True:
             with contextlib.suppress(TimeoutError):
-                await self.link.next_pose(rates.wake_timeout_s)
+                await self.link.next_pose(rates.wake_timeout_s, not_before_ms=next_ms)
             now_ms = self.link.now_ms
             watching = not (self._vehicle_lost or self.operator.in_control)
             if now_ms is None or not self.link.status.in_air or not watching:
@@ -329,7 +342,7 @@ class Companion:
                 continue
             if last_ms is not None:
                 self._record_gap(now_ms - last_ms, now_ms)
-            last_ms, next_ms = now_ms, next_guard_check_ms(now_ms, rates.guard_hz)
+            last_ms, next_ms = now_ms, next_wake_ms(now_ms, rates.guard_hz)
             await self.executor.govern_speed(self._situation(now_ms), self.guard_gaps.recent_longest_s)
             await self.executor.brake_if_still_deciding(now_ms)
 
@@ -337,15 +350,14 @@ class Companion:
         rates, agent = self.config.rates, self.agent
         agent.setup()
         agent.start()
-        next_tick_ms = next_state_ms = next_tiles_ms = 0
+        next_cycle_ms = next_tick_ms = next_state_ms = next_tiles_ms = 0
         while not self._stop.is_set():
-            with contextlib.suppress(TimeoutError):
-                first = await self.link.next_sweep(rates.wake_timeout_s)
-                self._integrate([first, *self.link.drain_sweeps()])
+            self._integrate(await self.link.next_sweeps(rates.wake_timeout_s, next_cycle_ms))
             now_ms = self.link.now_ms
             if self.last_ms is not None and now_ms < self.last_ms:
                 log.warning("the autopilot's clock went back (%d -> %d ms): rebooted?", self.last_ms, now_ms)
                 next_tick_ms = next_state_ms = next_tiles_ms = 0
+            next_cycle_ms = next_wake_ms(now_ms, rates.cycle_hz)
             self.first_ms = now_ms if self.first_ms is None else self.first_ms
             self.last_ms = now_ms
             lost_changed = self._watch_vehicle_link()
@@ -355,13 +367,13 @@ class Companion:
                     self.team.publish_tiles(now_ms, rates.tile_min_interval_ms)
                 except zenoh.ZError as error:
                     log.warning("tiles not published: %s", error)
-                next_tiles_ms = now_ms + round(1000 / rates.tile_hz)
+                next_tiles_ms = next_due_ms(next_tiles_ms, now_ms, rates.tile_hz)
             if now_ms >= next_tick_ms or lost_changed:
                 await self._think(now_ms)
-                next_tick_ms = now_ms + round(1000 / rates.agent_hz)
+                next_tick_ms = next_due_ms(next_tick_ms, now_ms, rates.agent_hz)
             if now_ms >= next_state_ms or lost_changed or agent.state in (AgentState.DONE, AgentState.FAILED):
                 self._publish_state(now_ms)
-                next_state_ms = now_ms + round(1000 / rates.state_hz)
+                next_state_ms = next_due_ms(next_state_ms, now_ms, rates.state_hz)
             if agent.state in (AgentState.DONE, AgentState.FAILED):
                 break
         return agent.state

@@ -43,10 +43,10 @@ from dataclasses import dataclass, field, replace
 
 from mavsdk.asyncio import Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
-from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.plugins.action import ActionError
+from mavsdk.plugins.mavlink_direct import MavlinkDirect
 from mavsdk.plugins.mission_raw import MissionItem, MissionRawError
 
 from companion.mavlink_convert import (
@@ -123,6 +123,56 @@ class LinkCounters:
     status_texts: list[str] = field(default_factory=list)
 
 
+class _Wake:
+    """One waiter for the first report stamped at or after a sim time: woken once for it, not per report."""
+
+    def __init__(self) -> None:
+        self._future: asyncio.Future | None = None
+        self._wanted_ms = 0
+
+    async def wait(self, not_before_ms: int, timeout_s: float | None) -> None:
+        self._future, self._wanted_ms = asyncio.get_running_loop().create_future(), not_before_ms
+        try:
+            await asyncio.wait_for(self._future, timeout_s)
+        finally:
+            self._future = None
+
+    def offer(self, stamp_ms: int) -> None:
+        future = self._future
+        if future is not None and not future.done() and stamp_ms >= self._wanted_ms:
+            future.set_result(None)
+
+
+class _Handoff:
+    """Messages from MAVSDK's callback thread to the event loop, handled there in batches.
+
+    ``put`` runs on MAVSDK's thread and wakes the loop only when no batch is pending, so the
+    packets of one datagram (the SITL sends a physics step's position report and sweep together)
+    cost one wake-up. Under the GIL the flag cannot lose a message: ``_drain`` clears it before
+    it empties the queue, so a message put after the last pop always schedules another drain.
+    """
+
+    def __init__(self, handle) -> None:
+        self._handle = handle
+        self._pending: deque = deque()
+        self._scheduled = False
+        self._loop: asyncio.AbstractEventLoop | None = None
+
+    def start(self, loop: asyncio.AbstractEventLoop) -> None:
+        self._loop = loop
+
+    def put(self, message, _user_data=None) -> None:
+        self._pending.append(message)
+        if not self._scheduled:
+            self._scheduled = True
+            self._loop.call_soon_threadsafe(self._drain)
+
+    def _drain(self) -> None:
+        self._scheduled = False
+        while self._pending:
+            self._handle(self._pending.popleft())
+
+
 class VehicleLink:
     """One autopilot, reached by URL. ``__init__`` configures; ``open()`` connects."""
 
@@ -133,11 +183,15 @@ class VehicleLink:
         self.connect_timeout_s = connect_timeout_s
         self.status = VehicleStatus()
         self.counters = LinkCounters()
-        self._sweeps: asyncio.Queue[tuple[Sweep, Pose]] = asyncio.Queue(maxsize=sweep_queue_size)
+        self._sweeps: deque[tuple[Sweep, Pose]] = deque(maxlen=sweep_queue_size)  # full: the oldest goes
         self._poses: deque[Pose] = deque(maxlen=POSE_HISTORY)
         self._pose_times: deque[int] = deque(maxlen=POSE_HISTORY)
         self._waiting: deque[Sweep] = deque()
-        self._pose_arrived = asyncio.Event()
+        self._pose_wanted = _Wake()
+        self._sweep_wanted = _Wake()
+        self._direct: MavlinkDirect | None = None
+        self._direct_handles: list = []
+        self._handoff = _Handoff(self._on_direct)
         self._last_pose_wall_s = -math.inf
         self._uploaded_items = 0
         self._left_mission = False  # a mode command (hold, RTL, land) took the vehicle off its mission
@@ -167,12 +221,9 @@ class VehicleLink:
         self._action = ActionAsync(system)
         self._mission = MissionRawAsync(system)
         self._telemetry = TelemetryAsync(system)
-        direct = MavlinkDirectAsync(system)
         self.status = replace(self.status, connected=True)
         telemetry = self._telemetry
         streams = [
-            (direct.subscribe_message("GLOBAL_POSITION_INT"), self._on_position),
-            (direct.subscribe_message("OBSTACLE_DISTANCE"), self._on_sweep),
             (telemetry.subscribe_armed(), self._on_armed),
             (telemetry.subscribe_in_air(), self._on_in_air),
             (telemetry.subscribe_flight_mode(), self._on_flight_mode),
@@ -182,6 +233,12 @@ class VehicleLink:
             (self._mission.subscribe_mission_progress(), self._on_progress),
         ]
         self._tasks = [asyncio.create_task(self._follow(stream, handler)) for stream, handler in streams]
+        # The two direct streams (20 messages a sim second) through the synchronous plugin: the
+        # asyncio wrapper's queue, task and loop wake-up per message cost more than the message.
+        self._handoff.start(asyncio.get_running_loop())
+        self._direct = MavlinkDirect(system._system)  # what MavlinkDirectAsync wraps
+        self._direct_handles = [self._direct.subscribe_message(name, self._handoff.put)
+                                for name in ("GLOBAL_POSITION_INT", "OBSTACLE_DISTANCE")]
 
     async def close(self) -> None:
         for task in self._tasks:
@@ -190,6 +247,10 @@ class VehicleLink:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
         self._tasks = []
+        if self._direct is not None:
+            for handle in self._direct_handles:
+                self._direct.unsubscribe_message(handle)
+            self._direct, self._direct_handles = None, []
         if self._mavsdk is not None:
             self._mavsdk.destroy()
             self._mavsdk = None
@@ -219,21 +280,26 @@ class VehicleLink:
         """The autopilot's clock at its latest position report."""
         return self.status.pose.time_ms if self.status.pose else None
 
-    async def next_sweep(self, timeout_s: float | None = None) -> tuple[Sweep, Pose]:
-        """The next range sweep with the pose at its timestamp (waits up to ``timeout_s`` wall)."""
-        return await asyncio.wait_for(self._sweeps.get(), timeout_s)
+    async def next_sweeps(self, timeout_s: float | None = None,
+                          not_before_ms: int = 0) -> list[tuple[Sweep, Pose]]:
+        """Every range sweep received, each with the pose at its timestamp, oldest first, once one
+        taken at ``not_before_ms`` or later is among them, or whatever came within ``timeout_s``
+        wall (maybe nothing). Waking once for a batch, not per sweep, is the caller's rate to choose."""
+        if not (self._sweeps and self._sweeps[-1][0].time_ms >= not_before_ms):
+            with contextlib.suppress(TimeoutError):
+                await self._sweep_wanted.wait(not_before_ms, timeout_s)
+        return self.drain_sweeps()
 
-    async def next_pose(self, timeout_s: float | None = None) -> Pose | None:
-        """The pose of the next position report (waits up to ``timeout_s`` wall; raises TimeoutError)."""
-        self._pose_arrived.clear()
-        await asyncio.wait_for(self._pose_arrived.wait(), timeout_s)
+    async def next_pose(self, timeout_s: float | None = None, not_before_ms: int = 0) -> Pose | None:
+        """The pose of the next position report stamped ``not_before_ms`` or later (waits up to
+        ``timeout_s`` wall; raises TimeoutError)."""
+        await self._pose_wanted.wait(not_before_ms, timeout_s)
         return self.status.pose
 
     def drain_sweeps(self) -> list[tuple[Sweep, Pose]]:
         """Every sweep received since the last call, oldest first."""
-        sweeps = []
-        while not self._sweeps.empty():
-            sweeps.append(self._sweeps.get_nowait())
+        sweeps = list(self._sweeps)
+        self._sweeps.clear()
         return sweeps
 
     def pose_at(self, time_ms: int) -> Pose | None:
@@ -257,6 +323,16 @@ class VehicleLink:
                 self.counters.rejected += 1
                 log.debug("dropped a telemetry message: %s", err)
 
+    def _on_direct(self, message) -> None:
+        try:
+            if message.message_name == "GLOBAL_POSITION_INT":
+                self._on_position(message)
+            else:
+                self._on_sweep(message)
+        except TelemetryError as err:
+            self.counters.rejected += 1
+            log.debug("dropped a telemetry message: %s", err)
+
     def _on_position(self, message) -> None:
         pose = pose_from_global_position_int(parse_fields(message.fields_json, "GLOBAL_POSITION_INT"))
         if self._pose_times and pose.time_ms < self._pose_times[-1]:
@@ -267,7 +343,7 @@ class VehicleLink:
         self._last_pose_wall_s = time.monotonic()
         self.counters.poses += 1
         self.status = replace(self.status, pose=pose)
-        self._pose_arrived.set()
+        self._pose_wanted.offer(pose.time_ms)
         if self._waiting:
             self._release_waiting()
 
@@ -292,10 +368,9 @@ class VehicleLink:
         pose = self.pose_at(sweep.time_ms)
         if pose is None:
             return
-        if self._sweeps.full():
-            self._sweeps.get_nowait()  # keep the newest: an old sweep is worth less than a fresh one
-        self._sweeps.put_nowait((sweep, pose))
+        self._sweeps.append((sweep, pose))  # full: the oldest goes, worth less than a fresh one
         self.counters.sweeps += 1
+        self._sweep_wanted.offer(sweep.time_ms)
 
     def _on_armed(self, armed: bool) -> None:
         self.status = replace(self.status, armed=bool(armed))

@@ -256,7 +256,7 @@ def test_the_reaction_time_is_the_longest_gap_between_checks_of_the_last_ten_sec
 
 @pytest.mark.parametrize(("report_hz", "checks_every"), [(5.0, 1), (10.0, 2)])
 def test_the_guard_checks_at_its_rate_though_reports_jitter_by_a_physics_step(report_hz, checks_every):
-    from companion.runtime import next_guard_check_ms
+    from companion.runtime import next_wake_ms
 
     step_s = 1 / 120  # the SITL's physics step: a report leaves at the first step on or after its due time
     reports_ms = [math.floor(math.ceil(k / report_hz / step_s - 1e-9 + (k % 3 == 1)) * step_s * 1000)
@@ -265,7 +265,7 @@ def test_the_guard_checks_at_its_rate_though_reports_jitter_by_a_physics_step(re
     for now_ms in reports_ms:
         if now_ms >= next_ms:
             checks.append(now_ms)
-            next_ms = next_guard_check_ms(now_ms, guard_hz=5.0)
+            next_ms = next_wake_ms(now_ms, 5.0)
     assert len(checks) == math.ceil(len(reports_ms) / checks_every)
     assert max(b - a for a, b in itertools.pairwise(checks)) <= 210
 
@@ -294,3 +294,16 @@ def test_a_re_plan_of_a_blocked_route_that_runs_on_for_a_second_of_sim_time_hold
 
     assert asyncio.run(fly()) == 0
     assert link.holds == 1
+
+
+def test_a_periodic_step_on_slower_cycles_keeps_its_average_rate():
+    from companion.runtime import next_due_ms
+
+    runs, due_ms = [], 0
+    for now_ms in range(0, 10_000, 200):  # cycles at 5 Hz, a step at 2 Hz
+        if now_ms >= due_ms:
+            runs.append(now_ms)
+            due_ms = next_due_ms(due_ms, now_ms, 2.0)
+    assert runs[:5] == [0, 600, 1000, 1600, 2000]
+    assert len(runs) == 20, "2 Hz over 10 s, not every 600 ms"
+    assert next_due_ms(500, 9_000, 2.0) == 9_500, "after a stall it restarts from now, without a burst"
