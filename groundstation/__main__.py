@@ -1,7 +1,3 @@
-from groundstation.processes import take_batch_scheduling
-
-take_batch_scheduling()  # before anything starts a thread
-
-from groundstation.cli import main  # noqa: E402
+from groundstation.cli import main
 
 raise SystemExit(main())

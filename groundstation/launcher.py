@@ -298,7 +298,7 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
     agents = len(scenario.agents)
     zenoh_port = config.zenoh_port or free_port(socket.SOCK_STREAM)
     endpoint = f"tcp/127.0.0.1:{zenoh_port}"
-    group.start("router", _module_argv(config, "router", "--listen", endpoint), batch=True)
+    group.start("router", _module_argv(config, "router", "--listen", endpoint))
     _write_pids(mission.out, group)
     _wait_for_text(group, "router", ROUTER_READY_TEXT, ROUTER_START_TIMEOUT_S)
 
@@ -321,8 +321,7 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
             companions[spec.id] = name
             group.start(name, _module_argv(
                 config, "companion", "--id", spec.id, "--mavlink", f"udpin://127.0.0.1:{port_base + spec.id}",
-                "--zenoh", endpoint, "--scenario", mission.scenario_path.resolve()),
-                expected_exit=True, batch=True)
+                "--zenoh", endpoint, "--scenario", mission.scenario_path.resolve()), expected_exit=True)
         gcs_attached = _start_gcs(config, mission, group, sitl, endpoint, progress.stream)
         if not gcs_attached:
             sitl.quiet_streams()

@@ -20,22 +20,6 @@ from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-BATCH_SCHEDULING_ENV = "SKYSCOUT_SCHED_BATCH"
-
-
-def take_batch_scheduling() -> None:
-    """Run this process under ``SCHED_BATCH`` when its launcher asked for it (``BATCH_SCHEDULING_ENV``).
-
-    Called first thing in ``python -m groundstation``, before any thread exists, so every thread
-    the program starts (MAVSDK's, Zenoh's) inherits it. The launcher asks it of the companions
-    and the router: batch threads do not preempt the SITL when they wake, so the clock of the
-    whole mission keeps its time slices (valley, 6 agents at 10x: 9.9x against 9.2x over the first
-    600 s sim). Popen's ``preexec_fn``, the rejected alternative, is unsafe in a launcher that
-    already runs Zenoh's threads.
-    """
-    if os.environ.get(BATCH_SCHEDULING_ENV) == "1":
-        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-
 
 class ChildDied(RuntimeError):
     """A child process of the group exited while the group was running."""
@@ -76,19 +60,17 @@ class ProcessGroup:
         self.stop()
 
     def start(
-        self, name: str, argv: Sequence[str], expected_exit: bool = False, attached: bool = False,
-        batch: bool = False,
+        self, name: str, argv: Sequence[str], expected_exit: bool = False, attached: bool = False
     ) -> Child:
         """Start ``argv`` with output to ``log_dir/name.log``; its own session, so signals are ours to send.
 
         ``attached`` children (a text ground station) keep the terminal instead: stdin, stdout and
         stderr stay the launcher's (Textual draws on stderr), the log stays empty, and they stay in
         the launcher's process group (a background group reading the terminal would be stopped by
-        SIGTTIN); they are signalled by pid. ``batch`` children run under ``SCHED_BATCH`` (a skyscout
-        program takes it, ``take_batch_scheduling``).
+        SIGTTIN); they are signalled by pid.
         """
         log_path = self.log_dir / f"{name}.log"
-        env = {**os.environ, **(self.env or {}), BATCH_SCHEDULING_ENV: "1" if batch else "0"}
+        env = {**os.environ, **(self.env or {})}
         with log_path.open("wb") as log:
             if attached:
                 process = subprocess.Popen(list(argv), env=env)

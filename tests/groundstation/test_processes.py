@@ -50,22 +50,3 @@ def test_an_expected_clean_exit_is_not_a_death(tmp_path):
         done = group.start("companion-0", [sys.executable, "-c", "pass"], expected_exit=True)
         done.process.wait(10)
         group.poll()
-
-
-def test_a_batch_child_and_the_threads_it_starts_run_under_sched_batch_and_others_do_not(tmp_path):
-    """What ``skyscout run`` asks of its companions and router: batch threads do not preempt the SITL."""
-    import os
-
-    report = [sys.executable, "-c",
-              "import os, threading; from groundstation.processes import take_batch_scheduling; "
-              "take_batch_scheduling(); "
-              "t = threading.Thread(target=lambda: print('thread', os.sched_getscheduler(0))); t.start(); "
-              "t.join(); print('main', os.sched_getscheduler(0), flush=True)"]
-    with ProcessGroup(tmp_path) as group:
-        batch = group.start("batch", report, expected_exit=True, batch=True)
-        normal = group.start("normal", report, expected_exit=True)
-        for child in (batch, normal):
-            child.process.wait(timeout=20)
-    assert f"thread {os.SCHED_BATCH}" in batch.log_path.read_text()
-    assert f"main {os.SCHED_BATCH}" in batch.log_path.read_text()
-    assert f"main {os.SCHED_OTHER}" in normal.log_path.read_text()
