@@ -317,18 +317,15 @@ class VehicleLink:
 
     async def _follow(self, stream, handler) -> None:
         async for item in stream:
-            try:
-                handler(item)
-            except TelemetryError as err:
-                self.counters.rejected += 1
-                log.debug("dropped a telemetry message: %s", err)
+            self._handle(handler, item)
 
     def _on_direct(self, message) -> None:
+        on_message = self._on_position if message.message_name == "GLOBAL_POSITION_INT" else self._on_sweep
+        self._handle(on_message, message)
+
+    def _handle(self, handler, item) -> None:
         try:
-            if message.message_name == "GLOBAL_POSITION_INT":
-                self._on_position(message)
-            else:
-                self._on_sweep(message)
+            handler(item)
         except TelemetryError as err:
             self.counters.rejected += 1
             log.debug("dropped a telemetry message: %s", err)
