@@ -446,7 +446,7 @@ def _first_pending(states: np.ndarray, lanes: _Lanes, segments: tuple[tuple[int,
         if not lanes.pending[lane, segment]:
             continue
         limit_m = _cost_limit_m(lanes, spec, field.start_rc, lane, segment)
-        if limit_m > field.max_cost_m:  # judge the nearer candidates before searching further
+        if len(batch) == _GAIN_BATCH or limit_m > field.max_cost_m:  # the nearer ones first
             if (chosen := _first_worth_a_look(states, lanes, spec, batch)) is not None:
                 return chosen
             batch = []
@@ -454,10 +454,6 @@ def _first_pending(states: np.ndarray, lanes: _Lanes, segments: tuple[tuple[int,
         goal = _acceptable_goal(lanes, lane, segment, field, spec, avoid, clearance_m)
         if goal is not None:
             batch.append(((lane, segment), goal))
-        if len(batch) == _GAIN_BATCH:
-            if (chosen := _first_worth_a_look(states, lanes, spec, batch)) is not None:
-                return chosen
-            batch = []
     return _first_worth_a_look(states, lanes, spec, batch)
 
 
