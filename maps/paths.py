@@ -125,9 +125,16 @@ def simplify_path(
     path_rc = np.ascontiguousarray(path_rc, dtype=np.int64)
     if len(path_rc) <= 2:
         return path_rc.copy()
-    blocked = blocked_cells(cost, states)
-    factors = np.where(np.isfinite(cost), cost, 1.0).astype(np.float64)
-    return _simplify(path_rc, blocked, factors, float(spec.resolution_m), float(tolerance))
+    # every segment between two path cells stays in the path's bounding box (a supercover walk is
+    # monotone), so the blocked cells and factors are needed there only: a lane step's box is a
+    # few hundred cells, where the whole grid's two arrays cost 2 ms of a valley decision
+    low = path_rc.min(axis=0)
+    high = path_rc.max(axis=0) + 1
+    box = (slice(low[0], high[0]), slice(low[1], high[1]))
+    blocked = blocked_cells(cost[box], states[box])
+    window = cost[box]
+    factors = np.where(np.isfinite(window), window, 1.0).astype(np.float64)
+    return _simplify(path_rc - low, blocked, factors, float(spec.resolution_m), float(tolerance)) + low
 
 
 def cell_centres_xy_m(cells_rc: np.ndarray, spec: GridSpec) -> np.ndarray:

@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -14,6 +14,7 @@ from maps.costs import InflationParams, inflation_cost, obstacle_distance_m
 from maps.grid import CellState, GridSpec
 from maps.paths import (
     OutsideGridError,
+    _simplify,
     cell_centres_xy_m,
     cell_of_xy,
     line_of_sight,
@@ -79,6 +80,28 @@ def test_simplified_paths_never_cross_a_wall(walls):
     simple = simplify_path(path, cost, states, spec)
     assert tuple(simple[0]) == (0, 0) and tuple(simple[-1]) == (15, 15)
     assert all(line_of_sight(walls, tuple(a), tuple(b)) for a, b in itertools.pairwise(simple))
+
+
+CELLS_24 = st.tuples(st.integers(0, 23), st.integers(0, 23))
+
+
+@settings(max_examples=30, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.large_base_example])
+@given(walls=arrays(np.bool_, (24, 24), elements=st.integers(0, 9).map(lambda v: v < 3)),
+       start=CELLS_24, goal=CELLS_24)
+def test_a_path_is_simplified_as_on_the_whole_grid(walls, start, goal):
+    """``simplify_path`` looks only inside the path's bounding box; the whole grid's kernel agrees."""
+    walls[start] = walls[goal] = False
+    spec = GridSpec(24, 24, 1.0)
+    states = np.where(walls, CellState.OCCUPIED, CellState.FREE).astype(np.uint8)
+    cost = inflation_cost(states, spec, InflationParams(safety_radius_m=0.5, falloff_gain=2.0, falloff_m=2.0))
+    cost[start] = cost[goal] = 1.0
+    try:
+        path = astar(cost, spec, start, goal)
+    except Exception:
+        return
+    whole = _simplify(path, ~np.isfinite(cost) | walls, np.where(np.isfinite(cost), cost, 1.0), 1.0, 0.05)
+    np.testing.assert_array_equal(simplify_path(path, cost, states, spec), whole)
 
 
 def test_cells_and_world_points_round_trip():
