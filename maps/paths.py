@@ -131,8 +131,8 @@ def simplify_path(
     low = path_rc.min(axis=0)
     high = path_rc.max(axis=0) + 1
     box = (slice(low[0], high[0]), slice(low[1], high[1]))
-    blocked = blocked_cells(cost[box], states[box])
     window = cost[box]
+    blocked = blocked_cells(window, states[box])
     factors = np.where(np.isfinite(window), window, 1.0).astype(np.float64)
     return _simplify(path_rc - low, blocked, factors, float(spec.resolution_m), float(tolerance)) + low
 

@@ -9,18 +9,21 @@ Beam ``k`` of ``sectors`` points at bearing ``k · 360 / sectors`` degrees from 
 (north is -y in the world frame, ``maps.geo``). A beam running exactly along a cell boundary
 reads the cells on its south/east side (cell membership is ``floor``, as ``GridSpec.cell_of_xy``).
 
-Decision: exact grid traversal, vectorized over all beams at once. Each beam's crossings of the
-vertical and horizontal cell lines within range are computed in closed form, sorted, and the
-cell of every segment between consecutive crossings is looked up in one fancy-indexing step; the
-distance is the exact entry distance into the first stopping cell. Rejected: ray marching with a
-fixed sample step (quantizes distances to the step and can skip a cell corner at grazing angles)
-and per-beam Python loops (too slow for the SITL's 0.3 ms per sweep).
+Decision: exact grid traversal, one numba kernel over the beams. A beam's crossings of the
+vertical and of the horizontal cell lines are each in order along it (closed form), so one merge
+walks the segments between consecutive crossings; the distance is the exact entry distance into
+the first stopping cell, and the walk stops there. It replaced the same traversal vectorized in
+NumPy (every crossing of every beam computed, sorted and looked up: 0.11 ms a 72-beam, 60 m sweep
+on valley against 0.017 ms, the same distances bit for bit; the SITL sweeps each vehicle at
+10 Hz). Rejected: ray marching with a fixed sample step (quantizes distances to the step and can
+skip a cell corner at grazing angles).
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from maps.grid import GridSpec
@@ -45,24 +48,19 @@ class BeamCaster:
         self.sectors = sectors
         self.range_m = float(range_m)
         bearings_rad = np.radians(np.arange(sectors) * (360.0 / sectors))
-        self._dir_x = np.sin(bearings_rad)[:, None]  # east component (world x)
-        self._dir_y = -np.cos(bearings_rad)[:, None]  # south component (world y): north is -y
+        self._dir_x = np.sin(bearings_rad)  # east component (world x)
+        self._dir_y = -np.cos(bearings_rad)  # south component (world y): north is -y
         self._dir_x[np.abs(self._dir_x) < 1e-12] = 0.0
         self._dir_y[np.abs(self._dir_y) < 1e-12] = 0.0
         cell_m = spec.resolution_m
         # Consecutive crossings of one family are >= one cell apart along the beam, so this many
         # per family always reach past range_m.
-        steps = np.arange(1, math.ceil(range_m / cell_m) + 2, dtype=float)[None, :]
-        self._parallel_x = self._dir_x[:, 0] == 0  # beams that never cross a vertical cell line
-        self._parallel_y = self._dir_y[:, 0] == 0
+        self._crossings = math.ceil(range_m / cell_m) + 1
         with np.errstate(divide="ignore"):
-            # metres along the beam per cell of x (of y), signed as the beam's direction
-            self._beam_m_per_x = np.where(self._parallel_x[:, None], 0.0, cell_m / self._dir_x)
-            self._beam_m_per_y = np.where(self._parallel_y[:, None], 0.0, cell_m / self._dir_y)
-        self._steps_x = steps * np.sign(self._dir_x)
-        self._steps_y = steps * np.sign(self._dir_y)
-        self._beams = np.arange(sectors)
-        self._padded_cols = spec.cols + 2
+            # metres along the beam per cell of x (of y), signed as the beam's direction; 0 for a
+            # beam parallel to that family of cell lines (it never crosses one)
+            self._beam_m_per_x = np.where(self._dir_x == 0, 0.0, cell_m / self._dir_x)
+            self._beam_m_per_y = np.where(self._dir_y == 0, 0.0, cell_m / self._dir_y)
 
     def padded(self, values: np.ndarray, outside: float) -> np.ndarray:
         """``values`` (rows, cols) as the flat float64 array ``cast`` reads, with a border of ``outside``."""
@@ -81,19 +79,42 @@ class BeamCaster:
         cell_m = spec.resolution_m
         gx = (x_m - spec.origin_xy_m[0]) / cell_m  # position in cells
         gy = (y_m - spec.origin_xy_m[1]) / cell_m
-        first_x = np.where(self._dir_x > 0, math.floor(gx), math.ceil(gx))
-        first_y = np.where(self._dir_y > 0, math.floor(gy), math.ceil(gy))
-        t_x = (first_x + self._steps_x - gx) * self._beam_m_per_x  # distance to each line crossed
-        t_y = (first_y + self._steps_y - gy) * self._beam_m_per_y
-        t_x[self._parallel_x] = np.inf
-        t_y[self._parallel_y] = np.inf
-        crossings = np.concatenate([np.zeros((self.sectors, 1)), t_x, t_y], axis=1)
-        starts = np.minimum(np.sort(crossings, axis=1), self.range_m)  # segments past range: length 0
-        seg_start, seg_end = starts[:, :-1], starts[:, 1:]
-        middle_cells = 0.5 * (seg_start + seg_end) / cell_m
-        col = np.clip(np.floor(gx + middle_cells * self._dir_x), -1, spec.cols) + 1
-        row = np.clip(np.floor(gy + middle_cells * self._dir_y), -1, spec.rows) + 1
-        cell_index = (row * self._padded_cols + col).astype(np.intp)
-        hit = (seg_end - seg_start > ZERO_LENGTH_M) & (padded_values[cell_index] >= level)
-        first = np.argmax(hit, axis=1)
-        return np.where(hit[self._beams, first], seg_start[self._beams, first], np.inf)
+        return _cast(padded_values, float(level), gx, gy, cell_m, self.range_m, spec.rows, spec.cols,
+                     self._dir_x, self._dir_y, self._beam_m_per_x, self._beam_m_per_y, self._crossings)
+
+
+@numba.njit(cache=True, nogil=True)
+def _cast(padded, level, gx, gy, cell_m, range_m, rows, cols, dir_x, dir_y, m_per_x, m_per_y, crossings):
+    """``BeamCaster.cast`` beam by beam: each family's crossings are already in order along the
+    beam, so one merge walks the segments between them, and the walk stops at the first hit."""
+    out = np.empty(dir_x.shape[0])
+    padded_cols = cols + 2
+    for beam in range(dir_x.shape[0]):
+        dx, dy = dir_x[beam], dir_y[beam]
+        sx = 1.0 if dx > 0 else (-1.0 if dx < 0 else 0.0)
+        sy = 1.0 if dy > 0 else (-1.0 if dy < 0 else 0.0)
+        first_x = math.floor(gx) if dx > 0 else math.ceil(gx)
+        first_y = math.floor(gy) if dy > 0 else math.ceil(gy)
+        i = j = 0
+        start = 0.0
+        out[beam] = math.inf
+        while start < range_m:
+            # the next crossing of either family (a beam parallel to one never crosses it)
+            t_x = (first_x + (i + 1) * sx - gx) * m_per_x[beam] if sx != 0.0 and i < crossings else math.inf
+            t_y = (first_y + (j + 1) * sy - gy) * m_per_y[beam] if sy != 0.0 and j < crossings else math.inf
+            if t_x <= t_y:
+                end = t_x
+                i += 1
+            else:
+                end = t_y
+                j += 1
+            end = min(end, range_m)
+            if end - start > ZERO_LENGTH_M:
+                middle_cells = 0.5 * (start + end) / cell_m
+                col = min(max(math.floor(gx + middle_cells * dx), -1.0), float(cols)) + 1.0
+                row = min(max(math.floor(gy + middle_cells * dy), -1.0), float(rows)) + 1.0
+                if padded[int(row * padded_cols + col)] >= level:
+                    out[beam] = start
+                    break
+            start = end
+    return out

@@ -5,7 +5,7 @@ bearing ``k · 360 / sectors`` degrees from north, clockwise (north-aligned, as 
 OBSTACLE_DISTANCE with ``MAV_FRAME_GLOBAL`` and zero angle offset). A beam stops at the first
 cell whose top height reaches the beam's altitude; beyond the image's edge nothing is hit.
 
-The traversal is ``maps.raycast.BeamCaster`` (exact and vectorized over all beams; the mapping
+The traversal is ``maps.raycast.BeamCaster`` (exact, one numba kernel over the beams; the mapping
 benchmark casts the same fan against a boolean ground truth); this module adds what makes it a
 sensor: the reading nearest the vehicle, seeded Gaussian noise, and the world's heights.
 """
