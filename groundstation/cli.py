@@ -39,6 +39,8 @@ BENCHMARKS: dict[str, Subcommand] = {
     "cxbr": Subcommand("companion.cxbr.bench", "one agent tick with 10 contexts and 50 facts"),
     "team": Subcommand("companion.team_bench", "Zenoh round trip and tile throughput"),
     "gcs": Subcommand("groundstation.bench", "ground station redraw time and CPU share"),
+    "machine": Subcommand("groundstation.machine_probe",
+                          "this machine's speed now (read run figures against it)"),
 }
 
 

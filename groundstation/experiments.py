@@ -24,6 +24,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from groundstation import machine_probe
 from groundstation.summary import Summary, SummaryError, summary_from_dict
 
 THESIS_SPEEDUP = {2: 1.91, 4: 3.01, 6: 3.17}
@@ -139,6 +140,8 @@ def run_experiment(plan: ExperimentPlan, report: Callable[[str], None] = print) 
     plan.out.mkdir(parents=True, exist_ok=True)
     results: dict[int, list[Summary]] = {n: [] for n in plan.agent_counts}
     failures: list[str] = []
+    machine = {"before": machine_probe.probe()}
+    report(f"machine before the runs: {json.dumps(machine['before'])}")
     for agents in plan.agent_counts:
         for index in range(plan.runs):
             try:
@@ -149,19 +152,27 @@ def run_experiment(plan: ExperimentPlan, report: Callable[[str], None] = print) 
                 continue
             results[agents].append(summary)
             report(f"{agents} agents, run {index}: {summary.to_json()}")
-            write_results(plan, results, failures)
+            write_results(plan, results, failures, machine)
+    machine["after"] = machine_probe.probe()
+    report(f"machine after the runs: {json.dumps(machine['after'])}")
+    write_results(plan, results, failures, machine)
     return results_rows(results)
 
 
-def write_results(plan: ExperimentPlan, results: dict[int, list[Summary]], failures: list[str]) -> None:
-    """``results.json`` (every summary and failure) and ``results.md`` (the table) in ``plan.out``."""
+def write_results(plan: ExperimentPlan, results: dict[int, list[Summary]], failures: list[str],
+                  machine: dict | None = None) -> None:
+    """``results.json`` (every summary and failure, the machine probe) and ``results.md`` (the table)."""
     plan.out.mkdir(parents=True, exist_ok=True)
     data = {"world": plan.world, "seed": plan.seed,
             "speedup": {n: plan.speedup_for(n) for n in plan.agent_counts},
             "runs": {str(n): [s.as_dict() for s in runs] for n, runs in results.items()},
-            "failures": failures}
+            "failures": failures,
+            "machine": machine or {}}
     (plan.out / "results.json").write_text(json.dumps(data, indent=2) + "\n")
-    (plan.out / "results.md").write_text(markdown_table(results_rows(results)))
+    table = markdown_table(results_rows(results))
+    for when, figures in (machine or {}).items():
+        table += f"\nMachine {when} the runs (`skyscout bench machine`): {json.dumps(figures)}\n"
+    (plan.out / "results.md").write_text(table)
 
 
 def _agents_speedup(text: str) -> tuple[int, float]:

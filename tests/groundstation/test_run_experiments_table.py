@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
+from groundstation import machine_probe
 from groundstation.experiments import (
     ExperimentPlan,
     markdown_table,
@@ -51,3 +54,13 @@ def test_results_written_in_parts_make_one_table(tmp_path):
         write_results(ExperimentPlan("valley", tuple(results), out=tmp_path / name), results, [])
     rows = results_rows(read_results([tmp_path / "teams", tmp_path / "single"]))
     assert [(row.agents, row.speedup) for row in rows] == [(1, 1.0), (2, 2.0)]
+
+
+def test_the_machine_probe_is_kept_beside_the_runs(tmp_path):
+    figures = machine_probe.probe(repeats=1)
+    assert figures["python_ms"] > 0 and figures["dijkstra_ms"] > 0 and figures["load_avg_1min"] >= 0
+    results = {2: [summary(2, 500.0)]}
+    write_results(ExperimentPlan("valley", (2,), out=tmp_path), results, [], {"before": figures})
+    assert json.loads((tmp_path / "results.json").read_text())["machine"] == {"before": figures}
+    assert f"Machine before the runs (`skyscout bench machine`): {json.dumps(figures)}" in (
+        tmp_path / "results.md").read_text()
