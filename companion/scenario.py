@@ -28,7 +28,7 @@ import yaml
 from maps.allocation import AllocationMode as Allocation
 from maps.geo import GeoFrame
 from maps.grid import GridSpec
-from maps.team_mapping import Selection, Strategy
+from maps.team_mapping import MISSION_COVERAGE_GOAL, Selection, Strategy
 
 SCHEMA_VERSION = 1
 ALTITUDE_LAYERS = 4  # agents cruise in at most this many layers below the flight altitude
@@ -89,7 +89,7 @@ class PlannerOptions:
     vicinity_factor: float = 1.0
     lease_s: float = 60.0
     min_gain_cells: float = 3.0  # a frontier that would show fewer unknown cells is not worth a flight
-    coverage_goal: float = 0.995  # the share of the area to know before the map is done (docs/planning.md)
+    coverage_goal: float = MISSION_COVERAGE_GOAL  # the share of the area to know before the map is done
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,14 @@ Mission progress: after an upload the progress counters are reset, and progress 
 total is not the uploaded mission's are dropped, so a late "finished" of the replaced mission
 never reads as the new one finished.
 
+Streams: the link asks the autopilot to stop the telemetry streams the companion reads nothing
+from (``UNUSED_STREAMS``: attitude, quaternion, local position, VFR_HUD, raw GPS; MAVSDK's
+``set_rate_*(-1)``, which is MAV_CMD_SET_MESSAGE_INTERVAL with interval -1), as a companion on a
+PX4 asks for what it uses. Of the 64 messages a sim second the SITL's companion link sends by
+default, those are 36 that MAVSDK parsed and handled for nobody, six companions and the SITL
+beside them on one machine. A refusal is logged and flown through: the streams cost CPU, not
+correctness.
+
 Failures are typed: ``NoAutopilotError`` when nothing answers within the connect timeout,
 ``VehicleCommandError(call, result)`` when the autopilot refuses or does not answer. A
 message with unusable fields is counted in ``rejected`` and dropped, never raised.
@@ -48,6 +56,7 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.plugins.action import ActionError
 from mavsdk.plugins.mavlink_direct import MavlinkDirect
 from mavsdk.plugins.mission_raw import MissionItem, MissionRawError
+from mavsdk.plugins.telemetry import TelemetryError as MavsdkTelemetryError
 
 from companion.mavlink_convert import (
     Pose,
@@ -69,6 +78,9 @@ MAV_COMP_ID_ONBOARD_COMPUTER = 191
 COMPANION_SYSTEM_ID = 199  # our own MAVLink system id; see the module docstring
 POSE_HISTORY = 64
 MAX_WAITING_SWEEPS = 8  # sweeps newer than every pose, held for their pose (0.8 s sim at 10 Hz)
+# MAVSDK's telemetry rate setters of the streams nothing here reads (see the module docstring)
+UNUSED_STREAMS = ("attitude_euler", "attitude_quaternion", "position_velocity_ned", "fixedwing_metrics",
+                  "gps_info")
 LINK_LOST_AFTER_S = 3.0  # wall seconds without a position: what MAVSDK itself uses for heartbeats
 
 
@@ -197,6 +209,7 @@ class VehicleLink:
         self._left_mission = False  # a mode command (hold, RTL, land) took the vehicle off its mission
         self._mavsdk: Mavsdk | None = None
         self._tasks: list[asyncio.Task] = []
+        self.stopped_streams: tuple[str, ...] = ()
 
     async def __aenter__(self) -> VehicleLink:
         await self.open()
@@ -239,6 +252,17 @@ class VehicleLink:
         self._direct = MavlinkDirect(system._system)  # what MavlinkDirectAsync wraps
         self._direct_handles = [self._direct.subscribe_message(name, self._handoff.put)
                                 for name in ("GLOBAL_POSITION_INT", "OBSTACLE_DISTANCE")]
+        await self._stop_unused_streams()
+
+    async def _stop_unused_streams(self) -> None:
+        """Ask for ``UNUSED_STREAMS`` to stop; ``stopped_streams`` lists those the autopilot agreed to."""
+        for name in UNUSED_STREAMS:
+            try:
+                await getattr(self._telemetry, f"set_rate_{name}")(-1.0)
+            except MavsdkTelemetryError as err:
+                log.info("vehicle link: the autopilot keeps sending %s (%s)", name, err)
+                continue
+            self.stopped_streams += (name,)
 
     async def close(self) -> None:
         for task in self._tasks:

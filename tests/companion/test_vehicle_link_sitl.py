@@ -17,7 +17,7 @@ import time
 import numpy as np
 import pytest
 
-from companion.vehicle_link import VehicleLink, Waypoint
+from companion.vehicle_link import UNUSED_STREAMS, VehicleLink, Waypoint
 from maps.geo import GeoFrame
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(90)]
@@ -81,7 +81,8 @@ async def fly(url: str) -> dict:
         await link.land()
         await until(lambda: not link.status.in_air, 30, "landing")
         return {"clock_advance_ms": clock_advance_ms, "end_ne_m": (north_m, east_m), "sweeps": sweeps,
-                "rejected": link.counters.rejected, "slowed_with_m_left": left_m}
+                "rejected": link.counters.rejected, "slowed_with_m_left": left_m,
+                "stopped_streams": link.stopped_streams}
 
 
 def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_block):
@@ -106,3 +107,4 @@ def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_bloc
         readings = sweep.distances_m[~np.isnan(sweep.distances_m)]
         assert ((readings >= sweep.min_m) & ((readings <= sweep.max_m) | np.isinf(readings))).all()
     assert result["rejected"] == 0
+    assert result["stopped_streams"] == UNUSED_STREAMS, "the autopilot stopped the streams nothing reads"
