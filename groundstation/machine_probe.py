@@ -11,8 +11,11 @@ runs (``groundstation.experiments``), and figures from different days are read a
   time goes to;
 - ``dijkstra_ms``: CPU time of one numba Dijkstra over a fixed 400 × 400 grid (``maps.search``),
   the decisions' kernel;
-- each the best of ``repeats`` (the least disturbed), in process time, with the 1-minute load
-  average beside them.
+- each the median of ``repeats`` calls, in process time, with the 1-minute load average beside
+  them. The median, not the best: a vCPU whose host sibling is busy runs slower without any
+  steal time showing (0.1 % steal during a 6-agent run), and the best of five shows the
+  machine's good moments only (it read 18.9 and 19.4 ms for ``python_ms`` an hour apart, while
+  the same code ran the 6-agent stack at 7.3× and at 8.9× within 20 minutes).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import argparse
 import json
 import math
 import os
+import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -60,14 +64,14 @@ def probe_grid() -> np.ndarray:
     return np.where(rng.random(GRID.shape) < 0.1, np.inf, 1.0)
 
 
-def best_cpu_ms(action: Callable[[], object], repeats: int = REPEATS) -> float:
-    """The least process time [ms] of ``repeats`` calls of ``action``."""
-    best = math.inf
+def median_cpu_ms(action: Callable[[], object], repeats: int = REPEATS) -> float:
+    """The median process time [ms] of ``repeats`` calls of ``action``."""
+    times = []
     for _ in range(repeats):
         start = time.process_time()
         action()
-        best = min(best, time.process_time() - start)
-    return best * 1000.0
+        times.append(time.process_time() - start)
+    return statistics.median(times) * 1000.0
 
 
 def probe(repeats: int = REPEATS) -> dict:
@@ -77,15 +81,15 @@ def probe(repeats: int = REPEATS) -> dict:
     cost[start_rc] = 1.0
     cost_to_all(cost, GRID, start_rc)  # compiled (or loaded from numba's cache) outside the timing
     return {
-        "python_ms": round(best_cpu_ms(python_workload, repeats), 2),
-        "dijkstra_ms": round(best_cpu_ms(lambda: cost_to_all(cost, GRID, start_rc), repeats), 2),
+        "python_ms": round(median_cpu_ms(python_workload, repeats), 2),
+        "dijkstra_ms": round(median_cpu_ms(lambda: cost_to_all(cost, GRID, start_rc), repeats), 2),
         "load_avg_1min": round(os.getloadavg()[0], 2),
     }
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="skyscout bench machine", description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=REPEATS, help="timed calls of each (best kept)")
+    parser.add_argument("--repeats", type=int, default=REPEATS, help="timed calls of each (median kept)")
     args = parser.parse_args(argv)
     print(json.dumps(probe(args.repeats)))
     return 0
