@@ -28,9 +28,9 @@ Streams: the link asks the autopilot to stop the telemetry streams the companion
 from (``UNUSED_STREAMS``: attitude, quaternion, local position, VFR_HUD, raw GPS; MAVSDK's
 ``set_rate_*(-1)``, which is MAV_CMD_SET_MESSAGE_INTERVAL with interval -1), as a companion on a
 PX4 asks for what it uses. Of the 64 messages a sim second the SITL's companion link sends by
-default, those are 36 that MAVSDK parsed and handled for nobody, six companions and the SITL
-beside them on one machine. A refusal is logged and flown through: the streams cost CPU, not
-correctness.
+default, those are 36 that the SITL packed and MAVSDK parsed for nobody; with six companions and
+the SITL on one machine that CPU is the run's (interleaved 6-agent valley runs: 8.0× → 9.2×,
+docs/results.md). A refusal is logged and flown through: the streams cost CPU, not correctness.
 
 Failures are typed: ``NoAutopilotError`` when nothing answers within the connect timeout,
 ``VehicleCommandError(call, result)`` when the autopilot refuses or does not answer. A

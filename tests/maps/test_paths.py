@@ -21,7 +21,7 @@ from maps.paths import (
     polyline_clear,
     simplify_path,
 )
-from maps.search import astar
+from maps.search import NoPathError, astar
 
 
 def test_line_of_sight_sees_along_free_rows_and_not_through_walls():
@@ -98,7 +98,7 @@ def test_a_path_is_simplified_as_on_the_whole_grid(walls, start, goal):
     cost[start] = cost[goal] = 1.0
     try:
         path = astar(cost, spec, start, goal)
-    except Exception:
+    except NoPathError:
         return
     whole = _simplify(path, ~np.isfinite(cost) | walls, np.where(np.isfinite(cost), cost, 1.0), 1.0, 0.05)
     np.testing.assert_array_equal(simplify_path(path, cost, states, spec), whole)
