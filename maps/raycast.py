@@ -61,6 +61,10 @@ class BeamCaster:
             # beam parallel to that family of cell lines (it never crosses one)
             self._beam_m_per_x = np.where(self._dir_x == 0, 0.0, cell_m / self._dir_x)
             self._beam_m_per_y = np.where(self._dir_y == 0, 0.0, cell_m / self._dir_y)
+        # load (or compile) the kernel now, on a one-cell grid, not at the first sweep: numba's
+        # first-use set-up (0.5 s with a warm cache) would stall the SITL's running clock there
+        _cast(np.zeros(9), 1.0, 0.5, 0.5, 1.0, 0.5, 1, 1, self._dir_x, self._dir_y, self._beam_m_per_x,
+              self._beam_m_per_y, 1)
 
     def padded(self, values: np.ndarray, outside: float) -> np.ndarray:
         """``values`` (rows, cols) as the flat float64 array ``cast`` reads, with a border of ``outside``."""

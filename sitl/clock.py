@@ -73,6 +73,13 @@ class SimClock:
     def paced(self) -> bool:
         return math.isfinite(self.speedup)
 
+    def anchor(self) -> None:
+        """Pace from now on: wall time spent before (building the world, a pause between runs) is
+        not made up. Anchored at construction only, a world whose start took less than
+        ``MAX_LAG_S`` caught up with its own construction in a burst faster than its speed-up."""
+        self._anchor_wall_s = self._window_wall_s = self.wall_s()
+        self._anchor_sim_s = self._window_sim_s = self.now_s
+
     def advance(self) -> None:
         """One physics step of sim time."""
         self._steps += 1

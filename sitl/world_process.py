@@ -418,6 +418,7 @@ class WorldProcess:
 
     def run(self, until_s: float | None = None) -> None:
         """Step until ``stop()`` (from a signal handler or another thread) or sim time ``until_s``."""
+        self.clock.anchor()
         while not self._stop.is_set():
             if until_s is not None and self.clock.now_s >= until_s:
                 return

@@ -55,6 +55,17 @@ def test_clock_sleeps_to_hold_the_speedup_and_reanchors_when_behind():
     assert report is not None and report.behind and report.real_factor < 10.0
 
 
+def test_clock_paces_from_its_anchor_not_from_its_construction():
+    wall = FakeWall()
+    clock = SimClock(0.01, 10.0, wall, wall.sleep)
+    wall.now_s += 0.2  # building the world took 0.2 s wall, less than MAX_LAG_S
+    clock.anchor()
+    for _ in range(100):
+        clock.advance()
+        clock.pace()
+    assert wall.now_s - 100.2 == pytest.approx(0.1, abs=0.002)  # 1 s sim in 0.1 s wall, no catch-up burst
+
+
 def test_flat_out_clock_never_sleeps_and_reports_its_factor():
     wall = FakeWall()
     clock = SimClock(0.01, math.inf, wall, wall.sleep)
