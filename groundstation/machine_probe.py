@@ -24,13 +24,12 @@ import argparse
 import json
 import math
 import os
-import statistics
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from maps.bench import median_ms
 from maps.grid import GridSpec
 from maps.search import cost_to_all
 
@@ -64,25 +63,18 @@ def probe_grid() -> np.ndarray:
     return np.where(rng.random(GRID.shape) < 0.1, np.inf, 1.0)
 
 
-def median_cpu_ms(action: Callable[[], object], repeats: int = REPEATS) -> float:
-    """The median process time [ms] of ``repeats`` calls of ``action``."""
-    times = []
-    for _ in range(repeats):
-        start = time.process_time()
-        action()
-        times.append(time.process_time() - start)
-    return statistics.median(times) * 1000.0
-
-
 def probe(repeats: int = REPEATS) -> dict:
     """This machine's speed now (see the module docstring)."""
     cost = probe_grid()
     start_rc = (GRID.rows // 2, GRID.cols // 2)
     cost[start_rc] = 1.0
-    cost_to_all(cost, GRID, start_rc)  # compiled (or loaded from numba's cache) outside the timing
+    def dijkstra() -> None:
+        cost_to_all(cost, GRID, start_rc)
+
+    # median_ms's untimed first call also compiles (or loads) the Dijkstra kernel
     return {
-        "python_ms": round(median_cpu_ms(python_workload, repeats), 2),
-        "dijkstra_ms": round(median_cpu_ms(lambda: cost_to_all(cost, GRID, start_rc), repeats), 2),
+        "python_ms": round(median_ms(python_workload, repeats, time.process_time), 2),
+        "dijkstra_ms": round(median_ms(dijkstra, repeats, time.process_time), 2),
         "load_avg_1min": round(os.getloadavg()[0], 2),
     }
 

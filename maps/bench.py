@@ -67,14 +67,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def median_ms(action: Callable[[], object], repeats: int) -> float:
-    """Median wall time of ``action`` [ms] after one untimed warm-up call."""
+def median_ms(action: Callable[[], object], repeats: int,
+              clock: Callable[[], float] = time.perf_counter) -> float:
+    """Median time of ``action`` [ms] on ``clock`` (wall time by default) after one untimed warm-up call."""
     action()
     samples = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         action()
-        samples.append((time.perf_counter() - start) * 1000.0)
+        samples.append((clock() - start) * 1000.0)
     return statistics.median(samples)
 
 
