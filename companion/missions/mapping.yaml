@@ -14,7 +14,8 @@ parameters:
   scan_s: 8.0                # duration of the sweep (one full turn at 45 deg/s)
   low_battery: 0.20          # below this charge fraction, go home whatever the distance
   link_timeout_s: 30.0       # team link down this long: give up and go home
-  base_radius_m: 5.0         # horizontal distance to home that counts as over the base
+  base_radius_m: 2.0         # horizontal distance to home that counts as over the base: under half
+                             # the SITL's 5 m spawn spacing, so a UAV never starts to land over a teammate's home
 
 facts:                       # input facts, with their values before the first telemetry
   armed: false               # MAVLink HEARTBEAT base_mode has MAV_MODE_FLAG_SAFETY_ARMED
