@@ -163,14 +163,15 @@ def write_results(plan: ExperimentPlan, results: dict[int, list[Summary]], failu
                   machine: dict | None = None) -> None:
     """``results.json`` (every summary and failure, the machine probe) and ``results.md`` (the table)."""
     plan.out.mkdir(parents=True, exist_ok=True)
+    machine = machine or {}
     data = {"world": plan.world, "seed": plan.seed,
             "speedup": {n: plan.speedup_for(n) for n in plan.agent_counts},
             "runs": {str(n): [s.as_dict() for s in runs] for n, runs in results.items()},
             "failures": failures,
-            "machine": machine or {}}
+            "machine": machine}
     (plan.out / "results.json").write_text(json.dumps(data, indent=2) + "\n")
     table = markdown_table(results_rows(results))
-    for when, figures in (machine or {}).items():
+    for when, figures in machine.items():
         table += f"\nMachine {when} the runs (`skyscout bench machine`): {json.dumps(figures)}\n"
     (plan.out / "results.md").write_text(table)
 

@@ -50,7 +50,7 @@ def python_workload(items: int = PYTHON_ITEMS) -> float:
     total = 0.0
     for i in range(items):
         item = _Item(math.cos(i) * 100.0, math.sin(i) * 100.0)
-        seen[i % 97] = item
+        seen[i % 97] = item  # a dict store per item, as the companion's state tables take
         total += math.hypot(item.x_m, item.y_m)
         if i % 20 == 0:
             total += len(json.loads(json.dumps({"id": i, "x": item.x_m, "y": item.y_m})))
@@ -68,6 +68,7 @@ def probe(repeats: int = REPEATS) -> dict:
     cost = probe_grid()
     start_rc = (GRID.rows // 2, GRID.cols // 2)
     cost[start_rc] = 1.0
+
     def dijkstra() -> None:
         cost_to_all(cost, GRID, start_rc)
 
