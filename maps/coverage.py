@@ -180,9 +180,13 @@ def sweep_order(layout: LaneLayout, block: range, home_rc: tuple[int, int]) -> S
     return SweepOrder(tuple(segments), step_of_lane)
 
 
-def segment_cells(layout: LaneLayout, marked: np.ndarray) -> np.ndarray:
-    """Bool ``(rows, cols)``: the cells of the segments ``marked`` (bool ``(lanes, segments)``) stands for."""
+def segment_cells(layout: LaneLayout, marked: np.ndarray,
+                  window: tuple[slice, slice] = (slice(None), slice(None))) -> np.ndarray:
+    """Bool ``(rows, cols)`` of ``window`` (default: the grid): the cells of the segments ``marked``
+    (bool ``(lanes, segments)``) stands for."""
     across_of_cell = np.repeat(np.arange(layout.lanes), np.diff(layout.lane_edges))
     along_of_cell = np.repeat(np.arange(layout.segments), np.diff(layout.segment_edges))
-    cells = marked[np.ix_(across_of_cell, along_of_cell)]  # (across, along)
-    return cells.T if layout.vertical else cells
+    rows, cols = window
+    if layout.vertical:
+        return marked[np.ix_(across_of_cell[cols], along_of_cell[rows])].T
+    return marked[np.ix_(across_of_cell[rows], along_of_cell[cols])]

@@ -143,27 +143,51 @@ def expected_gain(
     return _ray_gain(occupied, unknown, weight, goals, radius_cells, rays)
 
 
+def _bin_cells(piece_width_m: float, spec: GridSpec) -> int:
+    return max(1, round(piece_width_m / spec.resolution_m))
+
+
+def reach_window(field: CostField, spec: GridSpec, max_cost_m: float,
+                 piece_width_m: float) -> tuple[slice, slice] | None:
+    """The rows and columns of the whole piece bins that hold every cell within ``max_cost_m`` of the
+    field's start (None when no cell is): a piece whose goal is that near lies wholly inside."""
+    rows, cols = np.nonzero(field.cost_m <= max_cost_m)
+    if len(rows) == 0:
+        return None
+    size = _bin_cells(piece_width_m, spec)
+    return (slice(int(rows.min()) // size * size, min((int(rows.max()) // size + 1) * size, spec.rows)),
+            slice(int(cols.min()) // size * size, min((int(cols.max()) // size + 1) * size, spec.cols)))
+
+
 def frontier_pieces(
     states: np.ndarray,
     spec: GridSpec,
     field: CostField,
     piece_width_m: float | None,
+    window: tuple[slice, slice] | None = None,
 ) -> list[FrontierPiece]:
     """Group frontier cells into pieces and pick each piece's goal (its reachable cell nearest the centroid).
 
     One ``FrontierPiece`` per piece that has a reachable cell, in piece order. ``piece_width_m``
     [m] is the side of the square bins regions are cut by; ``None`` keeps regions whole.
+    ``window`` (rows, cols of whole bins, ``reach_window``): only the pieces in it, each exactly as
+    the whole grid has it — regions are still the whole grid's components, and a piece lies in one
+    bin — for the cost of the cells in it (a local search asks for a few pieces of a long frontier).
     """
     mask = frontier_mask(states)
     count, labels, _, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     if count <= 1:
         return []
-    rows_idx, cols_idx = np.nonzero(mask)
+    if window is None:
+        rows_idx, cols_idx = np.nonzero(mask)
+    else:
+        rows_idx, cols_idx = np.nonzero(mask[window])
+        rows_idx, cols_idx = rows_idx + window[0].start, cols_idx + window[1].start
     region = labels[rows_idx, cols_idx].astype(np.int64)
     if piece_width_m is None:
         key = region
     else:
-        bin_cells = max(1, round(piece_width_m / spec.resolution_m))
+        bin_cells = _bin_cells(piece_width_m, spec)
         bins_per_row = spec.cols // bin_cells + 1
         bin_index = (rows_idx // bin_cells) * bins_per_row + cols_idx // bin_cells
         key = region * (bins_per_row * (spec.rows // bin_cells + 1)) + bin_index
@@ -200,6 +224,7 @@ def detect_frontiers(
     weight: np.ndarray | None = None,
     line_of_sight: bool = True,
     max_cost_m: float = math.inf,
+    window: tuple[slice, slice] | None = None,
 ) -> list[Frontier]:
     """Every reachable frontier piece with its goal, cost, distance and expected gain.
 
@@ -207,9 +232,14 @@ def detect_frontiers(
     vehicle's cell. ``weight`` (from ``maps.allocation.gain_weight``) discounts cells teammates will
     see; it sets ``unclaimed_gain_cells`` while ``gain_cells`` counts every unknown cell seen.
     Pieces whose goal costs more than ``max_cost_m`` to reach are left out before their gains are
-    counted (the ray casts are most of the cost).
+    counted (the ray casts are most of the cost), and with ``piece_width_m`` the pieces are made
+    only within the bins such a goal can lie in (``window``: ``reach_window``, found when not given).
     """
-    pieces = [piece for piece in frontier_pieces(states, spec, field, piece_width_m)
+    if window is None and math.isfinite(max_cost_m) and piece_width_m is not None:
+        window = reach_window(field, spec, max_cost_m, piece_width_m)
+        if window is None:
+            return []
+    pieces = [piece for piece in frontier_pieces(states, spec, field, piece_width_m, window)
               if field.cost_m[piece.goal_rc] <= max_cost_m]
     if not pieces:
         return []

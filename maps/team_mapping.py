@@ -43,7 +43,7 @@ from maps.costs import (
     release_start,
     thesis_cost,
 )
-from maps.frontiers import Frontier, detect_frontiers, expected_gain
+from maps.frontiers import Frontier, detect_frontiers, expected_gain, reach_window
 from maps.grid import CellState, GridSpec
 from maps.paths import blocked_cells, cell_centres_xy_m, cell_of_xy, line_of_sight, simplify_path
 from maps.search import CostField, cost_to_all
@@ -546,15 +546,27 @@ def _nearby_pocket(states: np.ndarray, spec: GridSpec, field: CostField, lanes: 
     """
     if not swept or params.local_cleanup_m <= 0:
         return None
+    window = reach_window(field, spec, params.local_cleanup_m, params.sensor_range_m)
+    if window is None:
+        return None
     marked = np.zeros(lanes.pending.shape, dtype=bool)
     marked[tuple(np.array(swept).T)] = True
-    weight = coverage.segment_cells(lanes.layout, marked).astype(np.float64)
+    # a sweep from a goal in the window sees no farther than the sensor range beyond it
+    seen = _grown(window, math.ceil(params.sensor_range_m / spec.resolution_m) + 1, spec)
+    weight = np.zeros(spec.shape)
+    weight[seen] = coverage.segment_cells(lanes.layout, marked, seen)
     if claims:
-        weight *= alloc.gain_weight(claims, spec, params.gain_discount)
+        weight[seen] *= alloc.gain_weight(claims, spec, params.gain_discount)[seen]
     frontiers = detect_frontiers(states, spec, field, params.sensor_range_m, params.sensor_range_m, weight,
-                                 params.line_of_sight_gain, max_cost_m=params.local_cleanup_m)
+                                 params.line_of_sight_gain, max_cost_m=params.local_cleanup_m, window=window)
     near = [f for f in frontiers if f.unclaimed_gain_cells >= params.cleanup_min_gain_cells]
     return min(near, key=lambda f: (f.path_cost_m, f.goal_rc)) if near else None
+
+
+def _grown(window: tuple[slice, slice], cells: int, spec: GridSpec) -> tuple[slice, slice]:
+    rows, cols = window
+    return (slice(max(rows.start - cells, 0), min(rows.stop + cells, spec.rows)),
+            slice(max(cols.start - cells, 0), min(cols.stop + cells, spec.cols)))
 
 
 def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField, lanes: _Lanes, own_id: int,

@@ -101,3 +101,21 @@ def test_the_gain_of_a_goal_does_not_depend_on_the_other_goals_asked_with_it(lin
         assert alone[0][0] == together[0][i] and alone[1][0] == pytest.approx(together[1][i])
     assert together[0].min() > 0
     assert [len(a) for a in expected_gain(states, np.empty((0, 2)), spec, 30.0)] == [0, 0]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_local_search_finds_exactly_the_near_pieces_of_the_whole_grid(seed):
+    rng = np.random.default_rng(seed)
+    spec = GridSpec(90, 110, 5.0)
+    states = rng.choice([CellState.FREE, CellState.UNKNOWN, CellState.OCCUPIED], size=spec.shape,
+                        p=[0.6, 0.3, 0.1]).astype(np.uint8)
+    states[:, 40:44] = CellState.FREE  # frontier regions that run through many bins
+    start = (int(rng.integers(0, spec.rows)), int(rng.integers(0, spec.cols)))
+    states[start] = CellState.FREE
+    cost = np.where(states == CellState.OCCUPIED, np.inf, 1.0)
+    field = cost_to_all(cost, spec, start, 120.0)
+    weight = rng.random(spec.shape)
+    near = detect_frontiers(states, spec, field, 30.0, 30.0, weight, max_cost_m=120.0)
+    every = detect_frontiers(states, spec, field, 30.0, 30.0, weight)
+    assert near == [f for f in every if f.path_cost_m <= 120.0]
+    assert near, "the test grid has near frontiers"
