@@ -291,6 +291,26 @@ def _out(record: AgentRecord) -> bool:
     return record.lost_ms is not None or record.retired_ms is not None
 
 
+class _RecordedStates(dict):
+    """``TeamLink.states`` that also hands every state the link takes to its agent's record.
+
+    The link keeps only each agent's latest state, and a drain applies many samples at once, so
+    reading ``states`` after it would leave out the states in between, each a point of a track.
+    Polling one sample at a time to see them all (the design before) cost a poll per sample and
+    a look at every agent after each, tiles included.
+    """
+
+    def __init__(self, records: dict[int, AgentRecord]):
+        super().__init__()
+        self._records = records
+
+    def __setitem__(self, agent_id: int, state: AgentState) -> None:
+        super().__setitem__(agent_id, state)
+        record = self._records.get(agent_id)
+        if record is not None:
+            record.add(state)
+
+
 class TeamWatch:
     """An observer on the team's Zenoh keys: merged map, tracks, take-off and done times."""
 
@@ -298,6 +318,7 @@ class TeamWatch:
         self.scenario = scenario
         self.link = TeamLink(TeamLinkConfig(scenario.team, None, scenario.grid_spec(), zenoh))
         self.agents = {spec.id: AgentRecord(spec.id) for spec in scenario.agents}
+        self.link.states = _RecordedStates(self.agents)
 
     def open(self) -> TeamWatch:
         self.link.open()
@@ -313,22 +334,23 @@ class TeamWatch:
         self.close()
 
     def poll(self, timeout_s: float, now_ms: int = 0) -> int:
-        """Apply what arrived (waiting up to ``timeout_s`` for the first sample); returns how many.
+        """Apply what is waiting or, when nothing is, what arrives within ``timeout_s``; returns how many.
 
-        One sample at a time, so that every state an agent published lands on its track, not
-        only the latest of a batch.
+        Nothing waiting: a plain sleep, then one drain. Samples queue up in Zenoh's channels
+        meanwhile, so the launcher wakes once per ``timeout_s``, not once per sample (a blocking
+        ``TeamLink.poll`` looks at the channels every ``CHANNEL_WAIT_S``, and returned to the
+        launcher's loop after almost every sample: a few percent of a core in wake-ups alone).
+        Nothing it watches needs the latency: milestones are in sim time, taken from the states.
         """
-        applied = 0
-        while applied < MAX_SAMPLES_PER_POLL:
-            report = self.link.poll(now_ms, timeout_s if applied == 0 else 0.0, max_items=1)
-            if report.handled + report.dropped == 0:
-                break
-            applied += 1
-            for agent_id, state in self.link.states.items():
-                record = self.agents.get(agent_id)
-                if record is not None:
-                    record.add(state)
+        applied = self._drain(now_ms)
+        if applied == 0 and timeout_s > 0.0:
+            time.sleep(timeout_s)
+            applied = self._drain(now_ms)
         return applied
+
+    def _drain(self, now_ms: int) -> int:
+        report = self.link.poll(now_ms, 0.0, max_items=MAX_SAMPLES_PER_POLL)
+        return report.handled + report.dropped
 
     def lose(self, agent_id: int, crash_ms: int) -> None:
         """Agent ``agent_id``'s vehicle crashed at ``crash_ms``: a ``done`` only counts from before."""
