@@ -59,6 +59,7 @@ import zenoh
 from companion.cxbr.agent import Agent, AgentState
 from companion.cxbr.trace import EventKind, Trace, TraceEvent, log_sink
 from companion.executor import Executor, Flight, Situation
+from companion.landing_spacing import LandingSpacing, Mover
 from companion.launch_spacing import Climber, LaunchSpacing
 from companion.mapping_behaviours import EXTRA_FACTS, PLAN_ID, REPOSITION_ID, load_live_mission
 from companion.mapping_planner import MappingPlanner, mapping_params
@@ -226,6 +227,7 @@ class Companion:
         self.odometry = Odometry()
         self.guard_gaps = CheckGaps()
         self.launch_spacing = LaunchSpacing()
+        self.landing_spacing = LandingSpacing()
         self.explore_mark: tuple[float, int] | None = None  # (process CPU s, sim ms) on first exploring
         self.first_ms: int | None = None
         self.last_ms: int | None = None
@@ -240,6 +242,7 @@ class Companion:
         self._base_xy_m = (0.0, 0.0)
         self._cruise_alt_m = 0.0
         self._alt_tolerance_m = 3.0
+        self._base_radius_m = 2.0
         self._lost_since_s: float | None = None
         self._vehicle_lost = False
         self._team_lost_since_s: float | None = None  # sim time the team link went down
@@ -295,9 +298,9 @@ class Companion:
                 f"cruise altitude {scenario.cruise_altitude_m(self.config.agent_id):g} m above the origin is "
                 f"{self._cruise_alt_m:.1f} m above home (home at {home.alt_amsl_m:.1f} m AMSL): "
                 "too low to fly")
-        base_radius_m = float(spec.parameters["base_radius_m"])
+        self._base_radius_m = float(spec.parameters["base_radius_m"])
         flight = Flight(self.geo, self._cruise_alt_m, scenario.speed_m_s, scenario.cell_size_m,
-                        self._base_xy_m, min(2.0, base_radius_m / 2))
+                        self._base_xy_m, min(2.0, self._base_radius_m / 2))
         self.executor = Executor(self.link, self.planner, flight, self._announce, self.config.agent_id)
         self.agent = Agent(f"uav{self.config.agent_id}", spec.build(), self._now_s, trace=self.trace)
         self.agent.update_facts(EXTRA_FACTS)
@@ -538,6 +541,7 @@ class Companion:
             **self._team_link_facts(),
             "team_done": self.team_done,
             "launch_clear": self._launch_clear(situation.now_ms),
+            "land_clear": self._land_clear(situation),
             "frontier_available": self.planner.frontier_available,
             "goal_selected": plan is not None,
             "goal_reached": bool(goal_reached),
@@ -554,13 +558,28 @@ class Companion:
         def climber(agent_id: int, xy_m: tuple[float, float], alt_m: float, in_air: bool) -> Climber:
             return Climber(xy_m, alt_m, scenario.cruise_altitude_m(agent_id), in_air)
 
-        own_id, known = self.config.agent_id, {spec.id for spec in scenario.agents}
-        own = climber(own_id, self._xy(pose), pose.alt_amsl_m - self.geo.alt0_m, status.in_air)
+        own = climber(self.config.agent_id, self._xy(pose), pose.alt_amsl_m - self.geo.alt0_m, status.in_air)
         teammates = [climber(member, (state.x_m, state.y_m), state.alt_m, state.in_air)
-                     for member, state in self.team.states.items()
-                     if member in self.team.members and member in known and member != own_id]
+                     for member, state in self._teammate_states()]
         ready = status.in_air and pose.relative_alt_m >= self._cruise_alt_m - self._alt_tolerance_m
         return self.launch_spacing.clear(own, teammates, now_ms, ready)
+
+    def _land_clear(self, situation: Situation) -> bool:
+        """No teammate below this UAV flying through its column while it is over its base
+        (``companion.landing_spacing``)."""
+        status, pose = self.link.status, self.link.status.pose
+        own = Mover(situation.own_xy_m, pose.alt_amsl_m - self.geo.alt0_m, status.in_air,
+                    math.hypot(*pose.velocity_ned_m_s[:2]))
+        teammates = [Mover((state.x_m, state.y_m), state.alt_m, state.in_air,
+                           math.hypot(*state.vel_ned_m_s[:2])) for _, state in self._teammate_states()]
+        ready = status.in_air and math.dist(situation.own_xy_m, self._base_xy_m) <= self._base_radius_m
+        return self.landing_spacing.clear(own, teammates, situation.now_ms, ready)
+
+    def _teammate_states(self) -> list[tuple[int, StateMessage]]:
+        """The latest state of each teammate of the scenario that is a member of the team now."""
+        known = {spec.id for spec in self.config.scenario.agents}
+        return [(member, state) for member, state in self.team.states.items()
+                if member in self.team.members and member in known and member != self.config.agent_id]
 
     def _status(self) -> MissionStatus:
         agent = self.agent

@@ -28,6 +28,7 @@ facts:                       # input facts, with their values before the first t
   link_lost_s: 0.0           # how long the team link has been down (0 while up)
   team_done: false           # the team declared the map complete
   launch_clear: true         # no teammate climbing near this UAV's column (companion/launch_spacing.py)
+  land_clear: true           # no teammate below flying through this UAV's column (companion/landing_spacing.py)
   frontier_available: true   # the team decision has a frontier this agent may claim
   goal_selected: false       # this agent holds a claimed frontier with a planned path
   goal_reached: false        # the vehicle arrived at the claimed frontier
@@ -118,7 +119,7 @@ contexts:
   Land:
     behaviour: land
     sentinels:
-      over_base: in_air and distance_to_base_m <= base_radius_m
+      over_base: in_air and distance_to_base_m <= base_radius_m and land_clear
 
   Done:
     behaviour: done

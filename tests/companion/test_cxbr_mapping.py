@@ -156,7 +156,9 @@ def test_home_land_done_is_the_objective_when_the_team_is_done():
     flight.explore()
     flight.tick(team_done=True, distance_to_base_m=800.0)
     assert flight.tick(distance_to_base_m=4.0) == ()  # 4 m out it may be over a teammate's home (5 m apart)
-    assert flight.tick(distance_to_base_m=1.5) == (Land(),)
+    assert flight.tick(distance_to_base_m=1.5, land_clear=False) == ()  # a teammate flies through below
+    assert flight.active == ("ReturnToBase",)
+    assert flight.tick(land_clear=True) == (Land(),)
     flight.tick(in_air=False, armed=False)
     assert flight.active == ("Done",)
     flight.tick()
