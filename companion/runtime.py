@@ -242,7 +242,7 @@ class Companion:
         self._base_xy_m = (0.0, 0.0)
         self._cruise_alt_m = 0.0
         self._alt_tolerance_m = 3.0
-        self._base_radius_m = 2.0
+        self._base_radius_m = 0.0  # the mission's base_radius_m, from _prepare on
         self._lost_since_s: float | None = None
         self._vehicle_lost = False
         self._team_lost_since_s: float | None = None  # sim time the team link went down
