@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from companion.bounded_wait import BoundedWait
+
 HOVER_M_S = 1.0
 """Below this ground speed a teammate is holding or descending over a base, not crossing."""
 
@@ -39,7 +41,9 @@ class LandingSpacing:
 
     clearance_m: float = 60.0
     max_wait_ms: int = 30_000
-    _held_since_ms: int | None = None
+
+    def __post_init__(self) -> None:
+        self._wait = BoundedWait(self.max_wait_ms)
 
     def clear(self, own: Mover, teammates: list[Mover], now_ms: int, ready: bool) -> bool:
         """May the UAV start its descent now (see the module docstring)?
@@ -50,9 +54,4 @@ class LandingSpacing:
         crossing = [mate for mate in teammates
                     if mate.in_air and mate.alt_m < own.alt_m + 1.0 and mate.ground_speed_m_s > HOVER_M_S
                     and math.dist(mate.xy_m, own.xy_m) < self.clearance_m]
-        if not ready or not crossing:
-            self._held_since_ms = None
-            return True
-        if self._held_since_ms is None:
-            self._held_since_ms = now_ms
-        return now_ms - self._held_since_ms >= self.max_wait_ms
+        return self._wait.passes(ready and bool(crossing), now_ms)

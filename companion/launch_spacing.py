@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from companion.bounded_wait import BoundedWait
+
 
 @dataclass(frozen=True)
 class Climber:
@@ -44,7 +46,9 @@ class LaunchSpacing:
 
     clearance_m: float = 30.0
     max_wait_ms: int = 15_000
-    _held_since_ms: int | None = None
+
+    def __post_init__(self) -> None:
+        self._wait = BoundedWait(self.max_wait_ms)
 
     def clear(self, own: Climber, teammates: list[Climber], now_ms: int, ready: bool) -> bool:
         """May the UAV leave its column now (see the module docstring)?
@@ -54,9 +58,5 @@ class LaunchSpacing:
         """
         near = [mate for mate in teammates
                 if mate.in_air and math.dist(mate.xy_m, own.xy_m) < self.clearance_m]
-        if not ready or not near or (own.at_layer and all(mate.at_layer for mate in near)):
-            self._held_since_ms = None
-            return True
-        if self._held_since_ms is None:
-            self._held_since_ms = now_ms
-        return now_ms - self._held_since_ms >= self.max_wait_ms
+        at_layers = own.at_layer and all(mate.at_layer for mate in near)
+        return self._wait.passes(ready and bool(near) and not at_layers, now_ms)
