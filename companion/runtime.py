@@ -531,17 +531,18 @@ class Companion:
         goal_reached = plan is not None and done.flown_plan_id == plan.plan_id and (
             self.link.mission_finished
             or math.dist(situation.own_xy_m, plan.goal_xy_m) <= self.config.scenario.cell_size_m)
+        to_base_m = math.dist(situation.own_xy_m, self._base_xy_m)
         return {
             "armed": status.armed,
             "in_air": status.in_air,
             "altitude_m": pose.relative_alt_m,
             "battery": float(battery),
-            "distance_to_base_m": math.dist(situation.own_xy_m, self._base_xy_m),
+            "distance_to_base_m": to_base_m,
             "vehicle_lost": self._vehicle_lost,
             **self._team_link_facts(),
             "team_done": self.team_done,
             "launch_clear": self._launch_clear(situation.now_ms),
-            "land_clear": self._land_clear(situation),
+            "land_clear": self._land_clear(situation, to_base_m),
             "frontier_available": self.planner.frontier_available,
             "goal_selected": plan is not None,
             "goal_reached": bool(goal_reached),
@@ -564,7 +565,7 @@ class Companion:
         ready = status.in_air and pose.relative_alt_m >= self._cruise_alt_m - self._alt_tolerance_m
         return self.launch_spacing.clear(own, teammates, now_ms, ready)
 
-    def _land_clear(self, situation: Situation) -> bool:
+    def _land_clear(self, situation: Situation, to_base_m: float) -> bool:
         """No teammate below this UAV flying through its column while it is over its base
         (``companion.landing_spacing``)."""
         status, pose = self.link.status, self.link.status.pose
@@ -572,7 +573,7 @@ class Companion:
                     math.hypot(*pose.velocity_ned_m_s[:2]))
         teammates = [Mover((state.x_m, state.y_m), state.alt_m, state.in_air,
                            math.hypot(*state.vel_ned_m_s[:2])) for _, state in self._teammate_states()]
-        ready = status.in_air and math.dist(situation.own_xy_m, self._base_xy_m) <= self._base_radius_m
+        ready = status.in_air and to_base_m <= self._base_radius_m
         return self.landing_spacing.clear(own, teammates, situation.now_ms, ready)
 
     def _teammate_states(self) -> list[tuple[int, StateMessage]]:
