@@ -29,6 +29,7 @@ This module does no I/O and never imports zenoh.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -275,6 +276,14 @@ def parse_key(key: str) -> ParsedKey:
 # ------------------------------------------------------------------------------------- field checks
 
 
+def _as_float(name: str, value: int | float) -> float:
+    """``float(value)``; a JSON integer beyond a float's range is MALFORMED, not an OverflowError."""
+    try:
+        return float(value)
+    except OverflowError:
+        raise ProtocolError(DropReason.MALFORMED, name, f"an integer of {value.bit_length()} bits") from None
+
+
 class _Fields:
     """Reads one decoded JSON object field by field; every error names the field."""
 
@@ -299,7 +308,7 @@ class _Fields:
         value = self._obj[name]
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ProtocolError(DropReason.MALFORMED, name, f"not a number: {value!r:.40}")
-        value = float(value)
+        value = _as_float(name, value)
         if not math.isfinite(value) or not low <= value <= high:
             raise ProtocolError(DropReason.MALFORMED, name, f"{value!r} outside [{low}, {high}]")
         return value
@@ -320,11 +329,14 @@ class _Fields:
 
     @staticmethod
     def _element(name: str, item: object, limit: float) -> float:
-        if isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item):
+        if isinstance(item, bool) or not isinstance(item, int | float):
             raise ProtocolError(DropReason.MALFORMED, name, f"element {item!r:.20} is not a finite number")
-        if abs(item) > limit:
+        value = _as_float(name, item)
+        if not math.isfinite(value):
+            raise ProtocolError(DropReason.MALFORMED, name, f"element {item!r:.20} is not a finite number")
+        if abs(value) > limit:
             raise ProtocolError(DropReason.MALFORMED, name, f"element {item} beyond ±{limit}")
-        return float(item)
+        return value
 
     def boolean(self, name: str) -> bool:
         value = self._obj[name]
@@ -342,6 +354,15 @@ class _Fields:
         value = self._obj[name]
         if not isinstance(value, list) or len(value) > max_points:
             raise ProtocolError(DropReason.MALFORMED, name, f"not a list of at most {max_points} points")
+        # the common case checked in C-level loops (a state's path is up to 64 points, a dozen
+        # teammates' states a sim second); a failure is named element by element below
+        if all(type(item) is list and len(item) == 2 for item in value):
+            coordinates = [c for item in value for c in item]
+            with contextlib.suppress(OverflowError):  # an integer beyond float: named below
+                if (all(type(c) is float or type(c) is int for c in coordinates)
+                        and all(map(math.isfinite, coordinates))
+                        and max(map(abs, coordinates), default=0) <= limit):
+                    return tuple((float(x), float(y)) for x, y in value)
         points = []
         for item in value:
             if not isinstance(item, list) or len(item) != 2:
@@ -372,7 +393,7 @@ def _load_json(payload: bytes, key_class: KeyClass) -> object:
     try:
         # NaN/Infinity parse into floats so that the field check names the field that holds them
         return json.loads(bytes(payload).decode("utf-8"), parse_constant=float)
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as error:
+    except (ValueError, RecursionError) as error:  # JSONDecodeError, bad UTF-8, a 5000-digit integer
         raise ProtocolError(DropReason.MALFORMED, "payload", f"not JSON: {error}") from None
 
 

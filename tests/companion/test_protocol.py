@@ -106,6 +106,12 @@ def _mutated(message, **changes) -> bytes:
     ({"schema": KeyError}, "schema", p.DropReason.MALFORMED),
     ({"health_frac": KeyError}, "health_frac", p.DropReason.MALFORMED),
     ({"extra": 1}, "extra", p.DropReason.MALFORMED),
+    ({"x_m": 10**400}, "x_m", p.DropReason.MALFORMED),  # an integer no float holds
+    ({"vel_ned_m_s": [1, -10**400, 3]}, "vel_ned_m_s", p.DropReason.MALFORMED),
+    ({"path_xy_m": [[1.0, 2.0], [10**400, 2.0]]}, "path_xy_m", p.DropReason.MALFORMED),
+    ({"path_xy_m": [[1.0, 2.0], [1.0, True]]}, "path_xy_m", p.DropReason.MALFORMED),
+    ({"path_xy_m": [[1.0, 2.0], [1.0, 1e9]]}, "path_xy_m", p.DropReason.MALFORMED),
+    ({"path_xy_m": [[1.0, 2.0], [1.0]]}, "path_xy_m", p.DropReason.MALFORMED),
 ])
 def test_state_decoder_names_the_bad_field(changes, field, reason):
     with pytest.raises(p.ProtocolError) as error:
@@ -125,6 +131,9 @@ def test_non_finite_numbers_and_non_json_are_malformed():
         with pytest.raises(p.ProtocolError) as error:
             p.AgentState.decode(payload)
         assert error.value.reason is p.DropReason.MALFORMED
+    # a 4,400-digit integer is more than Python's int() parses from text (a ValueError, not JSON's)
+    with pytest.raises(p.ProtocolError, match="payload"):
+        p.FipaMessage.decode(MESSAGE.encode().replace(b"[400,200]", b"[" + b"9" * 4400 + b",200]"))
 
 
 def test_oversized_payloads_are_refused_before_parsing():
