@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from enum import Enum
 
+import numba
 import numpy as np
 
 from maps.grid import DEFAULT_CLAMP, CellBounds, LogOddsClamp, OccupancyGrid
@@ -95,10 +96,9 @@ class EvidenceStore:
         inside = self.own.spec.clip(bounds)
         if inside.empty:
             return
-        window = inside.slices
-        others = self._others_q[window].astype(np.float32) * np.float32(LOG_ODDS_STEP)
-        total = self.own.log_odds[window] + others
-        np.clip(total, self.clamp.min_l, self.clamp.max_l, out=self.merged.log_odds[window])
+        _merge_window(self.own.log_odds, self._others_q, self.merged.log_odds, np.float32(LOG_ODDS_STEP),
+                      np.float32(self.clamp.min_l), np.float32(self.clamp.max_l),
+                      inside.row0, inside.row1, inside.col0, inside.col1)
 
     def receive(self, tile: Tile) -> Receipt:
         """Take a teammate's tile: replace its older evidence there, or ignore a duplicate / stale one."""
@@ -129,6 +129,19 @@ class EvidenceStore:
         self._others_q[window] += tile.log_odds_q
         self._latest[key] = tile
         self.refresh_own(self.layout.bounds(tile.tile_x, tile.tile_y))
+
+
+@numba.njit(cache=True, nogil=True)
+def _merge_window(own, others_q, merged, step, min_l, max_l, row0, row1, col0, col1):  # pragma: no cover
+    """``merged = clamp(own + others_q · step)`` on one window, in float32 as the arrays are.
+
+    One compiled pass: the NumPy expression's four temporaries and ``np.clip`` cost 20 µs a call
+    for a sweep's 27 × 27 cells, and the companion refreshes after every sweep and every tile.
+    """
+    for i in range(row0, row1):
+        for j in range(col0, col1):
+            total = own[i, j] + np.float32(others_q[i, j]) * step
+            merged[i, j] = min(max(total, min_l), max_l)
 
 
 def _newness(tile: Tile) -> tuple[int, int, bytes]:

@@ -149,14 +149,18 @@ class OutsideGridError(ValueError):
 
 def cell_of_xy(xy_m: tuple[float, float], spec: GridSpec) -> tuple[int, int]:
     """The ``(row, col)`` cell containing world point ``(x, y)`` [m]; ``OutsideGridError`` if none does."""
-    if not (math.isfinite(xy_m[0]) and math.isfinite(xy_m[1])):
+    x_m, y_m = float(xy_m[0]), float(xy_m[1])
+    if not (math.isfinite(x_m) and math.isfinite(y_m)):
         raise OutsideGridError(f"point {xy_m} m is not a finite position")
-    row, col = spec.cell_of_xy(xy_m[0], xy_m[1])
-    if not spec.contains(row, col):
+    # scalar arithmetic, not GridSpec.cell_of_xy's arrays: the companion converts every waypoint
+    # of its route this way at each check (the same floor of the same quotient)
+    ox, oy = spec.origin_xy_m
+    row, col = math.floor((y_m - oy) / spec.resolution_m), math.floor((x_m - ox) / spec.resolution_m)
+    if not (0 <= row < spec.rows and 0 <= col < spec.cols):
         raise OutsideGridError(
             f"point {xy_m} m is outside the {spec.rows} × {spec.cols} grid at {spec.origin_xy_m}"
         )
-    return int(row), int(col)
+    return row, col
 
 
 def polyline_clear(blocked: np.ndarray, spec: GridSpec, points_xy_m) -> bool:

@@ -23,20 +23,21 @@ A cell gets at most one update per sweep, and occupied wins over free within a s
 cell whose centre lies in a neighbouring, longer sector). Results are clamped (``SensorModel``
 ``clamp``) so cells can be re-learned.
 
-Vectorized over a square window of cells around the sensor: the window's cell-centre offsets
-are precomputed once per (resolution, max range); per sweep only the sensor's sub-cell
-offset changes, so distance and bearing are recomputed exactly (no snapping of the sensor to
-a cell centre) with a handful of numpy array operations. Per-ray sample points with
-``np.add.at`` were rejected: they need de-duplication (a cell crossed by several rays or
-samples must be updated once) and still leave gaps unless the rays are multiplied.
+One compiled pass over a square window of cells around the sensor: distance and bearing of
+every cell centre from the sensor itself (no snapping of the sensor to a cell centre). The
+NumPy expression of the same model over the window cost 100 µs a sweep (two dozen array
+operations on 729 cells at 5 m and 60 m range), a companion's single largest cost in its event
+loop; the kernel takes a tenth of that. Per-ray sample points with ``np.add.at`` were rejected:
+they need de-duplication (a cell crossed by several rays or samples must be updated once) and
+still leave gaps unless the rays are multiplied.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
+import numba
 import numpy as np
 
 from maps.grid import DEFAULT_CLAMP, CellBounds, LogOddsClamp, OccupancyGrid
@@ -58,22 +59,6 @@ class SensorModel:
             raise ValueError(f"max range must be a positive number of metres, got {self.max_range_m}")
 
 
-@dataclass(frozen=True)
-class _Footprint:
-    """Cell-centre offsets [m] of a (2·reach+1)² window, relative to the sensor cell's top-left corner."""
-
-    reach: int
-    centre_x_m: np.ndarray      # (1, 2·reach+1), columns
-    centre_y_m: np.ndarray      # (2·reach+1, 1), rows
-
-
-@lru_cache(maxsize=16)
-def _footprint(resolution_m: float, max_range_m: float) -> _Footprint:
-    reach = math.ceil(max_range_m / resolution_m) + 1
-    centres = (np.arange(-reach, reach + 1, dtype=np.float64) + 0.5) * resolution_m
-    return _Footprint(reach, centres[np.newaxis, :], centres[:, np.newaxis])
-
-
 def integrate_sweep(grid: OccupancyGrid, model: SensorModel, sensor_xy_m: tuple[float, float],
                     ranges_m: np.ndarray, angle_offset_deg: float = 0.0) -> CellBounds:
     """Apply one sweep to ``grid`` in place; returns the window of cells it may have changed.
@@ -88,54 +73,79 @@ def integrate_sweep(grid: OccupancyGrid, model: SensorModel, sensor_xy_m: tuple[
         raise ValueError("ranges must not be negative")
     spec = grid.spec
     res = spec.resolution_m
-    fp = _footprint(res, model.max_range_m)
     x_m = float(sensor_xy_m[0]) - spec.origin_xy_m[0]
     y_m = float(sensor_xy_m[1]) - spec.origin_xy_m[1]
     if not (math.isfinite(x_m) and math.isfinite(y_m)):
         raise ValueError(f"sensor position must be finite, got {sensor_xy_m}")
     col_s, row_s = math.floor(x_m / res), math.floor(y_m / res)
-    reach = fp.reach
+    reach = math.ceil(model.max_range_m / res) + 1  # the window's half width [cells]
     bounds = spec.clip(CellBounds(row_s - reach, row_s + reach + 1, col_s - reach, col_s + reach + 1))
     if bounds.empty:
         return bounds
 
-    n = ranges_m.size
-    half = 0.5 * res
-    seen = ~np.isnan(ranges_m)
-    hit = seen & (ranges_m < model.max_range_m)
-    free_limit = np.where(hit, ranges_m - half, np.where(seen, model.max_range_m + 1e-9, -np.inf))
-    band_lo = np.where(hit, ranges_m, np.inf)
-    band_hi = np.where(hit, ranges_m + res, -np.inf)
-
-    local_rows = slice(bounds.row0 - (row_s - reach), bounds.row1 - (row_s - reach))
-    local_cols = slice(bounds.col0 - (col_s - reach), bounds.col1 - (col_s - reach))
-    dx = fp.centre_x_m[:, local_cols] - (x_m - col_s * res)
-    dy = fp.centre_y_m[local_rows, :] - (y_m - row_s * res)
-    distance = np.hypot(dx, dy)
-    bearing_deg = np.degrees(np.arctan2(dx, -dy))
-    sector = np.floor((bearing_deg - angle_offset_deg) * (n / 360.0) + 0.5).astype(np.intp) % n
-
-    occupied = (distance >= band_lo[sector]) & (distance < band_hi[sector])
-    _mark_central_hits(occupied, ranges_m, hit, angle_offset_deg, x_m, y_m, res, bounds.row0, bounds.col0)
-    free = (distance < free_limit[sector]) & ~occupied
-
-    window = grid.log_odds[bounds.slices]
-    window[free] += np.float32(model.l_free)
-    window[occupied] += np.float32(model.l_occ)
-    np.clip(window, model.clamp.min_l, model.clamp.max_l, out=window)
+    _apply_sweep(grid.log_odds, ranges_m, math.radians(angle_offset_deg), x_m, y_m, res, model.max_range_m,
+                 bounds.row0, bounds.row1, bounds.col0, bounds.col1, row_s, col_s,
+                 np.float32(model.l_free), np.float32(model.l_occ),
+                 np.float32(model.clamp.min_l), np.float32(model.clamp.max_l))
     return bounds
 
 
-def _mark_central_hits(occupied: np.ndarray, ranges_m: np.ndarray, hit: np.ndarray, angle_offset_deg: float,
-                       x_m: float, y_m: float, res: float, row0: int, col0: int) -> None:
-    """Mark the cell a quarter cell behind each hit sector's central-ray end point (grid-relative
-    metres in, window out): behind, so that a hit exactly on a cell boundary marks the obstacle."""
-    k = np.flatnonzero(hit)
-    if k.size == 0:
-        return
-    bearing = np.radians(angle_offset_deg + k * (360.0 / ranges_m.size))
-    r = ranges_m[k] + 0.25 * res
-    rows = np.floor((y_m - r * np.cos(bearing)) / res).astype(np.intp) - row0
-    cols = np.floor((x_m + r * np.sin(bearing)) / res).astype(np.intp) - col0
-    inside = (rows >= 0) & (rows < occupied.shape[0]) & (cols >= 0) & (cols < occupied.shape[1])
-    occupied[rows[inside], cols[inside]] = True
+@numba.njit(cache=True, nogil=True)
+def _apply_sweep(log_odds, ranges_m, angle_offset_rad, x_m, y_m, res, max_range_m, row0, row1, col0, col1,
+                 row_s, col_s, l_free, l_occ, min_l, max_l):  # pragma: no cover - compiled
+    """The sweep's log-odds updates on the window ``[row0:row1, col0:col1]`` (grid-relative metres in).
+
+    One pass per cell instead of two dozen NumPy expressions over the window, each of which cost
+    more to call than its 729 cells (100 µs a sweep at 5 m cells and 60 m range, 10 sweeps a sim
+    second per companion). Per cell, as the module docstring says: the sector its centre's bearing
+    falls in, then the free span and the occupied band of that sector's reading; then the cell a
+    quarter cell behind each hit's central-ray end point (behind, so that a hit exactly on a cell
+    boundary marks the obstacle); occupied wins over free; the window is clamped.
+    """
+    n = ranges_m.size
+    half = 0.5 * res
+    rows, cols = row1 - row0, col1 - col0
+    occupied = np.zeros((rows, cols), dtype=np.bool_)
+    free = np.zeros((rows, cols), dtype=np.bool_)
+    # the sensor's offset within its cell; cell centres are (k + 0.5)·res from that cell's corner
+    sub_x, sub_y = x_m - col_s * res, y_m - row_s * res
+    sectors_per_rad = n / (2.0 * math.pi)
+    reach_sq = (max_range_m + res) ** 2  # no reading marks a cell farther than this
+    for i in range(rows):
+        dy = (row0 + i - row_s + 0.5) * res - sub_y
+        for j in range(cols):
+            dx = (col0 + j - col_s + 0.5) * res - sub_x
+            distance_sq = dx * dx + dy * dy
+            if distance_sq >= reach_sq:
+                continue
+            distance = math.sqrt(distance_sq)
+            k = math.floor((math.atan2(dx, -dy) - angle_offset_rad) * sectors_per_rad + 0.5) % n
+            r = ranges_m[k]
+            if math.isnan(r):
+                continue
+            if r < max_range_m:
+                if r <= distance < r + res:
+                    occupied[i, j] = True
+                elif distance < r - half:
+                    free[i, j] = True
+            elif distance < max_range_m + 1e-9:
+                free[i, j] = True
+    for k in range(n):
+        r = ranges_m[k]
+        if not r < max_range_m:  # NaN or nothing hit
+            continue
+        bearing = angle_offset_rad + k * (2.0 * math.pi / n)
+        reach = r + 0.25 * res
+        i = math.floor((y_m - reach * math.cos(bearing)) / res) - row0
+        j = math.floor((x_m + reach * math.sin(bearing)) / res) - col0
+        if 0 <= i < rows and 0 <= j < cols:
+            occupied[i, j] = True
+            free[i, j] = False
+    for i in range(rows):
+        for j in range(cols):
+            value = log_odds[row0 + i, col0 + j]
+            if occupied[i, j]:
+                value += l_occ
+            elif free[i, j]:
+                value += l_free
+            log_odds[row0 + i, col0 + j] = min(max(value, min_l), max_l)

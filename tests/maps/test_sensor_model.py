@@ -145,3 +145,43 @@ def test_each_cell_changes_at_most_once_and_only_inside_the_returned_bounds(x, y
     assert not delta[outside].any()
     changed = delta[delta != 0]
     assert np.all(np.isclose(changed, MODEL.l_free) | np.isclose(changed, MODEL.l_occ))
+
+
+def _model_in_numpy(log_odds: np.ndarray, model: SensorModel, spec: GridSpec, xy, ranges: np.ndarray) -> None:
+    """The module docstring's model stated over the whole grid in NumPy (the kernel's reference)."""
+    res, n = spec.resolution_m, ranges.size
+    x, y = spec.xy_of_cell(*np.indices((spec.rows, spec.cols)))
+    dx, dy = x - xy[0], y - xy[1]
+    distance = np.hypot(dx, dy)
+    sector = np.floor(np.arctan2(dx, -dy) * (n / (2 * np.pi)) + 0.5).astype(int) % n
+    r = ranges[sector]
+    hit = r < model.max_range_m  # NaN compares False
+    occupied = hit & (distance >= r) & (distance < r + res)
+    k = np.flatnonzero(ranges < model.max_range_m)
+    bearing = k * (2 * np.pi / n)
+    reach = ranges[k] + 0.25 * res
+    rows = np.floor((xy[1] - spec.origin_xy_m[1] - reach * np.cos(bearing)) / res).astype(int)
+    cols = np.floor((xy[0] - spec.origin_xy_m[0] + reach * np.sin(bearing)) / res).astype(int)
+    inside = (rows >= 0) & (rows < spec.rows) & (cols >= 0) & (cols < spec.cols)
+    occupied[rows[inside], cols[inside]] = True
+    seen_clear = ~np.isnan(r) & (distance < model.max_range_m + 1e-9)
+    free = ~occupied & np.where(hit, distance < r - res / 2, seen_clear)
+    log_odds[free] += np.float32(model.l_free)
+    log_odds[occupied] += np.float32(model.l_occ)
+    np.clip(log_odds, model.clamp.min_l, model.clamp.max_l, out=log_odds)
+
+
+def test_the_compiled_sweep_is_the_model_cell_for_cell():
+    """200 random sweeps (hits, misses, gaps) over one grid: the same log-odds as the NumPy statement."""
+    rng = np.random.default_rng(7)
+    grid = OccupancyGrid(SPEC)
+    reference = grid.log_odds.copy()
+    for _ in range(200):
+        xy = tuple(rng.uniform(-20.0, 320.0, 2))
+        ranges = rng.uniform(0.5, 80.0, 72)
+        ranges[ranges > 60.0] = np.inf
+        ranges[rng.random(72) < 0.05] = np.nan
+        integrate_sweep(grid, MODEL, xy, ranges)
+        _model_in_numpy(reference, MODEL, SPEC, xy, ranges)
+    assert (grid.log_odds != 0).sum() > 2000
+    np.testing.assert_array_equal(grid.log_odds, reference)
