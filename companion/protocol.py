@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import json
 import math
 import re
@@ -244,10 +245,18 @@ _TILE_PART = re.compile(r"(0|[1-9][0-9]{0,4})_(0|[1-9][0-9]{0,4})")
 
 def parse_key(key: str) -> ParsedKey:
     """Take a concrete skyscout key apart; raises :class:`ProtocolError` (BAD_KEY) for anything else."""
-    parts = str(key).split("/")
+    return _parse_key_text(str(key))
+
+
+@functools.lru_cache(maxsize=4096)
+def _parse_key_text(key: str) -> ParsedKey:
+    """``parse_key`` for the text, remembered: a team's keys are a few thousand (tiles, states), each
+    heard again every second or so, and taking one apart cost more than decoding a small state's
+    numbers. A bad key raises every time (an exception is not cached)."""
+    parts = key.split("/")
 
     def bad(detail: str) -> ProtocolError:
-        return ProtocolError(DropReason.BAD_KEY, "key", f"{detail}: {str(key)[:80]!r}")
+        return ProtocolError(DropReason.BAD_KEY, "key", f"{detail}: {key[:80]!r}")
 
     if len(parts) < 4 or parts[0] != KEY_ROOT:
         raise bad("not a skyscout key")
