@@ -392,6 +392,12 @@ class _Fields:
         return validate_agent_id(self._obj[name], name)
 
 
+# NaN/Infinity parse into floats so that the field check names the field that holds them. One
+# decoder for every payload: json.loads with any option builds a new decoder per call (18 of a
+# state's 27 µs of parsing).
+_JSON_DECODER = json.JSONDecoder(parse_constant=float)
+
+
 def _load_json(payload: bytes, key_class: KeyClass) -> object:
     if not isinstance(payload, bytes | bytearray | memoryview):
         raise ProtocolError(DropReason.MALFORMED, "payload", f"not bytes: {type(payload).__name__}")
@@ -400,8 +406,7 @@ def _load_json(payload: bytes, key_class: KeyClass) -> object:
             DropReason.OVERSIZED, "payload", f"{len(payload)} bytes > {MAX_PAYLOAD_BYTES[key_class]}"
         )
     try:
-        # NaN/Infinity parse into floats so that the field check names the field that holds them
-        return json.loads(bytes(payload).decode("utf-8"), parse_constant=float)
+        return _JSON_DECODER.decode(bytes(payload).decode("utf-8"))
     except (ValueError, RecursionError) as error:  # JSONDecodeError, bad UTF-8, a 5000-digit integer
         raise ProtocolError(DropReason.MALFORMED, "payload", f"not JSON: {error}") from None
 
