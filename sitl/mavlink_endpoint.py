@@ -128,6 +128,7 @@ class UdpLink:
         self.socket_errors = 0  # sends and receives the OS refused (no listener, ICMP)
         self._seq = 0  # this link's MAVLink sequence number (clients measure loss per link)
         self._outbox: dict[Address, bytearray] = {}  # packets queued per destination until flush
+        self.queued = False  # something waits in the outbox (most physics steps queue nothing)
 
     def learn_peer(self, address: Address, wall_s: float) -> None:
         """Answer ``address`` from now on (it sent us valid MAVLink)."""
@@ -166,13 +167,17 @@ class UdpLink:
             self._send(address, box)
             box.clear()
         box += packet
+        self.queued = True
 
     def flush(self) -> None:
         """Send what was queued: one datagram per peer, more only past ``DATAGRAM_PACK_BYTES``."""
+        if not self.queued:
+            return
         for address, box in self._outbox.items():
             if box:
                 self._send(address, box)
                 box.clear()
+        self.queued = False
 
     def _send(self, address: Address, datagram: bytearray) -> None:
         """A peer with no listener is not an error worth more than a count."""
@@ -598,7 +603,8 @@ class VehicleEndpoint:
     def flush(self) -> None:
         """Send what this step queued on every link (``UdpLink.flush``)."""
         for entry in self.links:
-            entry.link.flush()
+            if entry.link.queued:
+                entry.link.flush()
 
     def close(self) -> None:
         for entry in self.links:
