@@ -41,6 +41,8 @@ BENCHMARKS: dict[str, Subcommand] = {
     "gcs": Subcommand("groundstation.bench", "ground station redraw time and CPU share"),
     "machine": Subcommand("groundstation.machine_probe",
                           "this machine's speed now (read run figures against it)"),
+    "stack": Subcommand("groundstation.stack_bench",
+                        "a running stack's CPU and instructions per sim second, per process"),
 }
 
 
