@@ -3,10 +3,11 @@
 A run's real-time factor is the host's as much as the code's. On 2026-12-21 the shared 2-core
 machine showed 50 % steal time, and the same tree ran the 6-agent valley stack at 2.1× and at
 6.5× within the hour. CPU time per sim second moves with the host too (a vCPU whose sibling is
-busy runs slower). The count of instructions retired per sim second does not: the same tree
-counted 0.505 and 0.504 G per sim second over two whole 400 s runs at 2.1× and 3.9×. So a change
-to the stack's CPU is judged on that count, and the real-time factor is read against the host
-of the day.
+busy runs slower). The user-space instructions retired per sim second move much less: they
+leave out the kernel's scheduling, which grows with contention (with kernel instructions
+counted, one tree read 474 M per sim second in a window at 4.3× and 550 M at 3.1×). So a change to
+the stack's CPU is judged on that count, side by side with the tree before it, and the
+real-time factor is read against the host of the day.
 
 Method: start ``skyscout run [SCENARIO] [--world W] --agents N --speedup S --seed K --no-gcs`` as a user
 would, and follow its progress lines. Once one reads ``--after-sim-s`` or later (past the
@@ -16,8 +17,8 @@ Over the window, for every process the run started (its ``processes.json``) and 
 launcher itself, count:
 
 - the CPU time (``/proc/<pid>/stat``, all threads);
-- with ``perf`` on the machine, the instructions (``perf stat -e instructions -p PID``: the
-  threads alive when it attaches, user and kernel).
+- with ``perf`` on the machine, the user-space instructions (``perf stat -e instructions:u -p
+  PID``: the threads alive when it attaches).
 
 Then stop the run with SIGINT, as Ctrl-C would. The figures are per sim second of the window:
 ``companion`` is the mean of the companions, ``companions`` their sum, ``total`` everything.
@@ -116,7 +117,7 @@ def _start_counters(pids: dict[str, int], folder: Path) -> dict[str, subprocess.
     """One ``perf stat`` per process, counting until SIGINT; None without perf."""
     if shutil.which("perf") is None:
         return None
-    return {name: subprocess.Popen(["perf", "stat", "-x,", "-e", "instructions", "-p", str(pid),
+    return {name: subprocess.Popen(["perf", "stat", "-x,", "-e", "instructions:u", "-p", str(pid),
                                     "-o", str(folder / f"{name}.perf")],
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             for name, pid in pids.items()}
