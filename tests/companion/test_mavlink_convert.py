@@ -32,7 +32,8 @@ def test_global_position_int_converts_to_si():
     assert pose_from_global_position_int({**POSITION, "hdg": 65535}).heading_deg is None
 
 
-@pytest.mark.parametrize("change", [{"lat": None}, {"lat": 91 * 10**7}, {"vx": float("nan")}, {"alt": "1"}])
+@pytest.mark.parametrize("change", [{"lat": None}, {"lat": 91 * 10**7}, {"vx": float("nan")}, {"alt": "1"},
+                                    {"vy": True}, {"vz": 10**400}, {"alt": -10**400}])
 def test_bad_positions_are_rejected_by_name(change):
     with pytest.raises(TelemetryError, match="GLOBAL_POSITION_INT"):
         pose_from_global_position_int({**POSITION, **change})
