@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 
 UINT16_MAX = 65535
-_FLOAT_MAX = 1.7976931348623157e308
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_LOCAL_NED = 1
 MAV_FRAME_BODY_FRD = 12
@@ -130,7 +130,7 @@ def _number(fields: dict, key: str, name: str) -> float:
     """A finite number field as a float (a bool is not a number here; its type is not int)."""
     value = fields.get(key)
     if type(value) is float or type(value) is int:
-        number = float(value) if -_FLOAT_MAX <= value <= _FLOAT_MAX else math.inf  # no OverflowError
+        number = float(value) if abs(value) <= sys.float_info.max else math.inf  # no OverflowError
         if math.isfinite(number):
             return number
     raise TelemetryError(f"{name}: field {key} is missing or not a finite number ({value!r:.40})")

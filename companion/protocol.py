@@ -393,8 +393,8 @@ class _Fields:
 
 
 # NaN/Infinity parse into floats so that the field check names the field that holds them. One
-# decoder for every payload: json.loads with any option builds a new decoder per call (18 of a
-# state's 27 µs of parsing).
+# decoder for every payload: json.loads with any option builds a new decoder per call (a third of
+# a state's 27 µs of parsing).
 _JSON_DECODER = json.JSONDecoder(parse_constant=float)
 
 

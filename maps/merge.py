@@ -135,8 +135,9 @@ class EvidenceStore:
 def _merge_window(own, others_q, merged, step, min_l, max_l, row0, row1, col0, col1):  # pragma: no cover
     """``merged = clamp(own + others_q · step)`` on one window, in float32 as the arrays are.
 
-    One compiled pass: the NumPy expression's four temporaries and ``np.clip`` cost 20 µs a call
-    for a sweep's 27 × 27 cells, and the companion refreshes after every sweep and every tile.
+    One compiled pass: the NumPy expression's four temporaries and ``np.clip`` cost 11 µs a call
+    for a sweep's 27 × 27 cells, this 6 µs, and the companion refreshes after every sweep and
+    every tile.
     """
     for i in range(row0, row1):
         for j in range(col0, col1):

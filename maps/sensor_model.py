@@ -26,8 +26,8 @@ cell whose centre lies in a neighbouring, longer sector). Results are clamped (`
 One compiled pass over a square window of cells around the sensor: distance and bearing of
 every cell centre from the sensor itself (no snapping of the sensor to a cell centre). The
 NumPy expression of the same model over the window cost 100 µs a sweep (two dozen array
-operations on 729 cells at 5 m and 60 m range), a companion's single largest cost in its event
-loop; the kernel takes a tenth of that. Per-ray sample points with ``np.add.at`` were rejected:
+operations on 729 cells at 5 m and 60 m range, 10 sweeps a sim second in every companion's
+event loop), the kernel 45 µs, with the same log-odds. Per-ray sample points with ``np.add.at`` were rejected:
 they need de-duplication (a cell crossed by several rays or samples must be updated once) and
 still leave gaps unless the rays are multiplied.
 """
@@ -95,12 +95,10 @@ def _apply_sweep(log_odds, ranges_m, angle_offset_rad, x_m, y_m, res, max_range_
                  row_s, col_s, l_free, l_occ, min_l, max_l):  # pragma: no cover - compiled
     """The sweep's log-odds updates on the window ``[row0:row1, col0:col1]`` (grid-relative metres in).
 
-    One pass per cell instead of two dozen NumPy expressions over the window, each of which cost
-    more to call than its 729 cells (100 µs a sweep at 5 m cells and 60 m range, 10 sweeps a sim
-    second per companion). Per cell, as the module docstring says: the sector its centre's bearing
-    falls in, then the free span and the occupied band of that sector's reading; then the cell a
-    quarter cell behind each hit's central-ray end point (behind, so that a hit exactly on a cell
-    boundary marks the obstacle); occupied wins over free; the window is clamped.
+    Per cell, as the module docstring says: the sector its centre's bearing falls in, then the
+    free span and the occupied band of that sector's reading; then the cell a quarter cell behind
+    each hit's central-ray end point (behind, so that a hit exactly on a cell boundary marks the
+    obstacle); occupied wins over free; the window is clamped.
     """
     n = ranges_m.size
     half = 0.5 * res
