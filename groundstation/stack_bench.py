@@ -43,7 +43,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-DEFAULT_SCENARIO = "companion/scenarios/valley.yaml"
+DEFAULT_SCENARIO = str(Path(__file__).resolve().parent.parent / "companion" / "scenarios" / "valley.yaml")
 PROGRESS_SIM_S = re.compile(r"^sim\s+([\d.]+) s")
 STOP_WAIT_S = 60.0
 CLOCK_TICKS_S = os.sysconf("SC_CLK_TCK")
@@ -203,7 +203,7 @@ def measure(run_args: list[str], agents: int, speedup: float, seed: int, after_s
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="skyscout bench stack", description=__doc__.splitlines()[0])
     parser.add_argument("scenario", nargs="?", default=None,
-                        help=f"scenario file (default: {DEFAULT_SCENARIO}, unless --world names a world)")
+                        help="scenario file (default: the bundled valley one, unless --world names a world)")
     parser.add_argument("--world", default=None, help="a world to map, as skyscout run takes it")
     parser.add_argument("--agents", type=int, default=6, help="team size (default 6)")
     parser.add_argument("--speedup", type=float, default=10.0, help="SITL speed-up (default 10)")
