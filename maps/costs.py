@@ -126,12 +126,14 @@ def obstacle_distance_m(states: np.ndarray, spec: GridSpec) -> np.ndarray:
 
     With no occupied cell at all, every distance is ``inf``.
     """
-    occupied = states == CellState.OCCUPIED
-    if not occupied.any():
+    not_occupied = states != CellState.OCCUPIED
+    if not_occupied.all():
         return np.full(states.shape, np.inf, dtype=np.float32)
-    not_occupied = np.where(occupied, 0, 255).astype(np.uint8)
-    distance_cells = cv2.distanceTransform(not_occupied, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    return distance_cells * np.float32(spec.resolution_m)
+    # the mask's bytes as the 8-bit image (1 = not occupied) and the metres in place: no whole-grid
+    # temporaries beside the transform, which a decision runs on the whole grid
+    distance = cv2.distanceTransform(not_occupied.view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    distance *= np.float32(spec.resolution_m)
+    return distance
 
 
 def inflation_cost(states: np.ndarray, spec: GridSpec, params: InflationParams) -> np.ndarray:
