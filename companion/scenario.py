@@ -18,6 +18,7 @@ from the file.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field, replace
 from enum import Enum, StrEnum
 from pathlib import Path
@@ -29,8 +30,10 @@ from maps.allocation import AllocationMode as Allocation
 from maps.geo import GeoFrame
 from maps.grid import GridSpec
 from maps.team_mapping import MISSION_COVERAGE_GOAL, Selection, Strategy
+from maps.world import shown_value
 
 SCHEMA_VERSION = 1
+MAX_AGENT_ID = 254  # agent I flies MAVLink system id I + 1, at most 255
 ALTITUDE_LAYERS = 4  # agents cruise in at most this many layers below the flight altitude
 
 
@@ -172,7 +175,7 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: cannot read scenario file: {err.strerror}") from err
     try:
         data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
+    except (yaml.YAMLError, ValueError) as err:  # ValueError: an integer of more than 4,300 digits
         raise ScenarioError(f"{path}: not valid YAML: {err}") from err
     return parse_scenario(data, source=path)
 
@@ -256,6 +259,8 @@ def _agents(check: _Checker, value: Any) -> tuple[AgentSpec, ...]:
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 1:
             check.fail("agents", value, "must be at least 1")
+        if value > MAX_AGENT_ID + 1:
+            check.fail("agents", value, f"must be at most {MAX_AGENT_ID + 1} (ids 0..{MAX_AGENT_ID})")
         return tuple(AgentSpec(i) for i in range(value))
     if not isinstance(value, list) or not value:
         check.fail("agents", value, "must be a count or a non-empty list of {id, type}")
@@ -263,7 +268,7 @@ def _agents(check: _Checker, value: Any) -> tuple[AgentSpec, ...]:
     for index, item in enumerate(value):
         key = f"agents[{index}]"
         entry = check.mapping(item, key, _AGENT_KEYS)
-        agent_id = check.integer(entry.get("id", index), f"{key}.id", 0, 254)
+        agent_id = check.integer(entry.get("id", index), f"{key}.id", 0, MAX_AGENT_ID)
         agent_type = check.choice(entry.get("type", "normal"), f"{key}.type", AgentType)
         specs.append(AgentSpec(agent_id, agent_type))
     ids = [s.id for s in specs]
@@ -305,7 +310,7 @@ class _Checker:
         self.source = source
 
     def fail(self, key: str, value: Any, reason: str) -> NoReturn:
-        raise ScenarioError(f"{self.source}: {key} = {value!r}: {reason}")
+        raise ScenarioError(f"{self.source}: {key} = {shown_value(value)}: {reason}")
 
     def required(self, mapping: dict, key: str, prefix: str = "") -> Any:
         if key not in mapping:
@@ -325,9 +330,10 @@ class _Checker:
     def number(self, value: Any, key: str, low: float | None = None, high: float | None = None) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             self.fail(key, value, "must be a number")
-        value = float(value)
-        if not math.isfinite(value):
+        number = float(value) if abs(value) <= sys.float_info.max else math.inf  # no OverflowError
+        if not math.isfinite(number):
             self.fail(key, value, "must be finite")
+        value = number
         if low is not None and value < low:
             self.fail(key, value, f"must be >= {low}")
         if high is not None and value > high:

@@ -40,6 +40,7 @@ from maps.search import cost_to_all
 
 WORLDS_DIR = Path(__file__).resolve().parent / "worlds"
 WORLD_FILE = "world.yaml"
+SHOWN_VALUE_CHARS = 60  # an error shows at most this much of a bad value
 FORMAT_KEYS = frozenset(
     {
         "heightmap",
@@ -369,7 +370,7 @@ def load_world(path: str | Path) -> World:
         spec = yaml.safe_load(yaml_path.read_text())
     except OSError as exc:
         raise WorldError(f"{source}: cannot read the world file ({exc.strerror})") from exc
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: an integer of more than 4,300 digits
         raise WorldError(f"{source}: not valid YAML ({exc})") from exc
     if not isinstance(spec, dict):
         raise WorldError(f"{source}: expected a mapping of keys, got {type(spec).__name__}")
@@ -453,20 +454,37 @@ def _required_number(source: str, spec: dict[str, Any], key: str) -> float:
 
 def _number(source: str, key: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise WorldError(f"{source}: key {key!r}: expected a number, got {value!r}")
+        raise WorldError(f"{source}: key {key!r}: expected a number, got {shown_value(value)}")
     _require_finite(source, key, value)
     return float(value)
 
 
 def _require_finite(source: str, key: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.number) or not math.isfinite(value):
-        raise WorldError(f"{source}: key {key!r}: expected a finite number, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, int | float | np.number) or not _finite(value):
+        raise WorldError(f"{source}: key {key!r}: expected a finite number, got {shown_value(value)}")
+
+
+def _finite(value: int | float | np.number) -> bool:
+    """``math.isfinite``, false for an integer beyond a float's range instead of an OverflowError."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
+def shown_value(value: Any) -> str:
+    """``repr(value)``, cut short for an error message (the world's and the scenario's): a
+    400-digit number is named, not printed."""
+    shown = repr(value)
+    if len(shown) <= SHOWN_VALUE_CHARS:
+        return shown
+    return f"{shown[:SHOWN_VALUE_CHARS]}... ({len(shown)} characters)"
 
 
 def _require_positive(source: str, key: str, value: Any) -> None:
     _require_finite(source, key, value)
     if value <= 0:
-        raise WorldError(f"{source}: key {key!r}: expected a positive number, got {value!r}")
+        raise WorldError(f"{source}: key {key!r}: expected a positive number, got {shown_value(value)}")
 
 
 def _pixel(source: str, key: str, value: Any, rows: int, cols: int) -> tuple[int, int]:
@@ -475,10 +493,12 @@ def _pixel(source: str, key: str, value: Any, rows: int, cols: int) -> tuple[int
         and len(value) == 2
         and all(isinstance(v, int | np.integer) and not isinstance(v, bool) for v in value)
     ):
-        raise WorldError(f"{source}: key {key!r}: expected a pixel [col, row] of two ints, got {value!r}")
+        raise WorldError(f"{source}: key {key!r}: expected a pixel [col, row] of two ints, "
+                         f"got {shown_value(value)}")
     col, row = int(value[0]), int(value[1])
     if not (0 <= col < cols and 0 <= row < rows):
-        raise WorldError(f"{source}: key {key!r}: pixel {[col, row]} lies outside the {cols}×{rows} image")
+        raise WorldError(f"{source}: key {key!r}: pixel {shown_value([col, row])} lies outside the "
+                         f"{cols}×{rows} image")
     return col, row
 
 

@@ -54,6 +54,9 @@ def test_agents_may_be_a_count_and_can_be_replaced():
         ({"planner": {"coverage_goal": 1.5}}, "planner.coverage_goal = 1.5: must be <= 1.0"),
         ({"agents": [{"id": 1}, {"id": 1}]}, "agent ids must be unique"),
         ({"agents": 0}, "agents = 0: must be at least 1"),
+        ({"agents": 10**400}, "(401 characters): must be at most 255"),  # not a 10**400-item loop
+        ({"speed_m_s": 10**400}, "speed_m_s = 1000000000"),  # no OverflowError out of float()
+        ({"speed_m_s": 10**400}, "(401 characters): must be finite"),
         ({"team": "a/b"}, "team = 'a/b': must be usable as one Zenoh key segment"),
         ({"schema": 2}, "schema = 2"),
     ],
@@ -63,6 +66,13 @@ def test_bad_values_name_file_key_and_value(tmp_path, change, message):
     with pytest.raises(ScenarioError) as err:
         load_scenario(path)
     assert str(path) in str(err.value) and message in str(err.value)
+
+
+def test_an_integer_past_what_python_reads_from_text_is_bad_yaml(tmp_path):
+    path = tmp_path / "huge.yaml"
+    path.write_text(yaml.safe_dump(GOOD) + "speed_m_s: " + "9" * 5000 + "\n")
+    with pytest.raises(ScenarioError, match="not valid YAML"):
+        load_scenario(path)
 
 
 def test_missing_keys_and_inverted_bounds_are_named(tmp_path):

@@ -232,6 +232,10 @@ def test_building_height_defaults_when_omitted(tmp_path):
         (lambda t: t.replace("sam_site", "tank"), "enemies", "'tank'"),
         (lambda t: t + "colour: red\n", "colour", "colour"),
         (lambda t: t.replace("enemies:", "raw_size: [5, -4]\nenemies:"), "raw_size", "[5, -4]"),
+        # an integer no float holds is named, not an OverflowError, and not printed whole
+        (lambda t: t.replace("cell_size_m: 10", "cell_size_m: " + "9" * 400), "cell_size_m",
+         "(400 characters)"),
+        (lambda t: t.replace("base: [1, 1]", "base: [" + "9" * 400 + ", 1]"), "base", "characters)"),
     ],
 )
 def test_bad_world_fails_naming_file_key_and_value(tmp_path, edit, key, value):
@@ -271,6 +275,9 @@ def test_missing_world_file_and_bad_yaml_fail(tmp_path):
         load_world(tmp_path / "nowhere")
     folder = write_world(tmp_path / "yaml", "base: [1, 1\n")
     with pytest.raises(WorldError, match="not valid YAML"):
+        load_world(folder)
+    folder = write_world(tmp_path / "digits", YAML.replace("cell_size_m: 10", "cell_size_m: " + "9" * 5000))
+    with pytest.raises(WorldError, match="not valid YAML"):  # more digits than Python reads from text
         load_world(folder)
 
 
