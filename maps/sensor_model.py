@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from maps.grid import DEFAULT_CLAMP, CellBounds, LogOddsClamp, OccupancyGrid
+from maps.grid import DEFAULT_CLAMP, CellBounds, GridSpec, LogOddsClamp, OccupancyGrid
 
 
 @dataclass(frozen=True)
@@ -88,6 +88,18 @@ def integrate_sweep(grid: OccupancyGrid, model: SensorModel, sensor_xy_m: tuple[
                  np.float32(model.l_free), np.float32(model.l_occ),
                  np.float32(model.clamp.min_l), np.float32(model.clamp.max_l))
     return bounds
+
+
+def load_sweep_kernel() -> None:
+    """Compile the sweep kernel now (or load it from numba's cache), not at the first sweep.
+
+    On a cold cache (a fresh checkout) the compile takes 1.6 s, more on a loaded machine. A
+    companion that met it at its first sweep at cruise altitude froze its event loop for that
+    long, just as it began exploring: a clean clone's CI once read no ``vehicle_lost`` in the 5 s
+    its vehicle link test freezes the SITL. The SITL's caster loads its kernel the same way.
+    """
+    integrate_sweep(OccupancyGrid(GridSpec(1, 1, 1.0)), SensorModel(max_range_m=1.0), (0.5, 0.5),
+                    np.full(4, np.inf))
 
 
 @numba.njit(cache=True, nogil=True)

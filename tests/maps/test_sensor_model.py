@@ -185,3 +185,10 @@ def test_the_compiled_sweep_is_the_model_cell_for_cell():
         _model_in_numpy(reference, MODEL, SPEC, xy, ranges)
     assert (grid.log_odds != 0).sum() > 2000
     np.testing.assert_array_equal(grid.log_odds, reference)
+
+
+def test_the_kernel_can_be_loaded_before_the_first_sweep():
+    from maps.sensor_model import _apply_sweep, load_sweep_kernel
+
+    load_sweep_kernel()
+    assert _apply_sweep.signatures  # compiled (or loaded from the cache): the first sweep waits for nothing
