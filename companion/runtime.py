@@ -74,7 +74,7 @@ from companion.vehicle_link import VehicleLink
 from companion.zenoh_config import ZenohSettings
 from maps.geo import GeoFrame, world_xy_from_ned
 from maps.grid import OccupancyGrid
-from maps.sensor_model import SensorModel, integrate_sweep
+from maps.sensor_model import SensorModel, integrate_sweep, load_sweep_kernel
 
 log = logging.getLogger("skyscout.companion")
 
@@ -249,6 +249,7 @@ class Companion:
         self._claim_renew_ms: int | None = None
         self._last_chain: tuple[str, ...] = ()  # the state names it after the mission ended
         self._sensor = SensorModel(max_range_m=scenario.sensor_range_m)
+        load_sweep_kernel()  # before the loop: compiling at the first sweep would stall it
 
     @property
     def sim_elapsed_s(self) -> float:
@@ -364,6 +365,10 @@ class Companion:
             self.first_ms = now_ms if self.first_ms is None else self.first_ms
             self.last_ms = now_ms
             lost_changed = self._watch_vehicle_link()
+            if lost_changed:
+                # at once: the tick below may command the lost vehicle and wait out MAVSDK's
+                # timeouts before the state goes out (a clean clone's CI read no vehicle_lost in 5 s)
+                self._publish_state(now_ms)
             self.team.poll(now_ms)
             if now_ms >= next_tiles_ms:
                 try:
