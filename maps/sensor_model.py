@@ -95,8 +95,7 @@ def load_sweep_kernel() -> None:
 
     On a cold cache (a fresh checkout) the compile takes 1.6 s, more on a loaded machine. A
     companion that met it at its first sweep at cruise altitude froze its event loop for that
-    long, just as it began exploring: a clean clone's CI once read no ``vehicle_lost`` in the 5 s
-    its vehicle link test freezes the SITL. The SITL's caster loads its kernel the same way.
+    long, just as it began exploring. The SITL's caster loads its kernel the same way.
     """
     integrate_sweep(OccupancyGrid(GridSpec(1, 1, 1.0)), SensorModel(max_range_m=1.0), (0.5, 0.5),
                     np.full(4, np.inf))
