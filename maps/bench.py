@@ -19,8 +19,10 @@ efficiency, distances and coverage. The numbers depend on the machine: run it al
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import json
 import math
+import os
 import statistics
 import time
 from collections.abc import Callable
@@ -62,8 +64,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="planner strategy of the --explore run")
     parser.add_argument("--sweep-ms", type=int, default=200,
                         help="sweep period of the --explore run [sim ms]")
-    parser.add_argument("--max-time-s", type=float, default=6_000.0,
+    parser.add_argument("--max-time-s", type=float, default=12_000.0,
                         help="time limit of the --explore run [s]")
+    parser.add_argument("--spread", action="store_true",
+                        help="run --explore at each of SPREAD_CADENCES and report the spread of the figures")
     return parser
 
 
@@ -251,20 +255,58 @@ def write_figures(folder: Path) -> list[Path]:
     return written
 
 
+SPREAD_CADENCES: tuple[dict[str, float], ...] = (
+    {},  # --sweep-ms as given, triggers checked every 1 s, plans stale after 5 s (ExploreConfig's)
+    {"sweep_share": 0.5},  # sweeps twice as often
+    {"sweep_share": 0.5, "check_period_ms": 800, "replan_period_ms": 4_000},  # and the triggers sooner
+)
+"""The cadences ``--spread`` runs. A planner change moves one headless run by ±5–15 % in either
+direction (a decision a second earlier sends a UAV round the other side of a ridge), so one run
+cannot tell a better rule from a lucky one; the same team at three cadences can."""
+
+
 def run_explore(args: argparse.Namespace) -> dict:
     """The ``--explore`` figures: mapping time, bound, efficiency, distances, coverage.
+
+    With ``--spread``: one run per cadence of ``SPREAD_CADENCES`` (in parallel, one process each),
+    their figures under ``runs`` and the mean, least and greatest mapping time and efficiency.
+    """
+    cadences = SPREAD_CADENCES if args.spread else ({},)
+    jobs = [(args.explore, args.strategy, args.agents, args.max_time_s, _cadence(args.sweep_ms, cadence))
+            for cadence in cadences]
+    if len(jobs) == 1:
+        return _explore_figures(*jobs[0])
+    with concurrent.futures.ProcessPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
+        runs = list(pool.map(_explore_figures, *zip(*jobs, strict=True)))
+    spread = {key: {"mean": round(statistics.fmean(run[key] for run in runs), 3),
+                    "min": min(run[key] for run in runs), "max": max(run[key] for run in runs)}
+              for key in ("mapping_time_s", "efficiency")}
+    return {"world": args.explore, "strategy": args.strategy, "agents": args.agents, **spread, "runs": runs}
+
+
+def _cadence(sweep_ms: int, cadence: dict[str, float]) -> dict[str, int]:
+    """``ExploreConfig`` periods [sim ms] of a ``SPREAD_CADENCES`` entry, sweeping every ``sweep_ms``."""
+    periods = {key: int(value) for key, value in cadence.items() if key != "sweep_share"}
+    periods["sweep_period_ms"] = max(1, round(sweep_ms * cadence.get("sweep_share", 1.0)))
+    return periods
+
+
+def _explore_figures(world_name: str, strategy: str, agents: int, max_time_s: float,
+                     periods: dict[str, int]) -> dict:
+    """One headless exploration's figures, with its cadence and CPU time.
 
     ``maps.exploration`` is imported here, not at the top: it imports this module's sweep.
     """
     from maps.exploration import ExploreConfig
     from maps.exploration import explore as explore_world
 
-    world = load_world(bundled_world(args.explore))
-    params = explore_params(Strategy(args.strategy), SensorModel().max_range_m, args.agents)
-    config = ExploreConfig(agents=args.agents, sweep_period_ms=args.sweep_ms, max_time_s=args.max_time_s)
+    world = load_world(bundled_world(world_name))
+    params = explore_params(Strategy(strategy), SensorModel().max_range_m, agents)
+    config = ExploreConfig(agents=agents, max_time_s=max_time_s, **periods)
     start = time.process_time()
     figures = explore_world(world, params, config).figures()
-    figures.update(world=args.explore, strategy=args.strategy, cpu_s=round(time.process_time() - start, 1))
+    figures.update(world=world_name, strategy=strategy, cadence_ms=periods,
+                   cpu_s=round(time.process_time() - start, 1))
     return figures
 
 
