@@ -6,7 +6,7 @@ mountain two pending segments at the two ends of a lane were each in turn accept
 the other one's route had led it (valley, 2 agents, a teammate lost): the survivor flew between
 them for 4,700 s at 80 % mapped and never swept the rest of the block. A normal sweep moves on
 along its order and does not come back to a segment it left, so a segment chosen again after the
-agent left it for another, ``returns_to_shun`` times, is *shunned*: ``decide`` skips it for
+agent left it for another or for a clean-up, ``returns_to_shun`` times, is *shunned*: ``decide`` skips it for
 ``shun_ms``, and what is left of it falls to the clean-up.
 
 Pure bookkeeping on sim time; one memory per agent (the companion's planner, the headless
@@ -27,16 +27,25 @@ class TargetMemory:
     returns_to_shun: int = 2
     shun_ms: int = 600_000
     _held: Target | None = None
+    _left_held: bool = False  # a clean-up was chosen since the held segment
     _returns: dict[Target, tuple[int, int]] = field(default_factory=dict)  # -> (returns, first left [ms])
     _shunned_until_ms: dict[Target, int] = field(default_factory=dict)
 
     def chose(self, target: Target | None, now_ms: int) -> None:
         """A GO decision at ``now_ms`` aimed at ``target`` (``None``: not a lane segment, e.g. a clean-up).
 
-        A clean-up between two lane targets is not a change of lane target.
+        A clean-up leaves the held segment as another segment does: choosing it again afterwards is a
+        return. Without that, a UAV alone on valley went between a lane's first segment and a pocket
+        beside it for 8,000 s, each goal seen and neither's unknown cells in sight from it (a lane
+        run of 600 m, checks every 0.8 s); a sweep that moves on chooses a new segment after a
+        clean-up, and that is no return.
         """
-        if target is None or target == self._held:
+        if target is None:
+            self._left_held = self._held is not None
             return
+        if target == self._held and not self._left_held:
+            return
+        self._left_held = False
         self._forget_old(now_ms)
         if self._held is not None and self._held not in self._returns:
             self._returns[self._held] = (0, now_ms)

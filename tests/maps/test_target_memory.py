@@ -33,3 +33,20 @@ def test_returns_long_apart_are_forgotten():
     for step, target in enumerate([A, B, A, B]):
         memory.chose(target, step * 400_000)
     assert memory.shunned(1_300_000) == frozenset()
+
+
+def test_going_back_and_forth_between_a_segment_and_a_clean_up_shuns_the_segment():
+    memory = TargetMemory(returns_to_shun=2, shun_ms=600_000)
+    for step in range(2):
+        memory.chose(A, step * 4_800)
+        memory.chose(None, step * 4_800 + 2_400)  # a pocket beside it, its goal seen before it is reached
+    assert memory.shunned(9_600) == frozenset(), "A was chosen again once"
+    memory.chose(A, 9_600)
+    assert memory.shunned(9_600) == frozenset({A})
+
+
+def test_a_lane_step_kept_through_a_clean_up_and_then_left_is_no_return():
+    memory = TargetMemory(returns_to_shun=2)
+    for step, target in enumerate([A, None, A, A, B, None, C]):
+        memory.chose(target, step * 1_000)
+    assert memory.shunned(7_000) == frozenset()
