@@ -45,7 +45,7 @@ def test_going_back_and_forth_between_a_segment_and_a_clean_up_shuns_the_segment
     assert memory.shunned(9_600) == frozenset({A})
 
 
-def test_a_lane_step_kept_through_a_clean_up_and_then_left_is_no_return():
+def test_one_return_after_a_clean_up_and_a_sweep_that_moves_on_after_one_shun_nothing():
     memory = TargetMemory(returns_to_shun=2)
     for step, target in enumerate([A, None, A, A, B, None, C]):
         memory.chose(target, step * 1_000)
