@@ -277,7 +277,7 @@ def run_explore(args: argparse.Namespace) -> dict:
     if len(jobs) == 1:
         return _explore_figures(*jobs[0])
     with concurrent.futures.ProcessPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
-        runs = list(pool.map(_explore_figures, *zip(*jobs, strict=True)))
+        runs = [future.result() for future in [pool.submit(_explore_figures, *job) for job in jobs]]
     spread = {key: {"mean": round(statistics.fmean(run[key] for run in runs), 3),
                     "min": min(run[key] for run in runs), "max": max(run[key] for run in runs)}
               for key in ("mapping_time_s", "efficiency")}
