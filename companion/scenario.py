@@ -18,7 +18,6 @@ from the file.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field, replace
 from enum import Enum, StrEnum
 from pathlib import Path
@@ -30,7 +29,7 @@ from maps.allocation import AllocationMode as Allocation
 from maps.geo import GeoFrame
 from maps.grid import GridSpec
 from maps.team_mapping import MISSION_COVERAGE_GOAL, Selection, Strategy
-from maps.world import shown_value
+from maps.world import float_or_inf, shown_value
 
 SCHEMA_VERSION = 1
 MAX_AGENT_ID = 254  # agent I flies MAVLink system id I + 1, at most 255
@@ -330,7 +329,7 @@ class _Checker:
     def number(self, value: Any, key: str, low: float | None = None, high: float | None = None) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             self.fail(key, value, "must be a number")
-        number = float(value) if abs(value) <= sys.float_info.max else math.inf  # no OverflowError
+        number = float_or_inf(value)
         if not math.isfinite(number):
             self.fail(key, value, "must be finite")
         value = number

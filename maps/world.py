@@ -24,6 +24,7 @@ Decisions:
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field
 from enum import Enum, IntEnum
 from functools import cached_property
@@ -466,10 +467,14 @@ def _require_finite(source: str, key: str, value: Any) -> None:
 
 def _finite(value: int | float | np.number) -> bool:
     """``math.isfinite``, false for an integer beyond a float's range instead of an OverflowError."""
-    try:
-        return math.isfinite(value)
-    except OverflowError:
-        return False
+    return math.isfinite(float_or_inf(value))
+
+
+def float_or_inf(value: int | float | np.number) -> float:
+    """``float(value)``, or ``inf`` for an integer beyond a float's range (``float`` raises
+    OverflowError there), so that a finiteness check names the bad value (the world's and the
+    scenario's)."""
+    return float(value) if abs(value) <= sys.float_info.max else math.inf
 
 
 def shown_value(value: Any) -> str:
