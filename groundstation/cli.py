@@ -14,6 +14,8 @@ import importlib
 import sys
 from dataclasses import dataclass
 
+from groundstation.allocator import keep_large_blocks
+
 
 @dataclass(frozen=True)
 class Subcommand:
@@ -72,6 +74,7 @@ def bench_main(argv: list[str] | None = None) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Run `skyscout ARGS`; returns the process exit code."""
+    keep_large_blocks()  # every skyscout process: companions and benchmarks build grids per decision
     return _dispatch("skyscout", COMMANDS, list(sys.argv[1:] if argv is None else argv))
 
 
