@@ -10,6 +10,14 @@ time without one, so they run on a wall-time timer of their own.
 The schedule answers "what is due now" with a single comparison when nothing is (the usual
 case on a physics step); the rejected alternative, one timer object per stream polled every
 step, costs a dozen calls per vehicle per step for nothing.
+
+Each stream is due on its own grid of sim time (whole multiples of its period), not a period
+after its last message: a stream whose rate a client set in flight would otherwise keep the
+phase of that moment, and its messages would leave on physics steps of their own. The link
+sends one datagram per step that queued something, so every step with a message wakes the
+receiver once. On the grid, the 2 Hz and 1 Hz streams leave with the 10 Hz ones: a companion
+link carried 17.5 datagrams a sim second before (the streams MAVSDK re-rates at connect went
+alone), 10 after. A stream whose rate changes still sends its next message at once.
 """
 
 from __future__ import annotations
@@ -40,6 +48,7 @@ class Stream(IntEnum):
 
 
 HEARTBEAT_WALL_PERIOD_S = 0.5  # 2 Hz wall: twice PX4's 1 Hz, margin against a stalled step
+GRID_TOLERANCE_S = 1e-6  # a physics step's time (steps × dt) may land a rounding error short of a grid point
 
 # Default rates [Hz sim]; 0 = only on request. OBSTACLE_DISTANCE follows SIM_RANGE_HZ.
 COMPANION_RATES_HZ: Mapping[Stream, float] = {
@@ -104,7 +113,8 @@ class TelemetrySchedule:
         return True
 
     def due(self, now_s: float) -> list[Stream] | tuple[()]:
-        """Streams whose message is due at ``now_s`` (advancing their next due time)."""
+        """Streams whose message is due at ``now_s`` (advancing each to its next grid point)."""
+        now_s += GRID_TOLERANCE_S
         if now_s < self._next_any_s:
             return ()
         due: list[Stream] = []
@@ -113,7 +123,7 @@ class TelemetrySchedule:
             period_s = self._period_s[stream]
             if now_s >= next_s and period_s != math.inf:
                 due.append(stream)
-                next_s = next_s + period_s if now_s < next_s + period_s else now_s + period_s
+                next_s = _next_grid_point_s(now_s, period_s)
                 self._next_s[stream] = next_s
             if period_s != math.inf:
                 next_any_s = min(next_any_s, next_s)
@@ -133,6 +143,11 @@ class WallTimer:
             return False
         self._next_wall_s = wall_s + self.period_s
         return True
+
+
+def _next_grid_point_s(now_s: float, period_s: float) -> float:
+    """The first whole multiple of ``period_s`` after ``now_s`` (sim time zero is on every grid)."""
+    return (math.floor(now_s / period_s) + 1) * period_s
 
 
 def _period_s(rate_hz: float) -> float:

@@ -98,6 +98,24 @@ def test_telemetry_schedule_runs_on_sim_time_and_obeys_intervals():
     assert not schedule.set_interval_us(Stream.GPS_RAW_INT, 1000, 3.0)  # not on this link
 
 
+def test_streams_rated_in_flight_leave_on_the_steps_of_the_others():
+    """A rate set between grid points sends at once, then keeps to its grid: the 2 Hz stream's
+    messages share physics steps (so datagrams) with the 10 Hz stream's."""
+    schedule = TelemetrySchedule({Stream.GLOBAL_POSITION_INT: 10.0, Stream.SYS_STATUS: 2.0})
+    dt_s = 1.0 / 120.0
+    steps_of = {Stream.GLOBAL_POSITION_INT: [], Stream.SYS_STATUS: []}
+    for step in range(600):  # 5 s sim
+        if step == 37:  # 0.308 s: between two 10 Hz messages, as MAVSDK's requests at connect arrive
+            schedule.set_interval_us(Stream.SYS_STATUS, 500_000, step * dt_s)
+        for stream in schedule.due(step * dt_s):
+            steps_of[stream].append(step)
+    fast, slow = steps_of[Stream.GLOBAL_POSITION_INT], steps_of[Stream.SYS_STATUS]
+    assert fast == list(range(0, 600, 12)), "10 Hz: every 12th step at 120 Hz, no drift"
+    assert 37 in slow, "the changed stream sends at once"
+    later = [step for step in slow if step > 37]
+    assert later == list(range(60, 600, 60)) and set(later) <= set(fast)
+
+
 def test_wall_timer_fires_once_per_period():
     timer = WallTimer(0.5)
     fired = [timer.due(t * 0.1) for t in range(20)]
