@@ -25,7 +25,7 @@ total is not the uploaded mission's are dropped, so a late "finished" of the rep
 never reads as the new one finished.
 
 Streams: the link asks the autopilot to stop the telemetry streams the companion reads nothing
-from (``UNUSED_STREAMS``: attitude, quaternion, local position, VFR_HUD, raw GPS; MAVSDK's
+from (``UNUSED_STREAMS``: attitude, quaternion, local position, VFR_HUD, GPS_RAW_INT; MAVSDK's
 ``set_rate_*(-1)``, which is MAV_CMD_SET_MESSAGE_INTERVAL with interval -1), as a companion on a
 PX4 asks for what it uses. Of the 64 messages a sim second the SITL's companion link sends by
 default, those are 36 that the SITL packed and MAVSDK parsed for nobody; with six companions and
@@ -78,9 +78,11 @@ MAV_COMP_ID_ONBOARD_COMPUTER = 191
 COMPANION_SYSTEM_ID = 199  # our own MAVLink system id; see the module docstring
 POSE_HISTORY = 64
 MAX_WAITING_SWEEPS = 8  # sweeps newer than every pose, held for their pose (0.8 s sim at 10 Hz)
-# MAVSDK's telemetry rate setters of the streams nothing here reads (see the module docstring)
+# MAVSDK's telemetry rate setters of the streams nothing here reads (see the module docstring).
+# GPS_RAW_INT feeds two of them, and MAVSDK asks for the higher of their two rates: "gps_info"
+# alone at -1 sent interval 0 ("default rate") while "raw_gps" stood at 0, so both go, raw first.
 UNUSED_STREAMS = ("attitude_euler", "attitude_quaternion", "position_velocity_ned", "fixedwing_metrics",
-                  "gps_info")
+                  "raw_gps", "gps_info")
 LINK_LOST_AFTER_S = 3.0  # wall seconds without a position: what MAVSDK itself uses for heartbeats
 
 
