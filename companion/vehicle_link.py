@@ -58,6 +58,7 @@ from mavsdk.plugins.mavlink_direct import MavlinkDirect
 from mavsdk.plugins.mission_raw import MissionItem, MissionRawError
 from mavsdk.plugins.telemetry import TelemetryError as MavsdkTelemetryError
 
+from companion.callback_thread import keep_thread_state
 from companion.mavlink_convert import (
     Pose,
     Sweep,
@@ -176,6 +177,7 @@ class _Handoff:
         self._loop = loop
 
     def put(self, message, _user_data=None) -> None:
+        keep_thread_state()  # MAVSDK's callback thread: every subscription's callbacks run on it
         self._pending.append(message)
         if not self._scheduled:
             self._scheduled = True
