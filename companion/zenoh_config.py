@@ -13,12 +13,20 @@ membership — and with it the release of a dead teammate's allocations — foll
 liveliness token, which vanishes when the lease of the owner's link runs out. The rejected
 alternative, JSON5 config files per deployment, would spread endpoints over files the tests
 cannot see; a file can still be loaded with ``ZENOH_CONFIG`` semantics by ``zenohd`` itself.
+
+Threads: Zenoh's receive runtime has two worker threads by default, and with a handful of links
+carrying a few hundred small messages a second both wake for each batch. One is enough here, so
+the first session a process opens sets ``ZENOH_RUNTIME`` to ``RUNTIME_DEFAULT`` unless the
+environment already names a runtime (Zenoh reads it once, when its runtime starts). In a 6-agent
+valley stack at 10× the companions' receive threads went from 7.0 to 5.1 ms of CPU per sim
+second, together (twelfth stop, docs/results.md).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 from dataclasses import dataclass
 from enum import StrEnum
@@ -28,6 +36,8 @@ import zenoh
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 DEFAULT_ROUTER_LISTEN = "tcp/0.0.0.0:7447"
 DEFAULT_LEASE_MS = 1000
+RUNTIME_ENV = "ZENOH_RUNTIME"
+RUNTIME_DEFAULT = "(rx: (worker_threads: 1))"  # Zenoh's RON syntax; its own default is 2
 KEEP_ALIVES_PER_LEASE = 4
 ENDPOINT_PATTERN = re.compile(r"(tcp|udp|tls|quic|ws|unixsock-stream)/\S+")
 
@@ -91,7 +101,8 @@ class ZenohSettings:
                 "multicast_scouting": self.multicast_scouting, "lease_ms": self.lease_ms}
 
     def to_config(self) -> zenoh.Config:
-        """The ``zenoh.Config`` these settings describe."""
+        """The ``zenoh.Config`` these settings describe (and the runtime's threads, see the module)."""
+        os.environ.setdefault(RUNTIME_ENV, RUNTIME_DEFAULT)
         conf = zenoh.Config()
         conf.insert_json5("mode", json.dumps(self.mode.value))
         conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
