@@ -17,7 +17,8 @@ phase of that moment, and its messages would leave on physics steps of their own
 sends one datagram per step that queued something, so every step with a message wakes the
 receiver once. On the grid, the 2 Hz and 1 Hz streams leave with the 10 Hz ones: a companion
 link carried 17.5 datagrams a sim second before (the streams MAVSDK re-rates at connect went
-alone), 10 after. A stream whose rate changes still sends its next message at once.
+alone), 10.8 after (heartbeats, on their wall-time timer, still go alone). A stream whose rate
+changes still sends its next message at once.
 """
 
 from __future__ import annotations
