@@ -26,14 +26,12 @@ _kept: set[int] = set()  # native ids of the threads that hold their state
 _lock = threading.Lock()
 
 
-def keep_thread_state() -> bool:
-    """Keep the calling thread's Python thread state alive; True the first time for this thread."""
+def keep_thread_state() -> None:
+    """Keep the calling thread's Python thread state alive from now on (once per thread)."""
     ident = threading.get_native_id()
     if ident in _kept:
-        return False
+        return
     with _lock:
-        if ident in _kept:
-            return False
-        ctypes.pythonapi.PyGILState_Ensure()  # the GIL is held here: this only counts one more holder
-        _kept.add(ident)
-    return True
+        if ident not in _kept:
+            ctypes.pythonapi.PyGILState_Ensure()  # the GIL is held here: this only counts one more holder
+            _kept.add(ident)

@@ -7,8 +7,6 @@ callback is still there in the next only if the state survived between them.
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import threading
 
 import pytest
@@ -23,11 +21,9 @@ pytestmark = [pytest.mark.sitl, pytest.mark.timeout(60)]
 CALLBACKS = 20  # per phase; positions come at 10 Hz sim, 100 Hz wall at speed-up 10
 
 
-def test_a_callback_thread_keeps_its_state_between_callbacks_once_kept(port_block):
+def test_a_callback_thread_keeps_its_state_between_callbacks_once_kept(port_block, sitl_on_small):
     companion_port, gcs_port = port_block(1), port_block(1)
-    sitl = subprocess.Popen([sys.executable, "-m", "sitl.cli", "--world", "small", "--speedup", "10",
-                             "--companion-port-base", str(companion_port), "--gcs-port", str(gcs_port)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sitl_on_small(companion_port, gcs_port, 10.0)
     local = threading.local()
     seen = {"default": [], "kept": []}
     phase = ["default"]
@@ -55,7 +51,5 @@ def test_a_callback_thread_keeps_its_state_between_callbacks_once_kept(port_bloc
         direct.unsubscribe_message(handle)
     finally:
         mavsdk.destroy()
-        sitl.terminate()
-        sitl.wait(timeout=10)
     assert not any(seen["default"]), "without it, each callback ran on a new thread state"
     assert all(seen["kept"][1:]), "once kept, every later callback found the state of the one before"

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -24,12 +22,6 @@ pytestmark = [pytest.mark.sitl, pytest.mark.timeout(90)]
 
 SPEEDUP = 20.0
 ALT_M = 15.0
-
-
-def start_sitl(companion_port: int, gcs_port: int) -> subprocess.Popen:
-    command = [sys.executable, "-m", "sitl.cli", "--world", "small", "--speedup", str(SPEEDUP),
-               "--companion-port-base", str(companion_port), "--gcs-port", str(gcs_port)]
-    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 async def until(predicate, timeout_s: float, what: str) -> None:
@@ -85,14 +77,10 @@ async def fly(url: str) -> dict:
                 "stopped_streams": link.stopped_streams}
 
 
-def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_block):
+def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_block, sitl_on_small):
     companion_port, gcs_port = port_block(1), port_block(1)
-    sitl = start_sitl(companion_port, gcs_port)
-    try:
-        result = asyncio.run(fly(f"udpin://127.0.0.1:{companion_port}"))
-    finally:
-        sitl.terminate()
-        sitl.wait(timeout=10)
+    sitl_on_small(companion_port, gcs_port, SPEEDUP)
+    result = asyncio.run(fly(f"udpin://127.0.0.1:{companion_port}"))
     # "now" is the autopilot's clock: 0.5 s wall at speed-up 20 is about 10 s of it
     assert 5_000 < result["clock_advance_ms"] < 15_000
     north_m, east_m = result["end_ne_m"]
