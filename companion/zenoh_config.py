@@ -18,9 +18,8 @@ Threads: Zenoh's receive runtime has two worker threads by default, and with a h
 carrying a few hundred small messages a second both wake for each batch. One is enough here, so
 building a session's config (``to_config``) sets ``ZENOH_RUNTIME`` to ``RUNTIME_DEFAULT`` unless the
 environment already names a runtime; Zenoh reads it once, when the process's first session starts
-its runtime. In a 6-agent
-valley stack at 10× the companions' receive threads went from 7.0 to 5.1 ms of CPU per sim
-second, together (twelfth stop, docs/results.md).
+its runtime. In a 6-agent valley stack at 10× the companions' receive threads went from 7.0 to
+5.1 ms of CPU per sim second, together (twelfth stop, docs/results.md).
 """
 
 from __future__ import annotations

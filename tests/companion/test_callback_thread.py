@@ -25,7 +25,7 @@ def test_a_callback_thread_keeps_its_state_between_callbacks_once_kept(port_bloc
     companion_port, gcs_port = port_block(1), port_block(1)
     sitl_on_small(companion_port, gcs_port, 10.0)
     local = threading.local()
-    seen = {"default": [], "kept": []}
+    seen = {"default": [], "kept": [], "over": []}
     phase = ["default"]
     done = threading.Event()
 
@@ -39,7 +39,6 @@ def test_a_callback_thread_keeps_its_state_between_callbacks_once_kept(port_bloc
             if phase[0] == "over":
                 done.set()
 
-    seen["over"] = []
     mavsdk = Mavsdk(Configuration.create_manual(COMPANION_SYSTEM_ID, MAV_COMP_ID_ONBOARD_COMPUTER, True))
     try:
         mavsdk.add_any_connection(f"udpin://127.0.0.1:{companion_port}")

@@ -11,8 +11,8 @@ from companion.zenoh_config import RUNTIME_ENV
 THREADS_OF_A_LINK = """
 import os, socket, time, zenoh
 from companion import zenoh_config
-sock = socket.socket(); sock.bind(("127.0.0.1", 0)); port = sock.getsockname()[1]; sock.close()
-endpoint = f"tcp/127.0.0.1:{port}"
+from groundstation.ports import free_port
+endpoint = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
 router = zenoh.open(zenoh_config.router((endpoint,)).to_config())
 client = zenoh.open(zenoh_config.client(endpoint).to_config())
 time.sleep(0.5)  # the link is up and its receive tasks are running
