@@ -108,7 +108,9 @@ class MappingParams:
     add up to at most ``1 − coverage_goal`` of the known cells, the map is DONE: the last pockets
     cost a flight across the area each (6 agents on valley: 99 % known at 1109 s, done at 1269 s).
     A cell two pieces see counts twice, so the map is called done later, never sooner. 1.0: every
-    useful frontier is flown.
+    useful frontier is flown. A lane step, help trip or pocket whose path costs more than
+    ``far_trip_m`` is flown only while the map is short of that goal: without the check, a UAV
+    alone on valley flew 490 s back for segments left behind ridges after it had mapped 99 %.
     """
 
     selection: Selection = Selection.UTILITY
@@ -139,6 +141,7 @@ class MappingParams:
     cleanup_min_gain_cells: float = 3.0
     home_xy_m: tuple[float, float] | None = None
     coverage_goal: float = 1.0
+    far_trip_m: float = math.inf
 
     def __post_init__(self) -> None:
         for name, value, ok in (("sensor_range_m", self.sensor_range_m, self.sensor_range_m > 0),
@@ -164,6 +167,7 @@ class MappingParams:
 
 
 MISSION_COVERAGE_GOAL = 0.995  # a mapping mission's default coverage goal (the issue asks for 0.99)
+FAR_TRIP_M = 300.0  # a coverage trip costing more checks the coverage goal first (a lane change costs ~170)
 
 
 def explore_params(strategy: Strategy, sensor_range_m: float, team_size: int | None = None) -> MappingParams:
@@ -176,7 +180,7 @@ def explore_params(strategy: Strategy, sensor_range_m: float, team_size: int | N
         return MappingParams(sensor_range_m=sensor_range_m)
     return MappingParams(strategy=Strategy.COVERAGE, sensor_range_m=sensor_range_m, team_size=team_size,
                          lane_spacing_factor=0.95, cleanup_min_gain_cells=30.0, min_gain_m2_per_m=2.0,
-                         coverage_goal=MISSION_COVERAGE_GOAL)
+                         coverage_goal=MISSION_COVERAGE_GOAL, far_trip_m=FAR_TRIP_M)
 
 
 @dataclass(frozen=True)
@@ -253,11 +257,12 @@ def decide(
         cost_field = cost_to_all(cost, spec, start_rc, params.local_cleanup_m)
         lane_decision = _coverage_decision(states, spec, cost, blocked, cost_field, lanes, own_id, own,
                                            teammates, params, now_ms)
-        if lane_decision is not None:
+        if lane_decision is not None and lane_decision.allocation.path_cost_m <= params.far_trip_m:
             return lane_decision
         params = replace(params, min_gain_cells=params.cleanup_min_gain_cells)
         cost_field.reach(math.inf)
     else:
+        lane_decision = None
         cost_field = cost_to_all(cost, spec, start_rc)
     claims = alloc.winning_claims(own, teammates)
     weight = None
@@ -270,12 +275,14 @@ def decide(
     cell_area_m2 = spec.resolution_m * spec.resolution_m
     useful = [f for f in frontiers if f.gain_cells >= params.min_gain_cells
               and f.gain_cells * cell_area_m2 >= params.min_gain_m2_per_m * f.path_cost_m]
-    if not useful:
+    if not useful and lane_decision is None:
         return Decision(Status.DONE, f"no reachable frontier left ({len(frontiers)} without useful gain)")
     left_cells = sum(f.gain_cells for f in useful)
     if left_cells <= (1.0 - params.coverage_goal) * np.count_nonzero(states != CellState.UNKNOWN):
         return Decision(Status.DONE, f"{len(useful)} frontiers left, {left_cells:.0f} cells: within the "
                                      f"coverage goal {params.coverage_goal:g}")
+    if lane_decision is not None:
+        return lane_decision
     if params.allocation is AllocationMode.THESIS:
         candidates = alloc.thesis_filter(useful, teammates, params.estimation_factor)
     else:

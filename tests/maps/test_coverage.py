@@ -169,6 +169,25 @@ def test_the_map_is_done_once_what_is_left_is_within_the_coverage_goal():
         replace(params, coverage_goal=0.0)
 
 
+def test_a_far_lane_step_is_flown_only_while_the_map_is_short_of_the_coverage_goal():
+    """A UAV that has mapped all but a shadow does not cross the area for it once the map is good enough."""
+    layout = lane_layout(SPEC, RANGE_M)
+    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
+    rows, cols = layout.rectangle(0, 0)
+    states[rows, cols] = CellState.UNKNOWN  # one pending segment left, at the block's far (north) end
+    params = replace(PARAMS, team_size=1, coverage_goal=0.95, far_trip_m=300.0)
+    unchecked = decide(states, None, SPEC, (20.0, 580.0), 0, [], replace(params, far_trip_m=math.inf), 0)
+    assert unchecked.status is Status.GO and unchecked.target == (0, 0)
+    assert unchecked.allocation.path_cost_m > 300.0
+    far = decide(states, None, SPEC, (20.0, 580.0), 0, [], params, 0)
+    assert far.status is Status.DONE and "coverage goal" in far.reason
+    short = decide(states, None, SPEC, (20.0, 580.0), 0, [], replace(params, coverage_goal=0.999), 0)
+    assert short.status is Status.GO and short.target == (0, 0), "short of the goal, the far step is flown"
+    near = decide(states, None, SPEC, (20.0, 250.0), 0, [], params, 0)
+    assert near.status is Status.GO and near.target == (0, 0), "a near step is flown without the check"
+    assert near.allocation.path_cost_m <= 300.0
+
+
 def _claim_at(xy_m: tuple[float, float], agent: int = 0) -> Allocation:
     return Allocation(agent_id=agent, goal_xy_m=xy_m, radius_m=RANGE_M, lease_expiry_ms=60_000,
                       path_cost_m=100.0)
