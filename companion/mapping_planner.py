@@ -201,15 +201,16 @@ class MappingPlanner:
         allocations = self._allocations(claims)
         own_xy_m = self.clamp(own_xy_m)
         shunned = self.targets.shunned(now_ms)
+        front = self.targets.front
         decision = decide(states, None, self.spec, own_xy_m, self.own_id, allocations, self.params, now_ms,
-                          shunned)
+                          shunned, front)
         self.decisions += 1
         self.last, self.last_ms = decision, now_ms
         if decision.status is Status.GO:
             self.targets.chose(decision.target, now_ms)
         if decision.status is Status.STARVED:
             unclaimed = decide(states, None, self.spec, own_xy_m, self.own_id, [], self.params, now_ms,
-                               shunned)
+                               shunned, front)
             self.decisions += 1
             if unclaimed.status is Status.GO and unclaimed.waypoints_xy_m:
                 self.reposition = unclaimed

@@ -140,7 +140,8 @@ def _decide(agent: _Agent, states: np.ndarray, world: World, claims: dict[int, A
     if agent.claim is not None:
         held.append(agent.claim)
     shunned = agent.targets.shunned(now_ms)
-    decision = decide(states, None, spec, agent.xy_m, agent.agent_id, held, params, now_ms, shunned)
+    decision = decide(states, None, spec, agent.xy_m, agent.agent_id, held, params, now_ms, shunned,
+                      agent.targets.front)
     agent.last, agent.decided_ms = decision, now_ms
     if decision.status is Status.GO:
         agent.targets.chose(decision.target, now_ms)
@@ -152,7 +153,8 @@ def _decide(agent: _Agent, states: np.ndarray, world: World, claims: dict[int, A
     claims.pop(agent.agent_id, None)
     agent.route, agent.goal_xy_m = [], None
     if decision.status is Status.STARVED:
-        unclaimed = decide(states, None, spec, agent.xy_m, agent.agent_id, [], params, now_ms, shunned)
+        unclaimed = decide(states, None, spec, agent.xy_m, agent.agent_id, [], params, now_ms, shunned,
+                           agent.targets.front)
         if unclaimed.status is Status.GO:
             agent.route = list(unclaimed.waypoints_xy_m)
     return decision

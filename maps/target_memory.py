@@ -58,6 +58,11 @@ class TargetMemory:
                 self._returns[target] = (returns + 1, first_ms)
         self._held = target
 
+    @property
+    def front(self) -> Target | None:
+        """The lane segment chosen last (a clean-up since does not change it): where the sweep stands."""
+        return self._held
+
     def shunned(self, now_ms: int) -> frozenset[Target]:
         """The targets ``decide`` should skip at ``now_ms``."""
         return frozenset(target for target, until_ms in self._shunned_until_ms.items() if now_ms < until_ms)

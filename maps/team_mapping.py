@@ -237,13 +237,16 @@ def decide(
     params: MappingParams,
     now_ms: int,
     shunned: frozenset[tuple[int, int]] = frozenset(),
+    front: tuple[int, int] | None = None,
 ) -> Decision:
     """One pass of the team algorithm for the UAV ``own_id`` at world ``own_xy_m`` [m], sim time ``now_ms``.
 
     ``states``: uint8 ``CellState`` ``(rows, cols)``; ``probability``: float occupancy probability,
     needed only by the thesis cost model. ``allocations``: the claims heard (own included; expired
-    ones are ignored). ``shunned``: coverage targets (lane, segment) not to choose now
-    (``maps.target_memory``). Raises ``paths.OutsideGridError`` if the UAV is off the grid.
+    ones are ignored). ``shunned``: coverage targets (lane, segment) not to choose now;
+    ``front``: the coverage target this agent chose last, where its sweep stands (both
+    ``maps.target_memory``; without ``front`` the standing claim stands for it). Raises
+    ``paths.OutsideGridError`` if the UAV is off the grid.
     """
     start_rc = cell_of_xy(own_xy_m, spec)
     map_cost = cost_map(states, probability, spec, params)
@@ -256,7 +259,7 @@ def decide(
         # the next lane step is near: the search settles only what the candidates need (CostField.reach)
         cost_field = cost_to_all(cost, spec, start_rc, params.local_cleanup_m)
         lane_decision = _coverage_decision(states, spec, cost, blocked, cost_field, lanes, own_id, own,
-                                           teammates, params, now_ms)
+                                           teammates, params, now_ms, front)
         if lane_decision is not None and (lane_decision.allocation.path_cost_m <= params.far_trip_m
                                           or not _frontier_within_goal(states, params)):
             return lane_decision
@@ -390,6 +393,7 @@ def _coverage_decision(
     teammates: list[Allocation],
     params: MappingParams,
     now_ms: int,
+    front: tuple[int, int] | None,
 ) -> Decision | None:
     """The next step of the coverage sweep (``maps.coverage``), or None when no lane work is left.
 
@@ -398,8 +402,8 @@ def _coverage_decision(
     last pending segment of the teammate's block with the most left (its owner works towards it).
     """
     order = lanes.order
-    ahead = _first_pending(states, lanes, _not_passed(order, own, field.start_rc, lanes.layout, spec), field,
-                           spec)
+    ahead = _first_pending(states, lanes, _not_passed(order, own, front, field.start_rc, lanes.layout, spec),
+                           field, spec)
     claims = alloc.winning_claims(own, teammates)
     pocket = _nearby_pocket(states, spec, field, lanes, _swept_lanes(order, ahead), claims, params)
     if pocket is not None:
@@ -515,31 +519,47 @@ def _first_worth_a_look(states: np.ndarray, lanes: _Lanes, spec: GridSpec,
                  if gain >= lanes.min_gain_cells), None)
 
 
-def _not_passed(order: coverage.SweepOrder, own: Allocation | None, start_rc: tuple[int, int],
-                layout: coverage.LaneLayout, spec: GridSpec) -> tuple[tuple[int, int], ...]:
-    """The part of ``order`` the sweep has not passed yet, by the standing claim ``own``.
+def _not_passed(order: coverage.SweepOrder, own: Allocation | None, front: tuple[int, int] | None,
+                start_rc: tuple[int, int], layout: coverage.LaneLayout, spec: GridSpec,
+                ) -> tuple[tuple[int, int], ...]:
+    """The part of ``order`` the sweep has not passed yet, by the standing claim ``own`` and the ``front``.
 
     The claim's lane is the lane being swept: the lanes before it in the order and its segments
     more than one behind the UAV are passed (the one just behind is not: a UAV that came to the
     lane from the side has not flown it). A shadow left there is not flown back to at once (it
     went round a whole hill for one); it is a pocket for the clean-up once the next lane has
-    looked at it.
+    looked at it. The lane of the last lane step (``front``) stands instead when it is later in
+    the order: a passed pocket lies in a passed lane, and its claim alone moved the sweep back
+    there (6 agents on valley: from a pocket 600 m round the south-east ridge for the lane left
+    150 s before).
     A claim in the lane next to the block (a clean-up beside its edge) stands for that edge lane; a
     claim further out is a help trip, made when the whole block had been passed. Without a claim
-    (the first decision, a restart) nothing is passed.
+    (the first decision, a restart) only the front counts, and without either nothing is passed.
     """
-    if own is None:
+    lane = _sweep_lane(order, front[0]) if front is not None else None
+    if own is not None:
+        own_r, own_c = (int(v) for v in spec.cell_of_xy(*own.goal_xy_m))
+        claimed = _sweep_lane(order, coverage.lane_of_cell(layout, (own_r, own_c)))
+        if claimed is None:
+            return ()
+        lanes_in_order = list(order.step_of_lane)
+        if lane is None or lanes_in_order.index(claimed) >= lanes_in_order.index(lane):
+            lane = claimed
+    elif front is None:
         return order.segments
-    own_r, own_c = (int(v) for v in spec.cell_of_xy(*own.goal_xy_m))
-    claimed = coverage.lane_of_cell(layout, (own_r, own_c))
-    lane = min(order.step_of_lane, key=lambda each: abs(each - claimed))
-    if abs(lane - claimed) > 1:
+    elif lane is None:
         return ()
     first = next(index for index, (each, _) in enumerate(order.segments) if each == lane)
     here = coverage.segment_of_cell(layout, start_rc)
     step = order.step_of_lane[lane]
     return tuple((each, segment) for each, segment in order.segments[first:]
                  if each != lane or (segment - here) * step >= -1)
+
+
+def _sweep_lane(order: coverage.SweepOrder, lane: int) -> int | None:
+    """The block lane ``lane`` stands for: itself, the edge lane for the lane next to the block, else None."""
+    nearest = min(order.step_of_lane, key=lambda each: abs(each - lane))
+    return nearest if abs(nearest - lane) <= 1 else None
 
 
 def _swept_lanes(order: coverage.SweepOrder, ahead: tuple[tuple[int, int], tuple[int, int]] | None,

@@ -15,6 +15,7 @@ from maps.coverage import (
     lane_layout,
     segment_cells,
     segment_goal,
+    segment_of_cell,
     sweep_order,
     unknown_per_segment,
 )
@@ -210,6 +211,27 @@ def test_a_shadow_the_sweep_has_passed_is_left_for_the_clean_up_not_flown_back_t
     assert decision.goal_xy_m[1] < uav_xy[1], "the sweep goes on north"
     fresh = decide(states, None, SPEC, uav_xy, 0, [], params, 0)
     assert fresh.goal_xy_m[1] > uav_xy[1], "without a standing claim nothing counts as passed"
+
+
+def test_a_clean_up_in_a_passed_lane_does_not_move_the_sweep_back_into_it():
+    layout = lane_layout(SPEC, RANGE_M)
+    home_rc = (SPEC.rows - 1, 0)
+    params = replace(PARAMS, team_size=1, home_xy_m=spec_xy(home_rc))
+    order = sweep_order(layout, range(layout.lanes), home_rc)
+    assert (order.step_of_lane[0], order.step_of_lane[1]) == (-1, 1), "lane 0 flown north, lane 1 south"
+    states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
+    states[:, layout.lane_edges[0]:layout.lane_edges[1]] = CellState.FREE  # lane 0 swept...
+    rows, cols = layout.rectangle(0, 2)
+    states[rows, cols] = CellState.UNKNOWN  # ...but for a shadow near its far end, 250 m away
+    states[:60, layout.lane_edges[1]:layout.lane_edges[2]] = CellState.FREE  # lane 1 half flown south
+    uav_xy = spec_xy((60, layout.centre_rc(1, 0)[1]))
+    pocket_claim = _claim_at(spec_xy((60, layout.centre_rc(0, 0)[1])))  # a clean-up beside it, in lane 0
+    by_claim = decide(states, None, SPEC, uav_xy, 0, [pocket_claim], params, 0)
+    assert by_claim.target == (0, 2), "the claim alone puts the sweep back in lane 0"
+    here = segment_of_cell(layout, SPEC.cell_of_xy(*uav_xy))
+    by_front = decide(states, None, SPEC, uav_xy, 0, [pocket_claim], params, 0, front=(1, here - 1))
+    assert by_front.status is Status.GO and by_front.target[0] == 1 and by_front.target[1] >= here, \
+        "the sweep goes on south in lane 1, where its last lane step was"
 
 
 def spec_xy(rc: tuple[int, int]) -> tuple[float, float]:

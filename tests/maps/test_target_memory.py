@@ -50,3 +50,12 @@ def test_one_return_after_a_clean_up_and_a_sweep_that_moves_on_after_one_shun_no
     for step, target in enumerate([A, None, A, A, B, None, C]):
         memory.chose(target, step * 1_000)
     assert memory.shunned(7_000) == frozenset()
+
+
+def test_the_front_is_the_lane_segment_chosen_last_whatever_was_chosen_since():
+    memory = TargetMemory()
+    assert memory.front is None, "nothing chosen yet"
+    memory.chose(A, 0)
+    memory.chose(B, 1_000)
+    memory.chose(None, 2_000)  # a clean-up
+    assert memory.front == B
