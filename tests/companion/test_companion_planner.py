@@ -220,10 +220,11 @@ def test_the_planner_gives_up_a_segment_it_keeps_going_back_to(monkeypatch):
     import companion.mapping_planner as planner_module
     from maps.team_mapping import Decision
 
-    asked = []
+    asked, fronts = [], []
 
-    def fake_decide(states, probability, spec, own_xy_m, own_id, allocations, params, now_ms, shunned):
+    def fake_decide(states, probability, spec, own_xy_m, own_id, allocations, params, now_ms, shunned, front):
         asked.append(shunned)
+        fronts.append(front)
         target = ((0, 0), (0, 33))[len(asked) % 2]
         claim = Allocation(own_id, (30.5, 30.5), 8.0, now_ms + 60_000, 10.0)
         return Decision(Status.GO, "coverage", (30.5, 30.5), ((30.5, 30.5),), claim, target=target)
@@ -233,6 +234,7 @@ def test_the_planner_gives_up_a_segment_it_keeps_going_back_to(monkeypatch):
     for step in range(6):
         p.select(corridor_map(), START_XY, [], now_ms=step * 10_000)
     assert asked[:5] == [frozenset()] * 5 and asked[5] == frozenset({(0, 33)})
+    assert fronts[:3] == [None, (0, 33), (0, 0)], "the last lane step is handed back as the sweep's front"
 
 
 def test_a_starvation_route_is_stopped_when_blocked_or_once_the_own_map_is_done():
