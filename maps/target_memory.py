@@ -9,6 +9,9 @@ along its order and does not come back to a segment it left, so a segment chosen
 agent left it for another or for a clean-up, ``returns_to_shun`` times, is *shunned*: ``decide`` skips it for
 ``shun_ms``, and what is left of it falls to the clean-up.
 
+The memory also keeps the segment chosen last (``front``): ``decide`` resumes the sweep from its
+lane when a clean-up's claim lies in a lane the sweep had passed.
+
 Pure bookkeeping on sim time; one memory per agent (the companion's planner, the headless
 simulator's agent).
 """
