@@ -234,6 +234,22 @@ def test_a_clean_up_in_a_passed_lane_does_not_move_the_sweep_back_into_it():
         "the sweep goes on south in lane 1, where its last lane step was"
 
 
+def test_a_clean_up_back_in_the_block_after_a_help_trip_resumes_the_sweep_there():
+    """A help trip's lane is no front: a helper comes back for the shadows its own block still holds."""
+    layout = lane_layout(SPEC, RANGE_M)
+    home_rc = (SPEC.rows - 1, 0)
+    params = replace(PARAMS, team_size=2, home_xy_m=spec_xy(home_rc))
+    assert list(team_mapping.coverage.lane_blocks(layout.lanes, 2)[0]) == [0, 1]
+    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
+    rows, cols = layout.rectangle(0, 5)
+    states[rows, cols] = CellState.UNKNOWN  # a shadow ahead of the UAV in its own block's lane 0
+    uav_xy = spec_xy((60, layout.centre_rc(0, 0)[1]))
+    clean_up_claim = _claim_at(uav_xy)  # back in lane 0
+    helped = (4, 10)  # the last lane step was a help trip in the teammate's block
+    decision = decide(states, None, SPEC, uav_xy, 0, [clean_up_claim], params, 0, front=helped)
+    assert decision.status is Status.GO and decision.target == (0, 5)
+
+
 def spec_xy(rc: tuple[int, int]) -> tuple[float, float]:
     return SPEC.xy_of_cell(*rc)
 
