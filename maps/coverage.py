@@ -149,7 +149,8 @@ class SweepOrder:
     """A block's segments in boustrophedon order: lanes from the block edge nearer home, serpentine.
 
     ``segments``: ``(lane, segment)`` in the order to fly them; ``step_of_lane``: +1 where a lane is
-    flown towards higher segment indices, -1 the other way.
+    flown towards higher segment indices, -1 the other way, its keys in the order the lanes are flown
+    (``team_mapping`` compares lanes by their place in it).
     """
 
     segments: tuple[tuple[int, int], ...]

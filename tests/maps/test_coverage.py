@@ -239,7 +239,7 @@ def test_a_clean_up_back_in_the_block_after_a_help_trip_resumes_the_sweep_there(
     layout = lane_layout(SPEC, RANGE_M)
     home_rc = (SPEC.rows - 1, 0)
     params = replace(PARAMS, team_size=2, home_xy_m=spec_xy(home_rc))
-    assert list(team_mapping.coverage.lane_blocks(layout.lanes, 2)[0]) == [0, 1]
+    assert list(lane_blocks(layout.lanes, 2)[0]) == [0, 1]
     states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
     rows, cols = layout.rectangle(0, 5)
     states[rows, cols] = CellState.UNKNOWN  # a shadow ahead of the UAV in its own block's lane 0
