@@ -68,12 +68,13 @@ def frontier_mask(states: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True, nogil=True)
-def _ray_gain(occupied, unknown, weight, goals, radius_cells, rays):
+def _ray_gain(occupied, unknown, weight, goals, radius_cells, rays, distinct):
     rows, cols = occupied.shape
     stamp = np.full((rows, cols), -1, dtype=np.int64)
     gains = np.zeros(goals.shape[0])
     weighted = np.zeros(goals.shape[0])
     for g in range(goals.shape[0]):
+        key = 0 if distinct else g  # one stamp for all goals: a cell counts for the first that sees it
         r0 = goals[g, 0] + 0.5
         c0 = goals[g, 1] + 0.5
         for k in range(rays):
@@ -85,24 +86,26 @@ def _ray_gain(occupied, unknown, weight, goals, radius_cells, rays):
                 c = math.floor(c0 + s * dc)
                 if r < 0 or r >= rows or c < 0 or c >= cols or occupied[r, c]:
                     break
-                if stamp[r, c] != g and unknown[r, c]:
-                    stamp[r, c] = g
+                if stamp[r, c] != key and unknown[r, c]:
+                    stamp[r, c] = key
                     gains[g] += 1.0
                     weighted[g] += weight[r, c]
     return gains, weighted
 
 
 @numba.njit(cache=True, nogil=True)
-def _disk_gain(unknown, weight, goals, radius_cells):
+def _disk_gain(unknown, weight, goals, radius_cells, distinct):
     rows, cols = weight.shape
     reach = int(radius_cells)
+    counted = np.zeros((rows, cols), dtype=np.bool_)
     gains = np.zeros(goals.shape[0])
     weighted = np.zeros(goals.shape[0])
     for g in range(goals.shape[0]):
         for r in range(max(0, goals[g, 0] - reach), min(rows, goals[g, 0] + reach + 1)):
             for c in range(max(0, goals[g, 1] - reach), min(cols, goals[g, 1] + reach + 1)):
                 inside = (r - goals[g, 0]) ** 2 + (c - goals[g, 1]) ** 2 <= radius_cells * radius_cells
-                if inside and unknown[r, c]:
+                if inside and unknown[r, c] and not counted[r, c]:
+                    counted[r, c] = distinct
                     gains[g] += 1.0
                     weighted[g] += weight[r, c]
     return gains, weighted
@@ -115,12 +118,15 @@ def expected_gain(
     sensor_range_m: float,
     weight: np.ndarray | None = None,
     line_of_sight: bool = True,
+    distinct: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Expected information gain of a sweep at each goal: ``(unknown cells seen, weighted sum)``.
 
     Both float64 ``(n,)``. ``weight`` (float ``(rows, cols)``, default all ones) says what each
     unknown cell is worth to this agent. With ``line_of_sight`` a cell counts only if a ray from the
     goal reaches it before an occupied cell; without, the whole disk of ``sensor_range_m`` counts.
+    With ``distinct`` a cell counts only for the first goal that sees it, so the gains add up to
+    the unknown cells the goals see together.
     """
     goals = np.asarray(goals_rc, dtype=np.int64).reshape(-1, 2)
     radius_cells = sensor_range_m / spec.resolution_m
@@ -137,10 +143,10 @@ def expected_gain(
     weight = np.ones(states.shape) if weight is None else np.ascontiguousarray(weight[r0:r1, c0:c1],
                                                                                dtype=np.float64)
     if not line_of_sight:
-        return _disk_gain(unknown, weight, goals, radius_cells)
+        return _disk_gain(unknown, weight, goals, radius_cells, distinct)
     rays = max(16, math.ceil(2.0 * math.pi * radius_cells))
     occupied = np.ascontiguousarray(states == CellState.OCCUPIED)
-    return _ray_gain(occupied, unknown, weight, goals, radius_cells, rays)
+    return _ray_gain(occupied, unknown, weight, goals, radius_cells, rays, distinct)
 
 
 def _bin_cells(piece_width_m: float, spec: GridSpec) -> int:

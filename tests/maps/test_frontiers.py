@@ -119,3 +119,24 @@ def test_a_local_search_finds_exactly_the_near_pieces_of_the_whole_grid(seed):
     every = detect_frontiers(states, spec, field, 30.0, 30.0, weight)
     assert near == [f for f in every if f.path_cost_m <= 120.0]
     assert near, "the test grid has near frontiers"
+
+
+@pytest.mark.parametrize("line_of_sight", [True, False])
+def test_distinct_gains_count_each_cell_once_however_many_goals_see_it(line_of_sight):
+    """The coverage goal's check asks what the last frontiers see together: side-by-side pieces see
+    much the same cells, and their summed gains would call the map short of the goal for long."""
+    states = np.full((41, 61), U, dtype=np.uint8)
+    spec = GridSpec(41, 61, 1.0)
+    goals = np.array([(20, 20), (20, 24), (20, 45)])
+    each, _ = expected_gain(states, goals, spec, 8.0, line_of_sight=line_of_sight)
+    distinct, _ = expected_gain(states, goals, spec, 8.0, line_of_sight=line_of_sight, distinct=True)
+    assert distinct[0] == each[0] and distinct[2] == each[2], "the first to see a cell counts it"
+    assert 0 < distinct[1] < 0.6 * each[1], "the second goal sees mostly the first one's cells"
+    alone = expected_gain(states, goals[:2], spec, 8.0, line_of_sight=line_of_sight)[0]
+    disk = np.hypot(*np.mgrid[-8:9, -8:9]) <= 8.0
+    union = np.zeros(spec.shape, dtype=bool)
+    for r, c in goals[:2]:
+        union[r - 8:r + 9, c - 8:c + 9] |= disk
+    if not line_of_sight:
+        assert distinct[:2].sum() == np.count_nonzero(union)
+    assert distinct[:2].sum() < alone.sum()
