@@ -104,13 +104,13 @@ class MappingParams:
     helping in a teammate's block keeps ``steal_clearance_m`` from its claims; clean-ups need
     ``cleanup_min_gain_cells`` of gain.
 
-    ``coverage_goal``: the share of the area the mission must know. Once the useful frontiers' gains
-    add up to at most ``1 − coverage_goal`` of the known cells, the map is DONE: the last pockets
-    cost a flight across the area each (6 agents on valley: 99 % known at 1109 s, done at 1269 s).
-    A cell two pieces see counts twice, so the map is called done later, never sooner. 1.0: every
-    useful frontier is flown. A lane step, help trip or pocket whose path costs more than
-    ``far_trip_m`` is flown only while the map is short of that goal: without the check, a UAV
-    alone on valley flew 490 s back for segments left behind ridges after it had mapped 99 %.
+    ``coverage_goal``: the share of the area the mission must know. Once the useful frontiers'
+    sweeps would see at most ``1 − coverage_goal`` of the known cells (counted once, however many
+    pieces see them), the map is DONE: the last pockets cost a flight across the area each (6
+    agents on valley: 99 % known at 1109 s, done at 1269 s). 1.0: every useful frontier is flown.
+    A lane step, help trip or pocket whose path costs more than ``far_trip_m`` is flown only while
+    the map is short of that goal: without the check, a UAV alone on valley flew 490 s back for
+    segments left behind ridges after it had mapped 99 %.
     """
 
     selection: Selection = Selection.UTILITY
@@ -281,8 +281,7 @@ def decide(
               and f.gain_cells * cell_area_m2 >= params.min_gain_m2_per_m * f.path_cost_m]
     if not useful and lane_decision is None:
         return Decision(Status.DONE, f"no reachable frontier left ({len(frontiers)} without useful gain)")
-    left_cells = sum(f.gain_cells for f in useful)
-    if left_cells <= (1.0 - params.coverage_goal) * np.count_nonzero(states != CellState.UNKNOWN):
+    if (left_cells := _left_cells(states, spec, useful, params)) is not None:
         return Decision(Status.DONE, f"{len(useful)} frontiers left, {left_cells:.0f} cells: within the "
                                      f"coverage goal {params.coverage_goal:g}")
     if lane_decision is not None:
@@ -313,6 +312,25 @@ def decide(
         allocation=claim,
         frontier=chosen,
     )
+
+
+def _left_cells(states: np.ndarray, spec: GridSpec, useful: list[Frontier], params: MappingParams,
+                ) -> float | None:
+    """The unknown cells the ``useful`` frontiers' sweeps would see together, if within the coverage goal.
+
+    Their gains' sum first: pieces side by side see much the same cells, and the sum is never
+    less than the union, which a second ray cast counts only when the sum is over the goal
+    (headless valley, 6 agents, 99.5 % known: 2,375 cells summed, 849 seen together, 1,050 allowed).
+    None when the map is short of the goal.
+    """
+    allowed = (1.0 - params.coverage_goal) * np.count_nonzero(states != CellState.UNKNOWN)
+    left_cells = sum(f.gain_cells for f in useful)
+    if left_cells > allowed and useful:
+        goals = np.array([f.goal_rc for f in useful], dtype=np.int64)
+        gains, _ = expected_gain(states, goals, spec, params.sensor_range_m,
+                                 line_of_sight=params.line_of_sight_gain, distinct=True)
+        left_cells = float(gains.sum())
+    return left_cells if left_cells <= allowed else None
 
 
 def _frontier_within_goal(states: np.ndarray, params: MappingParams) -> bool:
@@ -618,9 +636,11 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
     The owner sweeps its block from the front, a helper from the back, so they meet instead of
     crossing; goals within ``steal_clearance_m`` of a teammate's claim are left to its holder.
     Only where the helper gets there before the owner would: the owner is still sweeping the block
-    (``_sweeping``) and the ride costs less than the block's pending segments are long; a helper
-    flown across the area flip-flopped between the two outer blocks (valley, 4 agents) and came
-    when their owners had finished. Returns the segment, its goal and the run's step.
+    (``_sweeping``) and the block's pending segments are longer than the ride times the agents
+    already working there (the owner and the helpers claiming goals in it), which sweep that much
+    each while the helper rides; help pays only for what is left when it arrives. A helper flown
+    across the area flip-flopped between the two outer blocks (valley, 4 agents) and came when
+    their owners had finished. Returns the segment, its goal and the run's step.
     """
     left_per_block = [int(lanes.pending[block.start:block.stop].sum()) for block in lanes.blocks]
     ranked = sorted(((left, index) for index, left in enumerate(left_per_block) if index != own_id),
@@ -629,30 +649,33 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
     for left, index in ranked:
         if left == 0:
             break
-        if not _sweeping(lanes, index, teammates, spec):
+        workers = _workers_in_block(lanes, index, teammates, spec)
+        if index not in workers:
             continue
         order = coverage.sweep_order(lanes.layout, lanes.blocks[index], lanes.home_rc)
         chosen = _first_pending(states, lanes, order.segments[::-1], field, spec, teammates,
                                 params.steal_clearance_m)
-        if chosen is not None and field.cost_m[chosen[1]] < left * segment_m:
+        if chosen is not None and field.cost_m[chosen[1]] * len(workers) < left * segment_m:
             (lane, segment), goal_rc = chosen
             return (lane, segment), goal_rc, -order.step_of_lane[lane]
     return None
 
 
-def _sweeping(lanes: _Lanes, block_index: int, teammates: list[Allocation], spec: GridSpec) -> bool:
-    """The block's owner claims a goal in its block: it is still sweeping it, so help shortens the sweep.
+def _workers_in_block(lanes: _Lanes, block_index: int, teammates: list[Allocation], spec: GridSpec,
+                      ) -> set[int]:
+    """The teammates claiming a goal in the block: its owner, if still sweeping it, and its helpers.
 
     A block whose owner has left it keeps only what its lanes could not reach (pending segments
     behind ridges); a helper flown across the area for those came when nothing was left for a lane
     (valley, 4 agents: 170 s for one segment), and the clean-up's frontiers judge them better.
     """
     block = lanes.blocks[block_index]
+    workers = set()
     for claim in teammates:
-        if claim.agent_id == block_index and claim.goal_xy_m is not None:
-            goal_rc = tuple(int(v) for v in spec.cell_of_xy(*claim.goal_xy_m))
-            return block.start <= coverage.lane_of_cell(lanes.layout, goal_rc) < block.stop
-    return False
+        goal_rc = tuple(int(v) for v in spec.cell_of_xy(*claim.goal_xy_m))
+        if block.start <= coverage.lane_of_cell(lanes.layout, goal_rc) < block.stop:
+            workers.add(claim.agent_id)
+    return workers
 
 
 def _lane_run(lanes: _Lanes, lane: int, segment: int, step: int, goal_rc: tuple[int, int],

@@ -159,13 +159,13 @@ def test_the_map_is_done_once_what_is_left_is_within_the_coverage_goal():
     states[20:80, 40] = CellState.UNKNOWN  # 60 unknown cells of 12,000, seen from 6 frontier pieces
     params = MappingParams(strategy=Strategy.COVERAGE, sensor_range_m=RANGE_M, cleanup_min_gain_cells=10.0)
     assert decide(states, None, SPEC, (20.0, 580.0), 0, [], params, 0).status is Status.GO
-    # the pieces' gains add up to about 150 cells, 1.3 % of the known ones (a cell seen from two
-    # pieces counts twice: the map is called done later, never sooner)
-    assert decide(states, None, SPEC, (20.0, 580.0), 0, [], replace(params, coverage_goal=0.99), 0).status \
+    # the pieces' gains add up to about 150 cells, but they see the same 60 (0.50 % of the known
+    # 11,940): each counts once
+    assert decide(states, None, SPEC, (20.0, 580.0), 0, [], replace(params, coverage_goal=0.996), 0).status \
         is Status.GO
-    goal = replace(params, coverage_goal=0.98)
+    goal = replace(params, coverage_goal=0.994)
     decision = decide(states, None, SPEC, (20.0, 580.0), 0, [], goal, 0)
-    assert decision.status is Status.DONE and "coverage goal" in decision.reason
+    assert decision.status is Status.DONE and "60 cells: within the coverage goal" in decision.reason
     with pytest.raises(ValueError, match="coverage_goal"):
         replace(params, coverage_goal=0.0)
 
@@ -287,6 +287,20 @@ def test_a_pocket_in_a_lane_behind_the_front_is_cleaned_up_on_the_way_one_in_the
     states[70:76, lane1.start + 2:lane1.start + 8] = CellState.UNKNOWN  # a shadow in the front lane
     decision = decide(states, None, SPEC, uav_xy, 0, [claim], params, 0)
     assert decision.reason.startswith("coverage: lane 1"), decision.reason
+
+
+def test_no_help_where_the_agents_already_there_would_sweep_the_rest_during_the_ride():
+    """Valley, 4 agents: three helpers rode up to 2.4 km to the last block and came when it was done."""
+    params = replace(PARAMS, team_size=3)
+    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
+    states[:100, 60:] = CellState.UNKNOWN  # about 1 km of lane left in agent 2's block, 500 m away
+    owner = _claim_at((400.0, 20.0), agent=2)
+    elsewhere = _claim_at((250.0, 300.0), agent=1)
+    decision = decide(states, None, SPEC, (20.0, 580.0), 0, [owner, elsewhere], params, 0)
+    assert decision.reason.startswith("coverage: helping"), decision.reason
+    helping = _claim_at((460.0, 30.0), agent=1)  # agent 1 helps there already: two sweep while 0 rides
+    decision = decide(states, None, SPEC, (20.0, 580.0), 0, [owner, helping], params, 0)
+    assert not decision.reason.startswith("coverage: helping"), decision.reason
 
 
 def test_a_helpers_run_ends_clear_of_the_teammates_claims():
