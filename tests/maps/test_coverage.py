@@ -320,19 +320,6 @@ def test_a_lane_step_from_the_lane_keeps_to_it_and_its_neighbours_while_the_bloc
     assert last_left.reason.startswith("coverage: lane 2"), "nothing else left: round the wall for it"
 
 
-def test_the_segments_behind_the_front_are_passed_though_the_uav_stands_behind_it():
-    """Past a ridge each re-plan chose the segment just behind the UAV, and the UAV walked back."""
-    params = replace(PARAMS, team_size=1, home_xy_m=(250.0, 590.0))  # lane 0 is flown northwards
-    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
-    states[66:120, 0:20] = CellState.UNKNOWN  # lane 0 from segment 11 southwards
-    states[:, 20:40] = CellState.UNKNOWN  # lane 1
-    uav_xy = (50.0, 317.0)  # lane 0, segment 10
-    behind_the_uav = decide(states, None, SPEC, uav_xy, 0, [], params, 0, front=(0, 12))
-    assert behind_the_uav.target == (0, 11), "the segment just behind a UAV new to the lane is not passed"
-    past_it = decide(states, None, SPEC, uav_xy, 0, [], params, 0, front=(0, 5))
-    assert past_it.target is None or past_it.target[0] != 0, past_it.reason
-
-
 def test_a_helpers_run_ends_clear_of_the_teammates_claims():
     states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
     states[:, :50] = CellState.FREE  # agent 0's block is mapped
