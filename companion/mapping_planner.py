@@ -207,7 +207,7 @@ class MappingPlanner:
         self.decisions += 1
         self.last, self.last_ms = decision, now_ms
         if decision.status is Status.GO:
-            self.targets.chose(decision.target, now_ms, decision.allocation.path_cost_m)
+            self.targets.chose(decision.target, now_ms)
         if decision.status is Status.STARVED:
             unclaimed = decide(states, None, self.spec, own_xy_m, self.own_id, [], self.params, now_ms,
                                shunned, front)

@@ -144,7 +144,7 @@ def _decide(agent: _Agent, states: np.ndarray, world: World, claims: dict[int, A
                       agent.targets.front)
     agent.last, agent.decided_ms = decision, now_ms
     if decision.status is Status.GO:
-        agent.targets.chose(decision.target, now_ms, decision.allocation.path_cost_m)
+        agent.targets.chose(decision.target, now_ms)
         agent.route, agent.goal_xy_m, agent.claim = list(decision.waypoints_xy_m), decision.goal_xy_m, \
             decision.allocation
         claims[agent.agent_id] = decision.allocation

@@ -244,8 +244,8 @@ def decide(
     ``states``: uint8 ``CellState`` ``(rows, cols)``; ``probability``: float occupancy probability,
     needed only by the thesis cost model. ``allocations``: the claims heard (own included; expired
     ones are ignored). ``shunned``: coverage targets (lane, segment) not to choose now;
-    ``front``: where this agent's sweep stands, the lane it chose last and how far along it got
-    (both ``maps.target_memory``; without ``front`` the standing claim stands for it). Raises
+    ``front``: the coverage target this agent chose last, where its sweep stands (both
+    ``maps.target_memory``; without ``front`` the standing claim stands for it). Raises
     ``paths.OutsideGridError`` if the UAV is off the grid.
     """
     start_rc = cell_of_xy(own_xy_m, spec)
@@ -572,13 +572,13 @@ def _not_passed(order: coverage.SweepOrder, own: Allocation | None, front: tuple
     """The part of ``order`` the sweep has not passed yet, by the standing claim ``own`` and the ``front``.
 
     The claim's lane is the lane being swept: the lanes before it in the order and its segments
-    more than one behind the UAV, or behind the front's segment when that is farther on, are
-    passed (the one just behind is not: a UAV that came to the lane from the side has not flown
-    it). A shadow left there is not flown back to at once (it went round a whole hill for one); it
-    is a pocket for the clean-up once the next lane has looked at it. The lane of the last lane
-    step (``front``) stands instead when it is later in the order: a passed pocket lies in a passed
-    lane, and its claim alone moved the sweep back there (6 agents on valley: from a pocket 600 m
-    round the south-east ridge for the lane left 150 s before).
+    more than one behind the UAV are passed (the one just behind is not: a UAV that came to the
+    lane from the side has not flown it). A shadow left there is not flown back to at once (it
+    went round a whole hill for one); it is a pocket for the clean-up once the next lane has
+    looked at it. The lane of the last lane step (``front``) stands instead when it is later in
+    the order: a passed pocket lies in a passed lane, and its claim alone moved the sweep back
+    there (6 agents on valley: from a pocket 600 m round the south-east ridge for the lane left
+    150 s before).
     A claim in the lane next to the block (a clean-up beside its edge) stands for that edge lane; a
     claim further out is a help trip, made when the whole block had been passed. Without a claim
     (the first decision, a restart) only the front counts, and without either nothing is passed.
@@ -597,10 +597,8 @@ def _not_passed(order: coverage.SweepOrder, own: Allocation | None, front: tuple
     elif lane is None:
         return ()
     first = next(index for index, (each, _) in enumerate(order.segments) if each == lane)
-    step = order.step_of_lane[lane]
     here = coverage.segment_of_cell(layout, start_rc)
-    if front is not None and front[0] == lane:
-        here = max(here * step, front[1] * step) * step  # the farther along the lane
+    step = order.step_of_lane[lane]
     return tuple((each, segment) for each, segment in order.segments[first:]
                  if each != lane or (segment - here) * step >= -1)
 

@@ -59,29 +59,3 @@ def test_the_front_is_the_lane_segment_chosen_last_whatever_was_chosen_since():
     memory.chose(B, 1_000)
     memory.chose(None, 2_000)  # a clean-up
     assert memory.front == B
-
-
-def test_a_held_segment_whose_path_keeps_growing_is_shunned():
-    """Past a ridge the way to a segment 80 m off was pushed back at each re-plan, to 1.7 km."""
-    memory = TargetMemory(pursuit_slack_m=250.0, shun_ms=600_000)
-    for step, cost_m in enumerate([170.0, 120.0, 300.0, 369.0]):  # within 250 m of the shortest, 120
-        memory.chose(A, step * 1_000, cost_m)
-    assert memory.shunned(4_000) == frozenset()
-    memory.chose(A, 5_000, 371.0)
-    assert memory.shunned(5_000) == {A}
-    memory.chose(B, 6_000, 900.0)  # a new segment starts from its own path
-    memory.chose(B, 7_000, 1_000.0)
-    assert memory.shunned(7_000) == {A}
-
-
-def test_the_front_is_the_segment_farthest_from_where_the_agent_came_to_the_lane():
-    """Past a ridge, each re-plan chose the segment just behind the last one; the front stays put."""
-    memory = TargetMemory()
-    for step, segment in enumerate([0, 2, 5, 8, 7, 6]):
-        memory.chose((3, segment), step * 1_000)
-    assert memory.front == (3, 8)
-    memory.chose((4, 9), 6_000)  # the next lane, flown the other way
-    memory.chose((4, 7), 7_000)
-    assert memory.front == (4, 7)
-    memory.chose((4, 8), 8_000)
-    assert memory.front == (4, 7)
