@@ -665,11 +665,12 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
     The owner sweeps its block from the front, a helper from the back, so they meet instead of
     crossing; goals within ``steal_clearance_m`` of a teammate's claim are left to its holder.
     Only where the helper gets there before the owner would: the owner is still sweeping the block
-    (``_sweeping``) and the block's pending segments are longer than the ride times the agents
-    already working there (the owner and the helpers claiming goals in it), which sweep that much
-    each while the helper rides; help pays only for what is left when it arrives. A helper flown
-    across the area flip-flopped between the two outer blocks (valley, 4 agents) and came when
-    their owners had finished. Returns the segment, its goal and the run's step.
+    (it claims a goal there, ``_workers_in_block``) and the block's pending segments are longer
+    than the ride times the agents already working there (the owner and the helpers claiming goals
+    in it), which sweep that much each while the helper rides; help pays only for what is left
+    when it arrives. A helper flown across the area flip-flopped between the two outer blocks
+    (valley, 4 agents) and came when their owners had finished. Returns the segment, its goal and
+    the run's step.
     """
     left_per_block = [int(lanes.pending[block.start:block.stop].sum()) for block in lanes.blocks]
     ranked = sorted(((left, index) for index, left in enumerate(left_per_block) if index != own_id),
