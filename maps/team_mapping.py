@@ -416,17 +416,12 @@ def _coverage_decision(
     """The next step of the coverage sweep (``maps.coverage``), or None when no lane work is left.
 
     In order: a pocket the own sweep has passed, if one is within ``local_cleanup_m``; else the own
-    block's next pending segment in its boustrophedon order, reached along the lanes
-    (``_along_the_lane``), or by any path once nothing else is left ahead (valley, 4 agents: the
-    north half of a block's last lane, cut off by a ridge, waited 230 s while its UAV flew 1.5 km
-    to help, then took it 210 s more at the end); else, when the own block is done, the last
-    pending segment of the teammate's block with the most left (its owner works towards it).
+    block's next pending segment in its boustrophedon order; else, when the own block is done, the
+    last pending segment of the teammate's block with the most left (its owner works towards it).
     """
     order = lanes.order
-    not_passed = _not_passed(order, own, front, field.start_rc, lanes.layout, spec)
-    ahead = _first_pending(states, lanes, not_passed, field, spec)
-    if ahead is None:  # what is left lies beyond ridges across the lanes: round them before leaving
-        ahead = _first_pending(states, lanes, not_passed, field, spec, along_lanes=False)
+    ahead = _first_pending(states, lanes, _not_passed(order, own, front, field.start_rc, lanes.layout, spec),
+                           field, spec)
     claims = alloc.winning_claims(own, teammates)
     pocket = _nearby_pocket(states, spec, field, lanes, _swept_lanes(order, ahead), claims, params)
     if pocket is not None:
@@ -486,15 +481,14 @@ def _go(goal_rc: tuple[int, int], run_rc: list[tuple[int, int]], field: CostFiel
 
 def _first_pending(states: np.ndarray, lanes: _Lanes, segments: tuple[tuple[int, int], ...] | list,
                    field: CostField, spec: GridSpec, avoid: list[Allocation] = (), clearance_m: float = 0.0,
-                   along_lanes: bool = True) -> tuple[tuple[int, int], tuple[int, int]] | None:
+                   ) -> tuple[tuple[int, int], tuple[int, int]] | None:
     """The first of ``segments`` that is pending, reachable, at least a half segment away and worth a look.
 
     Reachable: without a detour of more than ``lanes.max_detour_m`` over the straight line, costed
     as unknown (a segment behind a ridge is left to the clean-up, not reached by flying round the
     ridge). Worth a look: its goal sees at least ``lanes.min_gain_cells`` unknown cells (line of
     sight), so that unknown cells no sweep can reach (inside obstacles, behind walls) do not hold an
-    agent there. A goal within ``clearance_m`` of a claim in ``avoid`` is skipped, and with
-    ``along_lanes`` one whose path leaves its lane and the lanes beside it. Gains are
+    agent there. A goal within ``clearance_m`` of a claim in ``avoid`` is skipped. Gains are
     counted ``_GAIN_BATCH`` candidates at a time, and the search (``field``) is carried further only
     when the next candidate lies beyond it, so the order is followed only as far as needed.
     """
@@ -508,15 +502,14 @@ def _first_pending(states: np.ndarray, lanes: _Lanes, segments: tuple[tuple[int,
                 return chosen
             batch = []
             field.reach(limit_m)
-        goal = _acceptable_goal(lanes, lane, segment, field, spec, avoid, clearance_m, along_lanes)
+        goal = _acceptable_goal(lanes, lane, segment, field, spec, avoid, clearance_m)
         if goal is not None:
             batch.append(((lane, segment), goal))
     return _first_worth_a_look(states, lanes, spec, batch)
 
 
 def _acceptable_goal(lanes: _Lanes, lane: int, segment: int, field: CostField, spec: GridSpec,
-                     avoid: list[Allocation], clearance_m: float, along_lanes: bool,
-                     ) -> tuple[int, int] | None:
+                     avoid: list[Allocation], clearance_m: float) -> tuple[int, int] | None:
     """The segment's goal if it is reachable without too long a detour, far enough and clear of
     ``avoid`` (see ``_first_pending``); None otherwise. ``field`` must reach the segment's cost limit."""
     goal = coverage.segment_goal(field.cost_m, lanes.layout, lane, segment)
@@ -527,7 +520,7 @@ def _acceptable_goal(lanes: _Lanes, lane: int, segment: int, field: CostField, s
     detour_limit_m = straight_cells * spec.resolution_m * lanes.cost_per_m + lanes.max_detour_m
     if straight_cells < lanes.min_move_cells or field.cost_m[goal] > detour_limit_m:
         return None
-    if along_lanes and not _along_the_lane(lanes.layout, lane, field, goal):
+    if not _along_the_lane(lanes.layout, lane, field, goal):
         return None
     if avoid and any(math.dist(spec.xy_of_cell(*goal), claim.goal_xy_m) < clearance_m for claim in avoid):
         return None
