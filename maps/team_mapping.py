@@ -520,31 +520,9 @@ def _acceptable_goal(lanes: _Lanes, lane: int, segment: int, field: CostField, s
     detour_limit_m = straight_cells * spec.resolution_m * lanes.cost_per_m + lanes.max_detour_m
     if straight_cells < lanes.min_move_cells or field.cost_m[goal] > detour_limit_m:
         return None
-    if not _along_the_lane(lanes.layout, lane, field, goal):
-        return None
     if avoid and any(math.dist(spec.xy_of_cell(*goal), claim.goal_xy_m) < clearance_m for claim in avoid):
         return None
     return goal
-
-
-def _along_the_lane(layout: coverage.LaneLayout, lane: int, field: CostField,
-                    goal_rc: tuple[int, int]) -> bool:
-    """Whether the path to a goal in ``lane`` keeps to it and the lanes beside it, when the UAV is there.
-
-    A path that leaves them goes round an obstacle across the lane; what lies beyond it is swept
-    from the next lane or left to the clean-up, as a boustrophedon cell decomposition would. The
-    detour bar alone is judged afresh from where each re-plan finds the UAV, so a UAV pushed back
-    by a ridge found the segment beyond it within the bar again and again (valley, 4 agents: 2.3 km
-    round the south-east ridge for a segment 20 m away). A UAV outside the band (riding to its
-    block, back from a clean-up) comes by any path.
-    """
-    axis = 1 if layout.vertical else 0
-    low = layout.lane_edges[max(lane - 1, 0)]
-    high = layout.lane_edges[min(lane + 2, layout.lanes)]
-    if not low <= field.start_rc[axis] < high:
-        return True
-    across = field.path_to(goal_rc)[:, axis]
-    return bool(((across >= low) & (across < high)).all())
 
 
 def _first_worth_a_look(states: np.ndarray, lanes: _Lanes, spec: GridSpec,

@@ -303,19 +303,6 @@ def test_no_help_where_the_agents_already_there_would_sweep_the_rest_during_the_
     assert not decision.reason.startswith("coverage: helping"), decision.reason
 
 
-def test_a_lane_step_from_the_lane_keeps_to_it_and_its_neighbours():
-    """Valley, 4 agents: each re-plan found the segment beyond a ridge within the detour bar from
-    where the last one had led the UAV, which flew 2.3 km round the ridge for a segment 20 m away."""
-    params = replace(PARAMS, team_size=1, home_xy_m=(250.0, 590.0))
-    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
-    states[0:59, 40:60] = CellState.UNKNOWN  # lane 2 beyond a wall across lanes 1 to 3
-    states[59:62, 15:85] = CellState.OCCUPIED
-    from_the_lane = decide(states, None, SPEC, (250.0, 590.0), 0, [], params, 0)
-    assert from_the_lane.status is Status.GO and from_the_lane.target is None, from_the_lane.reason
-    from_outside = decide(states, None, SPEC, (40.0, 590.0), 0, [], params, 0)
-    assert from_outside.reason.startswith("coverage: lane 2"), "from lane 0 the way round is the way there"
-
-
 def test_a_helpers_run_ends_clear_of_the_teammates_claims():
     states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
     states[:, :50] = CellState.FREE  # agent 0's block is mapped
