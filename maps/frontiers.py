@@ -105,7 +105,7 @@ def _disk_gain(unknown, weight, goals, radius_cells, distinct):
             for c in range(max(0, goals[g, 1] - reach), min(cols, goals[g, 1] + reach + 1)):
                 inside = (r - goals[g, 0]) ** 2 + (c - goals[g, 1]) ** 2 <= radius_cells * radius_cells
                 if inside and unknown[r, c] and not counted[r, c]:
-                    counted[r, c] = distinct
+                    counted[r, c] = distinct  # a cell counts for the first goal that sees it
                     gains[g] += 1.0
                     weighted[g] += weight[r, c]
     return gains, weighted

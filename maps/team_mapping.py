@@ -325,7 +325,7 @@ def _left_cells(states: np.ndarray, spec: GridSpec, useful: list[Frontier], para
     """
     allowed = (1.0 - params.coverage_goal) * np.count_nonzero(states != CellState.UNKNOWN)
     left_cells = sum(f.gain_cells for f in useful)
-    if left_cells > allowed and useful:
+    if left_cells > allowed:
         goals = np.array([f.goal_rc for f in useful], dtype=np.int64)
         gains, _ = expected_gain(states, goals, spec, params.sensor_range_m,
                                  line_of_sight=params.line_of_sight_gain, distinct=True)
