@@ -417,7 +417,8 @@ def _coverage_decision(
 
     In order: a pocket the own sweep has passed, if one is within ``local_cleanup_m``; else the own
     block's next pending segment in its boustrophedon order; else, when the own block is done, the
-    last pending segment of the teammate's block with the most left (its owner works towards it).
+    last pending segment of the teammate's block with the most left (its owner works towards it),
+    unless a segment the own sweep left behind (``_nearest_leftover``) is nearer than that.
     """
     order = lanes.order
     ahead = _first_pending(states, lanes, _not_passed(order, own, front, field.start_rc, lanes.layout, spec),
@@ -437,6 +438,13 @@ def _coverage_decision(
     if helped is None:
         return None
     (lane, segment), goal_rc, step = helped
+    leftover = _nearest_leftover(states, lanes, field, spec, float(field.cost_m[goal_rc]))
+    if leftover is not None:
+        (lane, segment), goal_rc = leftover
+        run = _lane_run(lanes, lane, segment, order.step_of_lane[lane], goal_rc, blocked, spec, params)
+        return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
+                   f"coverage: leftover in lane {lane} segment {segment}, run of {len(run)}",
+                   target=(lane, segment))
     run = _lane_run(lanes, lane, segment, step, goal_rc, blocked, spec, params, teammates)
     return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
                f"coverage: helping in lane {lane} segment {segment}, run of {len(run)}",
@@ -659,6 +667,34 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
         if chosen is not None and field.cost_m[chosen[1]] * len(workers) < left * segment_m:
             (lane, segment), goal_rc = chosen
             return (lane, segment), goal_rc, -order.step_of_lane[lane]
+    return None
+
+
+def _nearest_leftover(states: np.ndarray, lanes: _Lanes, field: CostField, spec: GridSpec, max_cost_m: float,
+                      ) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """The own block's pending segment cheapest to reach by any path, if it costs at most ``max_cost_m``.
+
+    What the sweep left behind a ridge (a detour over ``lanes.max_detour_m``) or passed is nobody
+    else's work: a helper claims in a block only while its owner sweeps it (``_workers_in_block``).
+    Asked before a help trip of ``max_cost_m``, within which ``field`` is settled. Without it, on
+    valley with 2 agents in the full stack, a UAV left 700 m of its last lane behind a ridge for a
+    2.3 km help trip that came when the work was done, and its teammate flew 1.8 km back for the
+    lane at the end (3,151–3,342 s of a 3,351 s run). Worth a look as in ``_first_pending``.
+    """
+    start_r, start_c = field.start_rc
+    candidates = []
+    for lane, segment in lanes.order.segments:
+        if not lanes.pending[lane, segment]:
+            continue
+        goal = coverage.segment_goal(field.cost_m, lanes.layout, lane, segment)
+        if (goal is not None and field.cost_m[goal] <= max_cost_m
+                and math.hypot(goal[0] - start_r, goal[1] - start_c) >= lanes.min_move_cells):
+            candidates.append((float(field.cost_m[goal]), (lane, segment), goal))
+    candidates.sort()
+    for first in range(0, len(candidates), _GAIN_BATCH):
+        batch = [(target, goal) for _, target, goal in candidates[first:first + _GAIN_BATCH]]
+        if (chosen := _first_worth_a_look(states, lanes, spec, batch)) is not None:
+            return chosen
     return None
 
 

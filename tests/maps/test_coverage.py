@@ -323,3 +323,21 @@ def test_a_shunned_segment_is_skipped_and_no_run_goes_through_it():
     layout = lane_layout(SPEC, RANGE_M, PARAMS.lane_spacing_factor)
     shunned_centre = SPEC.xy_of_cell(*layout.centre_rc(lane, segment))
     assert all(math.dist(point, shunned_centre) > 1.0 for point in second.waypoints_xy_m)
+
+
+def test_a_segment_the_own_sweep_left_comes_before_a_longer_help_trip():
+    """Valley, 2 agents: a UAV rode 2.3 km to help and its teammate came back 1.8 km for what it had left."""
+    layout = lane_layout(SPEC, RANGE_M)
+    params = replace(PARAMS, home_xy_m=spec_xy((SPEC.rows - 1, 0)))  # agent 0 sweeps lanes 0 then 1
+    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
+    states[:, layout.lane_edges[3]:] = CellState.UNKNOWN  # lanes 3 and 4 of agent 1's block are left
+    rows, cols = layout.rectangle(0, 19)
+    states[rows, cols] = CellState.UNKNOWN  # a segment agent 0's sweep left in its passed lane 0
+    owner = _claim_at(spec_xy(layout.centre_rc(3, 17)), agent=1)
+    in_lane_1 = spec_xy(layout.centre_rc(1, 12))
+    decision = decide(states, None, SPEC, in_lane_1, 0, [owner, _claim_at(in_lane_1)], params, 0, front=(1, 12))
+    assert decision.reason.startswith("coverage: leftover") and decision.target == (0, 19), decision.reason
+    near_the_help = spec_xy(layout.centre_rc(2, 2))  # the help trip is now the shorter one
+    decision = decide(states, None, SPEC, near_the_help, 0, [owner, _claim_at(near_the_help)], params, 0,
+                      front=(1, 12))
+    assert decision.reason.startswith("coverage: helping"), decision.reason
