@@ -335,7 +335,8 @@ def test_a_segment_the_own_sweep_left_comes_before_a_longer_help_trip():
     states[rows, cols] = CellState.UNKNOWN  # a segment agent 0's sweep left in its passed lane 0
     owner = _claim_at(spec_xy(layout.centre_rc(3, 17)), agent=1)
     in_lane_1 = spec_xy(layout.centre_rc(1, 12))
-    decision = decide(states, None, SPEC, in_lane_1, 0, [owner, _claim_at(in_lane_1)], params, 0, front=(1, 12))
+    decision = decide(states, None, SPEC, in_lane_1, 0, [owner, _claim_at(in_lane_1)], params, 0,
+                      front=(1, 12))
     assert decision.reason.startswith("coverage: leftover") and decision.target == (0, 19), decision.reason
     near_the_help = spec_xy(layout.centre_rc(2, 2))  # the help trip is now the shorter one
     decision = decide(states, None, SPEC, near_the_help, 0, [owner, _claim_at(near_the_help)], params, 0,
