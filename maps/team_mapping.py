@@ -108,9 +108,10 @@ class MappingParams:
     sweeps would see at most ``1 − coverage_goal`` of the known cells (counted once, however many
     pieces see them), the map is DONE: the last pockets cost a flight across the area each (6
     agents on valley: 99 % known at 1109 s, done at 1269 s). 1.0: every useful frontier is flown.
-    A lane step, help trip or pocket whose path costs more than ``far_trip_m`` is flown only while
-    the map is short of that goal: without the check, a UAV alone on valley flew 490 s back for
-    segments left behind ridges after it had mapped 99 %.
+    Every lane step, help trip, leftover or pocket is flown only while the map is short of that
+    goal: without the check, a UAV alone on valley flew 490 s back for segments left behind ridges
+    after it had mapped 99 %, and with 4 agents in the full stack one said DONE at 1,501 s while
+    its teammates' near steps went on to 1,747 s for 0.2 % of the area.
     """
 
     selection: Selection = Selection.UTILITY
@@ -141,7 +142,6 @@ class MappingParams:
     cleanup_min_gain_cells: float = 3.0
     home_xy_m: tuple[float, float] | None = None
     coverage_goal: float = 1.0
-    far_trip_m: float = math.inf
 
     def __post_init__(self) -> None:
         for name, value, ok in (("sensor_range_m", self.sensor_range_m, self.sensor_range_m > 0),
@@ -167,7 +167,6 @@ class MappingParams:
 
 
 MISSION_COVERAGE_GOAL = 0.995  # a mapping mission's default coverage goal (the issue asks for 0.99)
-FAR_TRIP_M = 300.0  # a coverage trip costing more checks the coverage goal first (a lane change costs ~170)
 
 
 def explore_params(strategy: Strategy, sensor_range_m: float, team_size: int | None = None) -> MappingParams:
@@ -180,7 +179,7 @@ def explore_params(strategy: Strategy, sensor_range_m: float, team_size: int | N
         return MappingParams(sensor_range_m=sensor_range_m)
     return MappingParams(strategy=Strategy.COVERAGE, sensor_range_m=sensor_range_m, team_size=team_size,
                          lane_spacing_factor=0.95, cleanup_min_gain_cells=30.0, min_gain_m2_per_m=2.0,
-                         coverage_goal=MISSION_COVERAGE_GOAL, far_trip_m=FAR_TRIP_M)
+                         coverage_goal=MISSION_COVERAGE_GOAL)
 
 
 @dataclass(frozen=True)
@@ -260,8 +259,7 @@ def decide(
         cost_field = cost_to_all(cost, spec, start_rc, params.local_cleanup_m)
         lane_decision = _coverage_decision(states, spec, cost, blocked, cost_field, lanes, own_id, own,
                                            teammates, params, now_ms, front)
-        if lane_decision is not None and (lane_decision.allocation.path_cost_m <= params.far_trip_m
-                                          or not _frontier_within_goal(states, params)):
+        if lane_decision is not None and not _frontier_within_goal(states, params):
             return lane_decision
         params = replace(params, min_gain_cells=params.cleanup_min_gain_cells)
         cost_field.reach(math.inf)
@@ -334,13 +332,14 @@ def _left_cells(states: np.ndarray, spec: GridSpec, useful: list[Frontier], para
 
 
 def _frontier_within_goal(states: np.ndarray, params: MappingParams) -> bool:
-    """The cheap test before a far trip's whole-grid one: frontier cells no more than the goal leaves unknown.
+    """The cheap test before the goal's whole-grid one: frontier cells no more than the goal leaves unknown.
 
     Every frontier cell borders unknown cells its sweep would see, so a long frontier is a map short
-    of its goal: mid-sweep valley's runs to thousands of cells, and to 70–210 when it is done. Without
-    this test the far-trip check searched the whole grid for every stale re-plan of a long transit
-    (headless valley, 6 agents: 17.1 → 20.5 ms of CPU per decision, 17.2 with it, the same
-    decisions; in the full stack the 6-agent factor fell from 11.6–11.9× to 10.1–11.6×).
+    of its goal: mid-sweep valley's runs to thousands of cells, and to 70–210 when it is done.
+    Without this test the goal check (then for trips over 300 m only) searched the whole grid for
+    every stale re-plan of a long transit (headless valley, 6 agents: 17.1 → 20.5 ms of CPU per
+    decision, 17.2 with it, the same decisions; in the full stack the 6-agent factor fell from
+    11.6–11.9× to 10.1–11.6×).
     """
     known = np.count_nonzero(states != CellState.UNKNOWN)
     return np.count_nonzero(frontier_mask(states)) <= (1.0 - params.coverage_goal) * known
@@ -443,8 +442,7 @@ def _coverage_decision(
         (lane, segment), goal_rc = leftover
         run = _lane_run(lanes, lane, segment, order.step_of_lane[lane], goal_rc, blocked, spec, params)
         return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
-                   f"coverage: leftover in lane {lane} segment {segment}, run of {len(run)}",
-                   target=(lane, segment))
+                   f"coverage: leftover in lane {lane} segment {segment}, run of {len(run)}")
     run = _lane_run(lanes, lane, segment, step, goal_rc, blocked, spec, params, teammates)
     return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
                f"coverage: helping in lane {lane} segment {segment}, run of {len(run)}",
@@ -680,6 +678,9 @@ def _nearest_leftover(states: np.ndarray, lanes: _Lanes, field: CostField, spec:
     valley with 2 agents in the full stack, a UAV left 700 m of its last lane behind a ridge for a
     2.3 km help trip that came when the work was done, and its teammate flew 1.8 km back for the
     lane at the end (3,151–3,342 s of a 3,351 s run). Worth a look as in ``_first_pending``.
+    It is a clean-up, not a lane step: as the sweep's front it would reopen the lanes after its
+    own in the order, whose first pending segment may lie across the block (valley, 4 agents, full
+    stack: a UAV at a lane's north end flew 2.2 km to the south end of the lane before for one).
     """
     start_r, start_c = field.start_rc
     candidates = []

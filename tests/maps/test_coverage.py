@@ -170,23 +170,22 @@ def test_the_map_is_done_once_what_is_left_is_within_the_coverage_goal():
         replace(params, coverage_goal=0.0)
 
 
-def test_a_far_lane_step_is_flown_only_while_the_map_is_short_of_the_coverage_goal():
-    """A UAV that has mapped all but a shadow does not cross the area for it once the map is good enough."""
+def test_a_lane_step_is_flown_only_while_the_map_is_short_of_the_coverage_goal():
+    """Once the map is good enough, a UAV does not fly for the last shadow, near it or far from it.
+
+    Valley, 4 agents, full stack: one said DONE at 1,501 s, and its teammates' steps of under 300 m,
+    then unchecked, went on to 1,747 s for 0.2 % of the area.
+    """
     layout = lane_layout(SPEC, RANGE_M)
     states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
     rows, cols = layout.rectangle(0, 0)
     states[rows, cols] = CellState.UNKNOWN  # one pending segment left, at the block's far (north) end
-    params = replace(PARAMS, team_size=1, coverage_goal=0.95, far_trip_m=300.0)
-    unchecked = decide(states, None, SPEC, (20.0, 580.0), 0, [], replace(params, far_trip_m=math.inf), 0)
-    assert unchecked.status is Status.GO and unchecked.target == (0, 0)
-    assert unchecked.allocation.path_cost_m > 300.0
-    far = decide(states, None, SPEC, (20.0, 580.0), 0, [], params, 0)
-    assert far.status is Status.DONE and "coverage goal" in far.reason
-    short = decide(states, None, SPEC, (20.0, 580.0), 0, [], replace(params, coverage_goal=0.999), 0)
-    assert short.status is Status.GO and short.target == (0, 0), "short of the goal, the far step is flown"
-    near = decide(states, None, SPEC, (20.0, 250.0), 0, [], params, 0)
-    assert near.status is Status.GO and near.target == (0, 0), "a near step is flown without the check"
-    assert near.allocation.path_cost_m <= 300.0
+    params = replace(PARAMS, team_size=1, coverage_goal=0.95)
+    for start_xy in ((20.0, 580.0), (20.0, 60.0)):
+        done = decide(states, None, SPEC, start_xy, 0, [], params, 0)
+        assert done.status is Status.DONE and "coverage goal" in done.reason
+        short = decide(states, None, SPEC, start_xy, 0, [], replace(params, coverage_goal=0.999), 0)
+        assert short.status is Status.GO and short.target == (0, 0), "short of the goal, the step is flown"
 
 
 def _claim_at(xy_m: tuple[float, float], agent: int = 0) -> Allocation:
@@ -337,7 +336,8 @@ def test_a_segment_the_own_sweep_left_comes_before_a_longer_help_trip():
     in_lane_1 = spec_xy(layout.centre_rc(1, 12))
     decision = decide(states, None, SPEC, in_lane_1, 0, [owner, _claim_at(in_lane_1)], params, 0,
                       front=(1, 12))
-    assert decision.reason.startswith("coverage: leftover") and decision.target == (0, 19), decision.reason
+    assert decision.reason.startswith("coverage: leftover in lane 0 segment 19"), decision.reason
+    assert decision.target is None, "a clean-up: the sweep's front stays where it is"
     near_the_help = spec_xy(layout.centre_rc(2, 2))  # the help trip is now the shorter one
     decision = decide(states, None, SPEC, near_the_help, 0, [owner, _claim_at(near_the_help)], params, 0,
                       front=(1, 12))
