@@ -557,14 +557,19 @@ def _not_passed(order: coverage.SweepOrder, own: Allocation | None, front: tuple
     there (6 agents on valley: from a pocket 600 m round the south-east ridge for the lane left
     150 s before).
     A claim in the lane next to the block (a clean-up beside its edge) stands for that edge lane; a
-    claim further out is a help trip, made when the whole block had been passed. Without a claim
+    claim further out is a help trip, made when the whole block had been passed. A front outside
+    the block is a help trip too, and so is a claim next to the block made on one: the neighbour's
+    edge lane standing for the own first lane reopened the whole block (valley, 4 agents, full
+    stack: a helper in lane 15 swept lane 16 again, 2 km, for one leftover segment). Without a claim
     (the first decision, a restart) only the front counts, and without either nothing is passed.
     """
-    lane = _sweep_lane(order, front[0]) if front is not None else None
+    helping = front is not None and front[0] not in order.step_of_lane
+    lane = None if front is None or helping else front[0]
     if own is not None:
         own_r, own_c = (int(v) for v in spec.cell_of_xy(*own.goal_xy_m))
-        claimed = _sweep_lane(order, coverage.lane_of_cell(layout, (own_r, own_c)))
-        if claimed is None:
+        claimed_lane = coverage.lane_of_cell(layout, (own_r, own_c))
+        claimed = _sweep_lane(order, claimed_lane)
+        if claimed is None or (helping and claimed_lane not in order.step_of_lane):
             return ()
         lanes_in_order = list(order.step_of_lane)
         if lane is None or lanes_in_order.index(claimed) >= lanes_in_order.index(lane):

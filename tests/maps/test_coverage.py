@@ -342,3 +342,18 @@ def test_a_segment_the_own_sweep_left_comes_before_a_longer_help_trip():
     decision = decide(states, None, SPEC, near_the_help, 0, [owner, _claim_at(near_the_help)], params, 0,
                       front=(1, 12))
     assert decision.reason.startswith("coverage: helping"), decision.reason
+
+
+def test_a_help_trip_next_to_the_block_does_not_restart_the_own_sweep():
+    """Valley, 4 agents: a helper in the neighbour's edge lane swept its own first lane again, 2 km."""
+    layout = lane_layout(SPEC, RANGE_M)
+    params = replace(PARAMS, home_xy_m=spec_xy((SPEC.rows - 1, 0)))  # agent 1 sweeps lanes 2, 3, 4
+    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
+    states[:, : layout.lane_edges[1]] = CellState.UNKNOWN  # agent 0's lane 0 is still to sweep
+    rows, cols = layout.rectangle(2, 2)
+    states[rows, cols] = CellState.UNKNOWN  # one segment left in agent 1's first lane
+    owner = _claim_at(spec_xy(layout.centre_rc(0, 17)), agent=0)
+    helper_xy = spec_xy(layout.centre_rc(1, 12))  # agent 1 helping in lane 1, next to its block
+    decision = decide(states, None, SPEC, helper_xy, 1, [owner, _claim_at(helper_xy, agent=1)], params, 0,
+                      front=(1, 12))
+    assert decision.status is Status.GO and not decision.reason.startswith("coverage: lane "), decision.reason
