@@ -72,6 +72,11 @@ class Situation:
     log_odds: np.ndarray  # the merged map's float32 log-odds (rows, cols)
     claims: list[Allocation]
 
+    def map_snapshot(self) -> np.ndarray:
+        """A copy of the map for a decision in a worker thread: the guard integrates the sweeps that
+        arrive meanwhile into the live one (``Companion._guard``)."""
+        return self.log_odds.copy()
+
 
 @dataclass(frozen=True)
 class Flight:
@@ -103,7 +108,7 @@ class Executor:
 
     def __init__(self, link: VehicleLink, planner: MappingPlanner, flight: Flight,
                  announce: Callable[[Intent], None], own_id: int,
-                 retry_period_ms: int = 1_000, max_tries: int = 5, brake_after_ms: int = 1_000) -> None:
+                 retry_period_ms: int = 1_000, max_tries: int = 5) -> None:
         self.link = link
         self.planner = planner
         self.flight = flight
@@ -114,8 +119,7 @@ class Executor:
         self.state = ExecutorState()
         self.governor = SpeedGovernor(SpeedLimits(cruise_m_s=flight.speed_m_s))
         self._governed_ms: int | None = None
-        self.brake_after_ms = brake_after_ms
-        self._blocked_since_ms: int | None = None  # sim ms a re-plan of a blocked route began
+        self._stopped_route: tuple[tuple[float, float], ...] | None = None  # the route the guard held
         self._retry: tuple[Command, int, int] | None = None  # command, tries so far, due at sim ms
         self._climb_pending = False
         self._handlers = {
@@ -172,7 +176,7 @@ class Executor:
         return True
 
     async def _select(self, command: SelectFrontier, situation: Situation) -> bool:
-        decision = await asyncio.to_thread(self.planner.select, situation.log_odds, situation.own_xy_m,
+        decision = await asyncio.to_thread(self.planner.select, situation.map_snapshot(), situation.own_xy_m,
                                            situation.claims, situation.now_ms,
                                            fresh_ms=self.planner.await_period_ms)
         self.state.scan_done = False
@@ -219,18 +223,13 @@ class Executor:
 
     async def replan(self, situation: Situation, reason: ReplanReason) -> None:
         """Decide again for a held plan that failed a check; announce the new claim or its loss."""
-        started_s = time.perf_counter()
-        if reason is ReplanReason.BLOCKED:
-            self._blocked_since_ms = situation.now_ms  # the guard brakes if this takes long
-        try:
-            decision = await asyncio.to_thread(self.planner.select, situation.log_odds, situation.own_xy_m,
-                                               situation.claims, situation.now_ms,
-                                               keep_route=reason is not ReplanReason.BLOCKED)
-        finally:
-            self._blocked_since_ms = None
-        decided_ms = 1000 * (time.perf_counter() - started_s)
         clearance_m = self.planner.clearance_m(situation.log_odds, situation.own_xy_m)
         speed_m_s = math.hypot(*self.link.status.pose.velocity_ned_m_s[:2])
+        started_s = time.perf_counter()
+        decision = await asyncio.to_thread(self.planner.select, situation.map_snapshot(), situation.own_xy_m,
+                                           situation.claims, situation.now_ms,
+                                           keep_route=reason is not ReplanReason.BLOCKED)
+        decided_ms = 1000 * (time.perf_counter() - started_s)
         x_m, y_m = situation.own_xy_m
         log.info("t=%.1f re-plan (%s) at (%.0f, %.0f) m, %.1f m/s, %.0f m from a wall -> %s: %s "
                  "(%.0f ms wall)", situation.now_ms / 1000, reason.value, x_m, y_m, speed_m_s, clearance_m,
@@ -240,25 +239,43 @@ class Executor:
         else:
             self.announce(Intent(self.own_id, situation.now_ms, None, 0.0, situation.now_ms, 0.0))
 
-    async def brake_if_still_deciding(self, now_ms: int) -> None:
-        """Hold the vehicle when the re-plan of a blocked route has run ``brake_after_ms`` of sim time.
+    async def stop_short_of_a_blocked_route(self, situation: Situation, reaction_s: float = 0.0) -> None:
+        """Hold the vehicle when the route it flies is blocked within its stopping distance.
 
-        Meanwhile the vehicle flies the route the map says is blocked; a decision of 0.1 s wall is
-        1 s of that flight at speed-up 10, and one of 0.4 s on a loaded machine took a UAV 25 m on,
-        into the wall (valley, 4 agents). The speed governor only slows (to 2 m/s, so that a vehicle
-        can always leave); this stops it. The new route's upload sets the mission flying again.
+        The cycles' route check re-plans a blocked route, but the cycles wait for each decision,
+        and one takes seconds of sim time on a loaded machine at a high speed-up while the vehicle
+        flies on. The guard checks meanwhile, on a map its own sweeps keep current: a UAV at
+        11 m/s flew 4.5 s sim on a map without the ridge ahead during a re-plan at 25× (valley, one
+        agent). The block counts when it is nearer along the route than the vehicle needs to stop
+        (``SpeedGovernor.stopping_distance_m`` with the guard's ``reaction_s``): a route blocked far
+        ahead is re-planned at cruise. Held once per flown route; the next one is uploaded by the
+        re-plan the hold asks for (``stopped_short``). The rejected rule before it, a hold once the
+        re-plan of a blocked route ran 1 s sim, came 1.3 s and 0.1 s before two crashes into a ridge.
         """
-        since_ms = self._blocked_since_ms
-        if since_ms is None or now_ms - since_ms < self.brake_after_ms:
+        route, pose = self.state.route_xy_m, self.link.status.pose
+        if not route or route is self._stopped_route or pose is None:
             return
-        self._blocked_since_ms = None  # once per decision
-        log.info("t=%.1f re-plan of a blocked route still running after %.1f s sim: holding",
-                 now_ms / 1000, (now_ms - since_ms) / 1000)
+        speed_m_s = math.hypot(*pose.velocity_ned_m_s[:2])
+        reach_m = self.governor.stopping_distance_m(speed_m_s, reaction_s)
+        if self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, route, within_m=reach_m):
+            return
+        self._stopped_route = route
+        plan = self.planner.plan
+        if plan is not None and plan.plan_id == self.state.flown_plan_id:
+            self.planner.mark_blocked()  # a decision running meanwhile makes a new plan anyway
+        log.info("t=%.1f route blocked within %.0f m at %.1f m/s: holding", situation.now_ms / 1000, reach_m,
+                 speed_m_s)
         try:
             await self.link.hold()
         except VehicleCommandError as error:
             self.state.failures += 1
-            log.warning("hold before the re-plan failed (%s)", error)
+            self._stopped_route = None  # the next check tries again
+            log.warning("hold short of a blocked route failed (%s)", error)
+
+    @property
+    def stopped_short(self) -> bool:
+        """The guard held the vehicle on the route it was flying: that route must be planned again."""
+        return self._stopped_route is not None and self._stopped_route is self.state.route_xy_m
 
     def renew_claim(self, now_ms: int) -> None:
         """Re-announce the held claim (its lease runs on)."""
@@ -322,8 +339,8 @@ class Executor:
     async def return_home(self, situation: Situation) -> bool:
         """Fly a route home planned on the merged map; the autopilot's RTL if there is none."""
         try:
-            route = await asyncio.to_thread(self.planner.route_to, situation.log_odds, situation.own_xy_m,
-                                            self.flight.base_xy_m)
+            route = await asyncio.to_thread(self.planner.route_to, situation.map_snapshot(),
+                                            situation.own_xy_m, self.flight.base_xy_m)
         except (NoPathError, OutsideGridError) as error:
             log.warning("no route home on the map (%s): the autopilot's RTL flies it", error)
             self.state.path_xy_m = self.state.route_xy_m = ()

@@ -243,13 +243,17 @@ class MappingPlanner:
         return None
 
     def route_ahead_clear(self, log_odds: np.ndarray, own_xy_m: tuple[float, float],
-                          route_xy_m: Route) -> bool:
+                          route_xy_m: Route, within_m: float = math.inf) -> bool:
         """The part of a route still ahead of the vehicle is clear (``route_ahead``)."""
-        return self.route_ahead(log_odds, own_xy_m, route_xy_m) is not None
+        return self.route_ahead(log_odds, own_xy_m, route_xy_m, within_m) is not None
 
     def route_ahead(self, log_odds: np.ndarray, own_xy_m: tuple[float, float],
-                    route_xy_m: Route) -> Route | None:
+                    route_xy_m: Route, within_m: float = math.inf) -> Route | None:
         """The waypoints of ``route_xy_m`` still ahead of the vehicle, or None if that part is blocked.
+
+        ``within_m``: judge only the first metres of it along the route (the guard's stopping
+        distance, ``Executor.stop_short_of_a_blocked_route``): a small window, cheap five times a
+        sim second.
 
         The vehicle is placed on the route: at the route's point nearest it. Within
         ``TRACKING_TOLERANCE_CELLS`` of the route, the part from that point on is judged, since
@@ -266,7 +270,7 @@ class MappingPlanner:
         ahead = tuple(route_xy_m[first_ahead:]) or tuple(route_xy_m[-1:])
         on_route = math.dist(nearest, here) <= TRACKING_TOLERANCE_CELLS * self.spec.resolution_m
         start = nearest if on_route else here
-        return ahead if self._route_clear(log_odds, [start, *ahead]) else None
+        return ahead if self._route_clear(log_odds, _polyline_head([start, *ahead], within_m)) else None
 
     def mark_blocked(self) -> None:
         """The held plan's route cannot be flown from where the vehicle is: the next check re-plans it."""
@@ -404,6 +408,20 @@ def _nearest_on_polyline(points: Route, xy_m: tuple[float, float]) -> tuple[int,
         if distance < best[0]:
             best = (distance, i if t == 0.0 else i + 1, point)
     return best[1], best[2]
+
+
+def _polyline_head(points: list[tuple[float, float]], length_m: float) -> list[tuple[float, float]]:
+    """The first ``length_m`` of a polyline (all of it when it is shorter)."""
+    head, left_m = points[:1], length_m
+    for a, b in itertools.pairwise(points):
+        step_m = math.dist(a, b)
+        if step_m >= left_m:
+            t = left_m / step_m if step_m else 0.0
+            head.append((a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])))
+            return head
+        head.append(b)
+        left_m -= step_m
+    return head
 
 
 def _seen_around(log_odds: np.ndarray, cell_rc: tuple[int, int]) -> bool:

@@ -8,9 +8,10 @@ autopilot's 10 Hz, at most ``Rates.wake_timeout_s`` wall without one, which only
 A wake-up costs more than most of a cycle's work, and the map is at most 0.2 s sim (2 m of flight)
 behind its sweeps:
 
-1. drain the sweeps; each one taken at cruise altitude (± the mission's tolerance: a sweep on
-   the climb would see terrain below the flight level as walls) is turned from lat/lon into the
-   world frame and integrated into the agent's OWN evidence grid; the touched tiles are marked;
+1. drain the sweeps (the guard drains them too, between cycles); each one taken at cruise
+   altitude (± the mission's tolerance: a sweep on the climb would see terrain below the flight
+   level as walls) is turned from lat/lon into the world frame and integrated into the agent's
+   OWN evidence grid; the touched tiles are marked;
 2. poll the team link (teammates' tiles merged, claims, states; bad samples are dropped there);
 3. every ``1 / tile_hz`` sim s publish the changed tiles, each at most once per
    ``tile_min_interval_ms`` (``TileStore``'s rate limit);
@@ -21,11 +22,12 @@ behind its sweeps:
 5. every ``1 / state_hz`` sim s publish ``AgentState``; the intent goes out when the claim
    changes, and again at half its lease.
 
-Decisions (``team_mapping.decide``, a route home) run in a worker thread, and a second task, the
-guard, governs the speed from the nearest wall ahead every ``1 / guard_hz`` sim s of position
-reports meanwhile (``Companion._guard``): a decision takes tens to hundreds of milliseconds of wall
-time, several seconds of flight at speed-up 10. The cycles wait for the decision, so the map it
-reads does not change under it. ``CheckGaps`` measures the longest unwatched flight.
+Decisions (``team_mapping.decide``, a route home) run in a worker thread on a copy of the map,
+and a second task, the guard, integrates the sweeps, governs the speed from the nearest wall ahead
+and holds the vehicle short of a blocked route every ``1 / guard_hz`` sim s of position reports
+meanwhile (``Companion._guard``): a decision takes tens to hundreds of milliseconds of wall time,
+several seconds of flight at speed-up 10 to 25. The cycles wait for the decision.
+``CheckGaps`` measures the longest unwatched flight.
 
 Decide() is never run on a timer of its own: only through the planner's triggers (module
 ``mapping_planner``), which keeps the companion cheap enough for six of them, a router and the
@@ -325,11 +327,11 @@ class Companion:
         Apart from the loop because a decision runs in a worker thread for tens to hundreds of
         milliseconds of wall time (``Executor.replan``): at speed-up 10 a 0.3 s decision on a loaded
         machine is 3 s of flight, and a UAV flew its blocked route into a cliff during one (valley,
-        4 agents). The map is not changed meanwhile (only the loop integrates sweeps), so the guard
-        reads the one the decision plans on, with the newest position. Where the guard itself falls
-        behind (``CheckGaps``), the governor assumes that longer reaction time; and a re-plan of a
-        blocked route that runs on for a second of sim time has the vehicle hold
-        (``Executor.brake_if_still_deciding``).
+        4 agents). So the guard integrates the sweeps that came since the last check (the cycles
+        wait for the decision, which plans on a copy of the map), governs the speed on that map
+        with the newest position, and holds the vehicle when the route it flies is blocked within
+        its stopping distance (``Executor.stop_short_of_a_blocked_route``). Where the guard itself
+        falls behind (``CheckGaps``), both assume that longer reaction time.
         """
         rates, next_ms, last_ms = self.config.rates, 0, None
         while True:
@@ -347,8 +349,10 @@ class Companion:
             if last_ms is not None:
                 self._record_gap(now_ms - last_ms, now_ms)
             last_ms, next_ms = now_ms, next_wake_ms(now_ms, rates.guard_hz)
-            await self.executor.govern_speed(self._situation(now_ms), self.guard_gaps.recent_longest_s)
-            await self.executor.brake_if_still_deciding(now_ms)
+            self._integrate(self.link.drain_sweeps())
+            situation, reaction_s = self._situation(now_ms), self.guard_gaps.recent_longest_s
+            await self.executor.govern_speed(situation, reaction_s)
+            await self.executor.stop_short_of_a_blocked_route(situation, reaction_s)
 
     async def _cycles(self) -> AgentState:
         rates, agent = self.config.rates, self.agent
@@ -496,7 +500,7 @@ class Companion:
             elif self._claim_renew_ms is not None and situation.now_ms >= self._claim_renew_ms:
                 self.executor.renew_claim(situation.now_ms)
         elif active[0] == "AwaitFrontier" and planner.due_in_wait(situation.now_ms):
-            decision = await asyncio.to_thread(planner.decide, situation.log_odds, situation.own_xy_m,
+            decision = await asyncio.to_thread(planner.decide, situation.map_snapshot(), situation.own_xy_m,
                                                situation.claims, situation.now_ms)
             self._note(situation.now_ms, f"{decision.status.value}: {decision.reason}")
         if planner.own_done and not self.team_done and self._teammates_done():
@@ -508,7 +512,8 @@ class Companion:
         path = _route_flown_in(self.agent, self.executor, "ReturnToBase")
         if path is None:
             return False
-        return not self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, path)
+        return self.executor.stopped_short or not self.planner.route_ahead_clear(
+            situation.log_odds, situation.own_xy_m, path)
 
     def _reposition_to_stop(self, situation: Situation) -> str | None:
         """Why a starvation route being flown must stop now ("blocked", "done"), or None.
@@ -520,7 +525,8 @@ class Companion:
         path = _route_flown_in(self.agent, self.executor, "AwaitFrontier")
         if path is None:
             return None
-        if not self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, path):
+        if self.executor.stopped_short or not self.planner.route_ahead_clear(situation.log_odds,
+                                                                             situation.own_xy_m, path):
             return "blocked"
         return "done" if self.planner.own_done else None
 

@@ -51,6 +51,11 @@ class SpeedLimits:
             raise ValueError(f"SpeedLimits: buffer_m must be >= 0, got {self.buffer_m!r}")
 
 
+def stopping_distance_m(speed_m_s: float, reaction_s: float, braking_m_s2: float) -> float:
+    """How far a vehicle at ``speed_m_s`` flies while it reacts for ``reaction_s`` and then brakes."""
+    return speed_m_s * reaction_s + speed_m_s * speed_m_s / (2.0 * braking_m_s2)
+
+
 def stopping_speed_m_s(distance_m: float, reaction_s: float, braking_m_s2: float) -> float:
     """The largest speed that reacts for ``reaction_s`` and then stops within ``distance_m`` (0 if none)."""
     if distance_m <= 0:
@@ -87,6 +92,13 @@ class SpeedGovernor:
         if safe >= limits.cruise_m_s:
             return limits.cruise_m_s
         return max(math.floor(safe / limits.step_m_s) * limits.step_m_s, limits.min_m_s)
+
+    def stopping_distance_m(self, speed_m_s: float, reaction_s: float = 0.0) -> float:
+        """How far ahead [m] a vehicle at ``speed_m_s`` must know of a wall to stop short of it
+        (``buffer_m`` included), when the companion reacts within ``reaction_s`` (or the limits')."""
+        limits = self.limits
+        reaction_s = max(limits.reaction_s, reaction_s)
+        return stopping_distance_m(speed_m_s, reaction_s, limits.braking_m_s2) + limits.buffer_m
 
     def update(self, clearance_m: float, reaction_s: float = 0.0) -> float | None:
         """The new speed to command at ``clearance_m``, or None to keep the one commanded."""

@@ -249,13 +249,17 @@ def test_a_starvation_route_is_stopped_when_blocked_or_once_the_own_map_is_done(
     walled = free.copy()
     walled[20:40, 30] = OCC_L  # across the route
     companion = SimpleNamespace(agent=SimpleNamespace(active=("AwaitFrontier",)), planner=p,
-                                executor=SimpleNamespace(state=SimpleNamespace(route_xy_m=route)))
+                                executor=SimpleNamespace(state=SimpleNamespace(route_xy_m=route),
+                                                         stopped_short=False))
 
     def stop_reason(log_odds):
         return Companion._reposition_to_stop(companion, SimpleNamespace(log_odds=log_odds, own_xy_m=START_XY))
 
     assert stop_reason(free) is None
     assert stop_reason(walled) == "blocked"
+    companion.executor.stopped_short = True
+    assert stop_reason(free) == "blocked", "the guard held the vehicle on it"
+    companion.executor.stopped_short = False
     p.decide(free, START_XY, [], now_ms=0)  # the whole map is known: no frontier left
     assert p.own_done and stop_reason(free) == "done"
     companion.agent.active = ("Explore", "Transit")

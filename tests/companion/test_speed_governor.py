@@ -14,7 +14,7 @@ import pytest
 from companion.executor import Executor, Flight, Situation
 from companion.mapping_planner import MappingPlanner, Plan, ReplanReason
 from companion.missions.mapping import FlyToGoal
-from companion.speed_governor import SpeedGovernor, SpeedLimits, stopping_speed_m_s
+from companion.speed_governor import SpeedGovernor, SpeedLimits, stopping_distance_m, stopping_speed_m_s
 from companion.vehicle_link import VehicleCommandError
 from maps.allocation import Allocation
 from maps.geo import GeoFrame
@@ -22,15 +22,11 @@ from maps.grid import GridSpec
 from maps.team_mapping import Decision, MappingParams, Status
 
 
-def stopping_distance_m(speed_m_s: float, limits: SpeedLimits) -> float:
-    return speed_m_s * limits.reaction_s + speed_m_s**2 / (2 * limits.braking_m_s2)
-
-
 @pytest.mark.parametrize("distance_m", [0.5, 5.0, 12.0, 40.0])
 def test_the_stopping_speed_reacts_and_stops_exactly_within_the_distance(distance_m):
     limits = SpeedLimits(cruise_m_s=10.0)
     speed = stopping_speed_m_s(distance_m, limits.reaction_s, limits.braking_m_s2)
-    assert stopping_distance_m(speed, limits) == pytest.approx(distance_m)
+    assert stopping_distance_m(speed, limits.reaction_s, limits.braking_m_s2) == pytest.approx(distance_m)
 
 
 def test_no_distance_allows_no_speed_and_no_wall_any():
@@ -45,7 +41,8 @@ def test_the_allowed_speed_stops_the_vehicle_short_of_the_wall(clearance_m):
     assert allowed < limits.cruise_m_s
     assert allowed == int(allowed), "whole steps"
     if allowed > limits.min_m_s:
-        assert stopping_distance_m(allowed, limits) <= clearance_m - limits.buffer_m
+        stopping_m = stopping_distance_m(allowed, limits.reaction_s, limits.braking_m_s2)
+        assert stopping_m <= clearance_m - limits.buffer_m
 
 
 def test_open_country_is_flown_at_cruise_and_a_canyon_slowly():
@@ -270,30 +267,55 @@ def test_the_guard_checks_at_its_rate_though_reports_jitter_by_a_physics_step(re
     assert max(b - a for a, b in itertools.pairwise(checks)) <= 210
 
 
-def test_a_re_plan_of_a_blocked_route_that_runs_on_for_a_second_of_sim_time_holds_the_vehicle():
-    link = HoldingLink()
-    executor = governed(link)
-    executor.announce = lambda intent: None
+def test_the_guard_holds_a_vehicle_whose_route_is_blocked_within_its_stopping_distance():
+    """A wall across the lane 30 m ahead at 10 m/s is the cycles' re-plan to make; 15 m ahead it is
+    the guard's hold, once per route; at 2 m/s the vehicle stops in 4 m and flies on."""
+    walled = OPEN.copy()
+    walled[20, 5:36] = 3.0  # a wall across the lane x = 20.5, flown north (towards y = 5.5)
+    lane = ((20.5, 5.5),)
 
-    def slow_select(*args, **kwargs):
-        time.sleep(0.2)
+    def flying(speed_north_m_s: float) -> tuple[HoldingLink, Executor]:
+        link = HoldingLink()
+        link.status.pose = SimpleNamespace(velocity_ned_m_s=(speed_north_m_s, 0.0, 0.0))
+        executor = governed(link)
+        asyncio.run(executor._fly(lane, 1.0, (20.5, 55.5)))
+        return link, executor
+
+    link, executor = flying(10.0)
+    far = Situation(1_000, (20.5, 50.5), walled, [])
+    assert not executor.planner.route_ahead_clear(walled, far.own_xy_m, executor.state.route_xy_m)
+    asyncio.run(executor.stop_short_of_a_blocked_route(far))
+    assert link.holds == 0 and not executor.stopped_short, "blocked 27 m on: re-planned at cruise"
+
+    near = Situation(2_000, (20.5, 38.5), walled, [])
+    asyncio.run(executor.stop_short_of_a_blocked_route(near))
+    asyncio.run(executor.stop_short_of_a_blocked_route(near))
+    assert link.holds == 1, "once per route"
+    assert executor.stopped_short, "the cycles must plan the route again"
+    asyncio.run(executor._fly(((40.5, 38.5),), 1.0, near.own_xy_m))
+    assert not executor.stopped_short, "a new route is the guard's to watch again"
+
+    link, executor = flying(2.0)
+    asyncio.run(executor.stop_short_of_a_blocked_route(near))
+    assert link.holds == 0, "at 2 m/s the vehicle stops in 4 m"
+    asyncio.run(executor.stop_short_of_a_blocked_route(near, reaction_s=8.0))
+    assert link.holds == 1, "a companion 8 s behind its vehicle must stop now"
+
+
+def test_a_decision_in_a_worker_thread_plans_on_a_copy_of_the_map():
+    """The guard integrates sweeps into the live map while a decision runs (``Companion._guard``)."""
+    link = RecordingLink(velocity_ned_m_s=(0.0, 0.0, 0.0))
+    executor = governed(link)
+    live = OPEN.copy()
+    seen = []
+
+    def select(log_odds, *args, **kwargs):
+        seen.append(log_odds)
         return SimpleNamespace(status=Status.DONE, reason="nothing left")
 
-    executor.planner.select = slow_select
-
-    async def fly():
-        replan = asyncio.create_task(executor.replan(at(10_000, OPEN), ReplanReason.BLOCKED))
-        await asyncio.sleep(0.05)
-        await executor.brake_if_still_deciding(10_500)  # half a second in: fly on
-        holds_early = link.holds
-        await executor.brake_if_still_deciding(11_000)
-        await executor.brake_if_still_deciding(11_200)  # once per decision
-        await replan
-        await executor.brake_if_still_deciding(20_000)  # no decision running
-        return holds_early
-
-    assert asyncio.run(fly()) == 0
-    assert link.holds == 1
+    executor.planner.select = select
+    asyncio.run(executor.replan(at(0, live), ReplanReason.BLOCKED))
+    assert seen[0] is not live and np.array_equal(seen[0], live)
 
 
 def test_a_periodic_step_on_slower_cycles_keeps_its_average_rate():
