@@ -210,6 +210,10 @@ class Executor:
         log.debug("t=%.1f speed %.0f m/s, %.0f m from a wall", situation.now_ms / 1000, speed_m_s,
                   clearance_m)
 
+    def _ground_speed_m_s(self) -> float:
+        pose = self.link.status.pose
+        return 0.0 if pose is None else math.hypot(*pose.velocity_ned_m_s[:2])
+
     def _heading_xy(self) -> tuple[float, float] | None:
         """Where the vehicle is going (world frame), or None when it hovers (any wall may be ahead)."""
         pose = self.link.status.pose
@@ -224,7 +228,7 @@ class Executor:
     async def replan(self, situation: Situation, reason: ReplanReason) -> None:
         """Decide again for a held plan that failed a check; announce the new claim or its loss."""
         clearance_m = self.planner.clearance_m(situation.log_odds, situation.own_xy_m)
-        speed_m_s = math.hypot(*self.link.status.pose.velocity_ned_m_s[:2])
+        speed_m_s = self._ground_speed_m_s()
         started_s = time.perf_counter()
         decision = await asyncio.to_thread(self.planner.select, situation.map_snapshot(), situation.own_xy_m,
                                            situation.claims, situation.now_ms,
@@ -252,10 +256,10 @@ class Executor:
         re-plan the hold asks for (``stopped_short``). The rejected rule before it, a hold once the
         re-plan of a blocked route ran 1 s sim, came 1.3 s and 0.1 s before two crashes into a ridge.
         """
-        route, pose = self.state.route_xy_m, self.link.status.pose
-        if not route or route is self._stopped_route or pose is None:
+        route = self.state.route_xy_m
+        if not route or route is self._stopped_route:
             return
-        speed_m_s = math.hypot(*pose.velocity_ned_m_s[:2])
+        speed_m_s = self._ground_speed_m_s()
         reach_m = self.governor.stopping_distance_m(speed_m_s, reaction_s)
         if self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, route, within_m=reach_m):
             return
@@ -282,27 +286,35 @@ class Executor:
         self._announce_claim(now_ms)
 
     async def _fly_to_goal(self, command: FlyToGoal, situation: Situation) -> bool:
-        """Fly the plan's route from where the vehicle is now, or hold if that is blocked.
+        """Fly the plan's route from where the vehicle is now, or hold if it is blocked within the
+        vehicle's stopping distance.
 
         A decision takes sim time (seconds at speed-up 10 on a loaded machine), so the vehicle is
         no longer where the route starts: the autopilot would fly a straight, unchecked leg from
         here to the first waypoint. So the route is flown from its waypoint nearest the vehicle,
         and only if the leg from here is clear; otherwise the vehicle holds and the next tick's
         check re-plans. Flown as planned, a route decided 40 m back took a UAV into a cliff (a
-        4-agent valley run).
+        4-agent valley run). The map here is newer than the decision's (the guard integrated the
+        sweeps of its sim time): a route blocked only farther on is flown and marked for the next
+        check's re-plan, as the guard leaves it (``stop_short_of_a_blocked_route``). Holding for
+        those too stopped UAVs that followed a ridge's edge 4–32 times each in the first 620 s
+        (valley, 6 agents).
         """
         plan = self.planner.plan
         if plan is None:
             return False
-        route = self.planner.route_ahead(situation.log_odds, situation.own_xy_m, plan.route_xy_m)
+        reach_m = self.governor.stopping_distance_m(self._ground_speed_m_s())
+        route = self.planner.route_ahead(situation.log_odds, situation.own_xy_m, plan.route_xy_m, reach_m)
         if route is None:
-            log.info("t=%.1f plan %d blocked from (%.0f, %.0f) m: holding", situation.now_ms / 1000,
-                     plan.plan_id, *situation.own_xy_m)
+            log.info("t=%.1f plan %d blocked within %.0f m of (%.0f, %.0f) m: holding",
+                     situation.now_ms / 1000, plan.plan_id, reach_m, *situation.own_xy_m)
             await self._hold(HoldPosition(), situation)
             self.planner.mark_blocked()
             return True
         await self._fly(route, self.flight.acceptance_radius_m, situation.own_xy_m)
         self.state.flown_plan_id = plan.plan_id
+        if not self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, plan.route_xy_m):
+            self.planner.mark_blocked()
         self._announce_claim(situation.now_ms)
         return True
 

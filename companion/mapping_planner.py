@@ -251,9 +251,9 @@ class MappingPlanner:
                     route_xy_m: Route, within_m: float = math.inf) -> Route | None:
         """The waypoints of ``route_xy_m`` still ahead of the vehicle, or None if that part is blocked.
 
-        ``within_m``: judge only the first metres of it along the route (the guard's stopping
-        distance, ``Executor.stop_short_of_a_blocked_route``): a small window, cheap five times a
-        sim second.
+        ``within_m``: judge only the first metres of it along the route (the vehicle's stopping
+        distance: ``Executor.stop_short_of_a_blocked_route``, ``Executor._fly_to_goal``); a small
+        window, cheap five times a sim second.
 
         The vehicle is placed on the route: at the route's point nearest it. Within
         ``TRACKING_TOLERANCE_CELLS`` of the route, the part from that point on is judged, since

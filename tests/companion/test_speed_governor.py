@@ -216,8 +216,13 @@ def test_a_route_decided_further_back_is_flown_from_its_waypoint_nearest_the_veh
     assert executor.state.flown_plan_id == 7
 
 
-def test_a_route_blocked_from_where_the_vehicle_is_now_is_not_flown():
+@pytest.mark.parametrize(("speed_west_m_s", "flown"), [(10.0, False), (0.0, True)])
+def test_a_route_blocked_from_where_the_vehicle_is_now_is_flown_only_if_the_vehicle_can_stop_short(
+        speed_west_m_s, flown):
+    """Blocked 12 m on, a vehicle at 10 m/s (20 m to stop) holds; one hovering flies off and the
+    next check re-plans the route (the map is newer than the decision's: it was seen meanwhile)."""
     link = HoldingLink()
+    link.status.pose = SimpleNamespace(velocity_ned_m_s=(0.0, -speed_west_m_s, 0.0))
     executor = governed(link)
     planned(executor, [(15.5, 45.5), (15.5, 10.5)])
     walled = OPEN.copy()
@@ -225,7 +230,7 @@ def test_a_route_blocked_from_where_the_vehicle_is_now_is_not_flown():
     assert executor.planner.route_ahead_clear(walled, (15.5, 50.5), executor.planner.plan.waypoints_xy_m)
     moved_on = Situation(3_000, (45.5, 45.5), walled, [])  # but the vehicle is now east of the wall
     asyncio.run(executor._fly_to_goal(FlyToGoal(20.0, 10.0), moved_on))
-    assert link.routes == [] and link.holds == 1
+    assert (link.routes, link.holds) == (([2], 0) if flown else ([], 1))
     reason = executor.planner.replan_reason(walled, (45.5, 45.5), [], 3_000)
     assert reason is ReplanReason.BLOCKED, "the next check re-plans it"
 
