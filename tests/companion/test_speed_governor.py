@@ -334,3 +334,42 @@ def test_a_periodic_step_on_slower_cycles_keeps_its_average_rate():
     assert runs[:5] == [0, 600, 1000, 1600, 2000]
     assert len(runs) == 20, "2 Hz over 10 s, not every 600 ms"
     assert next_due_ms(500, 9_000, 2.0) == 9_500, "after a stall it restarts from now, without a burst"
+
+
+def test_the_guard_integrates_the_sweeps_before_each_check():
+    """While the cycles wait for a decision only the guard takes the sweeps: the map it checks the
+    speed and the route on must have them (a UAV flew 4.5 s sim at 11 m/s on a map without the ridge
+    it hit, valley, 25×)."""
+    from companion.runtime import CheckGaps, Companion, Rates
+
+    events = []
+
+    class Link:
+        now_ms = 0
+        status = SimpleNamespace(in_air=True)
+
+        async def next_pose(self, timeout_s, not_before_ms=0):
+            self.now_ms = max(self.now_ms + 100, not_before_ms)
+
+        def drain_sweeps(self):
+            return [f"sweep at {self.now_ms}"]
+
+    class Guarded:
+        async def govern_speed(self, situation, reaction_s):
+            events.append(("speed", situation))
+
+        async def stop_short_of_a_blocked_route(self, situation, reaction_s):
+            events.append(("route", situation))
+            if len(events) >= 9:
+                raise asyncio.CancelledError
+
+    companion = SimpleNamespace(
+        config=SimpleNamespace(rates=Rates()), link=Link(), _vehicle_lost=False,
+        operator=SimpleNamespace(in_control=False), guard_gaps=CheckGaps(), executor=Guarded(),
+        _record_gap=lambda gap_ms, now_ms: None, _integrate=lambda sweeps: events.append(("map", sweeps)),
+        _situation=lambda now_ms: f"map at {now_ms}")
+    with pytest.raises(asyncio.CancelledError):
+        asyncio.run(Companion._guard(companion))
+    assert [kind for kind, _ in events] == ["map", "speed", "route"] * 3
+    first_sweep, first_situation = events[0][1], events[1][1]
+    assert first_sweep == ["sweep at 100"] and first_situation == "map at 100"
