@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import faulthandler
 import logging
 import signal
 import sys
@@ -75,6 +76,8 @@ def run(config: CompanionConfig) -> int:
     except CompanionError as error:
         log.error("%s", error)
         return EXIT_FAILED
+    finally:
+        faulthandler.cancel_dump_traceback_later()  # shut down: no hang to report
     if final is AgentState.FAILED:
         log.error("mission failed: %s", companion.status.value)
         return EXIT_FAILED

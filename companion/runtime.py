@@ -49,8 +49,10 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import faulthandler
 import logging
 import math
+import sys
 import time
 from collections import deque
 from dataclasses import dataclass, field, replace
@@ -93,6 +95,22 @@ def _route_flown_in(agent: Agent, executor: Executor, context: str) -> tuple[tup
     context, or None."""
     active, path = agent.active, executor.state.route_xy_m
     return path if active and active[0] == context and path else None
+
+
+SHUTDOWN_REPORT_S = 30.0
+"""Wall seconds a companion may take from the mission's end to its exit before it logs its stacks."""
+
+
+def report_a_hung_shutdown(timeout_s: float) -> None:
+    """Write every thread's stack to stderr (the companion's log) if the process is still here in
+    ``timeout_s`` wall seconds; ``companion.cli.run`` cancels it once the event loop has closed.
+
+    Three times under heavy load (sixteenth stop: two mission tests of one CI run beside two
+    benchmarks, one in ten repeats beside busy loops), a companion said its agent ended and never
+    got to its last log line: it hung closing the team link, the vehicle link (MAVSDK) or asyncio's
+    thread pool, and the logs do not say which. Its stacks will.
+    """
+    faulthandler.dump_traceback_later(timeout_s, repeat=False, file=sys.stderr)
 
 
 class MissionStatus(StrEnum):
@@ -274,6 +292,7 @@ class Companion:
             try:
                 return await self._loop()
             finally:
+                report_a_hung_shutdown(SHUTDOWN_REPORT_S)
                 self.team.close()
         finally:
             await self.link.close()

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import yaml
 
 from companion.cli import EXIT_LINK, EXIT_USAGE, build_parser, default_mavlink_url
@@ -61,3 +62,13 @@ def test_flags_follow_the_design_defaults():
     args = build_parser().parse_args(["--id", "3", "--scenario", "s.yaml"])
     assert args.agent_id == 3 and args.mavlink is None and args.zenoh is None
     assert default_mavlink_url(3) == "udpin://0.0.0.0:14543"
+
+
+@pytest.mark.parametrize(("hang_s", "reported"), [(1.0, True), (0.0, False)])
+def test_a_companion_that_hangs_after_its_mission_writes_its_stacks_to_its_log(hang_s, reported):
+    """``report_a_hung_shutdown``: past its timeout every thread's stack goes to stderr, the log."""
+    script = ("import time; from companion.runtime import report_a_hung_shutdown; "
+              f"report_a_hung_shutdown(0.2); time.sleep({hang_s})")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0
+    assert ("Thread" in done.stderr and "<string>" in done.stderr) is reported, done.stderr
