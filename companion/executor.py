@@ -303,18 +303,18 @@ class Executor:
         plan = self.planner.plan
         if plan is None:
             return False
-        reach_m = self.governor.stopping_distance_m(self._ground_speed_m_s())
-        route = self.planner.route_ahead(situation.log_odds, situation.own_xy_m, plan.route_xy_m, reach_m)
+        route = self.planner.route_ahead(situation.log_odds, situation.own_xy_m, plan.route_xy_m)
         if route is None:
-            log.info("t=%.1f plan %d blocked within %.0f m of (%.0f, %.0f) m: holding",
-                     situation.now_ms / 1000, plan.plan_id, reach_m, *situation.own_xy_m)
-            await self._hold(HoldPosition(), situation)
+            reach_m = self.governor.stopping_distance_m(self._ground_speed_m_s())
+            route = self.planner.route_ahead(situation.log_odds, situation.own_xy_m, plan.route_xy_m, reach_m)
             self.planner.mark_blocked()
-            return True
+            if route is None:
+                log.info("t=%.1f plan %d blocked within %.0f m of (%.0f, %.0f) m: holding",
+                         situation.now_ms / 1000, plan.plan_id, reach_m, *situation.own_xy_m)
+                await self._hold(HoldPosition(), situation)
+                return True
         await self._fly(route, self.flight.acceptance_radius_m, situation.own_xy_m)
         self.state.flown_plan_id = plan.plan_id
-        if not self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, plan.route_xy_m):
-            self.planner.mark_blocked()
         self._announce_claim(situation.now_ms)
         return True
 
