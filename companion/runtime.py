@@ -106,7 +106,7 @@ def report_a_hung_shutdown(timeout_s: float) -> None:
     ``timeout_s`` wall seconds; ``companion.cli.run`` cancels it once the event loop has closed.
 
     Three times under heavy load (sixteenth stop: two mission tests of one CI run beside two
-    benchmarks, one in ten repeats beside busy loops), a companion said its agent ended and never
+    benchmarks, one in 30 repeats beside busy loops), a companion said its agent ended and never
     got to its last log line: it hung closing the team link, the vehicle link (MAVSDK) or asyncio's
     thread pool, and the logs do not say which. Its stacks will.
     """
