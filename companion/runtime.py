@@ -113,6 +113,15 @@ def report_a_hung_shutdown(timeout_s: float) -> None:
     faulthandler.dump_traceback_later(timeout_s, repeat=False, file=sys.stderr)
 
 
+def _flown_route_blocked(executor: Executor, planner: MappingPlanner, situation: Situation,
+                         path: tuple[tuple[float, float], ...]) -> bool:
+    """The route being flown must be planned again: the guard held the vehicle short of it, or the
+    map now shows the part ahead blocked."""
+    if executor.stopped_short:
+        return True
+    return not planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, path)
+
+
 class MissionStatus(StrEnum):
     """``AgentState.status``: the mission's progress word, as the launcher and ground station read it."""
 
@@ -531,8 +540,7 @@ class Companion:
         path = _route_flown_in(self.agent, self.executor, "ReturnToBase")
         if path is None:
             return False
-        return self.executor.stopped_short or not self.planner.route_ahead_clear(
-            situation.log_odds, situation.own_xy_m, path)
+        return _flown_route_blocked(self.executor, self.planner, situation, path)
 
     def _reposition_to_stop(self, situation: Situation) -> str | None:
         """Why a starvation route being flown must stop now ("blocked", "done"), or None.
@@ -544,8 +552,7 @@ class Companion:
         path = _route_flown_in(self.agent, self.executor, "AwaitFrontier")
         if path is None:
             return None
-        if self.executor.stopped_short or not self.planner.route_ahead_clear(situation.log_odds,
-                                                                             situation.own_xy_m, path):
+        if _flown_route_blocked(self.executor, self.planner, situation, path):
             return "blocked"
         return "done" if self.planner.own_done else None
 
