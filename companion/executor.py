@@ -264,9 +264,11 @@ class Executor:
         if self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, route, within_m=reach_m):
             return
         self._stopped_route = route
-        plan = self.planner.plan
-        if plan is not None and plan.plan_id == self.state.flown_plan_id:
-            self.planner.mark_blocked()  # a decision running meanwhile makes a new plan anyway
+        # The plan held now is re-planned whatever it is: the flown one, or a newer one whose upload
+        # is under way and whose mission the hold may reach the vehicle after. Marked only when it
+        # was the flown one, a UAV held that way hovered for 1,240 s of a valley run while its
+        # re-plans kept the unflown route (6 agents, seventeenth stop).
+        self.planner.mark_blocked()
         log.info("t=%.1f route blocked within %.0f m at %.1f m/s: holding", situation.now_ms / 1000, reach_m,
                  speed_m_s)
         try:

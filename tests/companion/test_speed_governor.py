@@ -307,6 +307,34 @@ def test_the_guard_holds_a_vehicle_whose_route_is_blocked_within_its_stopping_di
     assert link.holds == 1, "a companion 8 s behind its vehicle must stop now"
 
 
+def test_a_hold_during_the_upload_of_a_newer_route_has_that_route_planned_again():
+    """The guard held the vehicle for the route it flew while the next plan's upload was under way:
+    the hold may reach the vehicle after the new mission, so the new plan is re-planned (and flown
+    again). Unmarked, a UAV hovered for 1,240 s of a valley run while its re-plans kept that route."""
+    walled = OPEN.copy()
+    walled[20, 5:36] = 3.0  # a wall across the lane x = 20.5, 18 m north of the vehicle
+    link = HoldingLink()
+    link.status.pose = SimpleNamespace(velocity_ned_m_s=(10.0, 0.0, 0.0))
+    executor = governed(link)
+    planned(executor, [(20.5, 5.5)])
+    flying = Situation(1_000, (20.5, 38.5), OPEN, [])
+    asyncio.run(executor._fly_to_goal(FlyToGoal(20.0, 10.0), flying))
+    decision = Decision(Status.GO, "test", (40.5, 38.5), ((40.5, 38.5),), Allocation(0, (40.5, 38.5), 8.0,
+                                                                                    60_000, 1.0))
+    executor.planner.plan = Plan(8, decision, made_ms=2_000)  # the re-plan's route east, off the wall
+    near = Situation(2_000, (20.5, 38.5), walled, [])
+
+    async def upload_with_a_guard_check(waypoints, speed_m_s, acceptance_m):
+        await executor.stop_short_of_a_blocked_route(near)  # the old route is still the flown one
+        link.routes.append(len(waypoints))
+
+    link.fly_waypoints = upload_with_a_guard_check
+    asyncio.run(executor._fly_to_goal(FlyToGoal(20.0, 10.0), near))
+    assert link.holds == 1 and executor.state.flown_plan_id == 8
+    reason = executor.planner.replan_reason(walled, near.own_xy_m, [], 2_000)
+    assert reason is ReplanReason.BLOCKED, "the next check plans it again, so its mission is sent again"
+
+
 def test_a_decision_in_a_worker_thread_plans_on_a_copy_of_the_map():
     """The guard integrates sweeps into the live map while a decision runs (``Companion._guard``)."""
     link = RecordingLink(velocity_ned_m_s=(0.0, 0.0, 0.0))
