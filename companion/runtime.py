@@ -318,7 +318,7 @@ class Companion:
         """Base, cruise altitude above home, the agent and the executor, from the first position."""
         scenario = self.config.scenario
         self._base_xy_m = self._xy(home)
-        # each block of the coverage sweep is flown from its end nearer home (maps.coverage.team_sweep_orders)
+        # the coverage sweep starts at the block edge nearer home (maps.coverage.sweep_order)
         self.planner.params = replace(self.planner.params, home_xy_m=self._base_xy_m)
         cruise_amsl_m = self.geo.alt0_m + scenario.cruise_altitude_m(self.config.agent_id)
         self._cruise_alt_m = cruise_amsl_m - home.alt_amsl_m

@@ -4,13 +4,11 @@ The mission area is known (the grid's bounds); only the obstacles in it are not.
 frontiers flies ~3.6× the distance an ideal sweep needs (long transits, overlap, a tail of small
 leftovers), so the default strategy lays lanes across the area ``spacing_factor × 2r`` apart (the
 swath of a 360° sensor of range r, with overlap), cuts each lane into segments, and calls a
-segment *pending* while its rectangle of the area still holds unknown cells. One serpentine through
-all the lanes is cut into contiguous *blocks*, one stretch per agent (agent id order), balanced by
-ride from home plus length and cut inside a lane where that balances best, so no two agents work
-the same area; an agent flies the next pending segment of its block in its order (reached by the
-Dijkstra cost through unknown cells, so it re-routes around obstacles as they appear) and on
-along the lane as far as the segments stay pending and the line stays clear — a run, so it does
-not stop at every segment.
+segment *pending* while its rectangle of the area still holds unknown cells. The lanes are split
+into contiguous blocks, one per agent (agent id order), so no two agents work the same area; an
+agent flies the nearest pending segment of its block (by the Dijkstra cost through unknown
+cells, so it re-routes around obstacles as they appear) and on along the lane as far as the
+segments stay pending and the line stays clear — a run, so it does not stop at every segment.
 An agent whose block is done helps in the others' blocks, away from the teammates' claims; what
 lanes could not see (pockets behind obstacles) is left to the frontier clean-up of
 ``maps.team_mapping``.
@@ -23,7 +21,6 @@ hand lanes over.
 
 from __future__ import annotations
 
-import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -121,6 +118,14 @@ def unknown_per_segment(states: np.ndarray, layout: LaneLayout) -> np.ndarray:
     return counts.T
 
 
+def lane_blocks(lanes: int, team_size: int) -> list[range]:
+    """Contiguous blocks of lane indices, one per agent (agent id order), sizes differing by at most one."""
+    if team_size < 1:
+        raise ValueError(f"lane_blocks: team_size must be positive, got {team_size!r}")
+    edges = np.round(np.linspace(0, lanes, team_size + 1)).astype(int)
+    return [range(int(a), int(b)) for a, b in itertools.pairwise(edges)]
+
+
 def segment_goal(cost_m: np.ndarray, layout: LaneLayout, lane: int, segment: int) -> tuple[int, int] | None:
     """Where to fly for a segment: its centre cell, or else its cheapest reachable cell; None if none.
 
@@ -141,133 +146,39 @@ def segment_goal(cost_m: np.ndarray, layout: LaneLayout, lane: int, segment: int
 
 @dataclass(frozen=True)
 class SweepOrder:
-    """An agent's block: its stretch of the team's serpentine, in the order to fly it.
+    """A block's segments in boustrophedon order: lanes from the block edge nearer home, serpentine.
 
     ``segments``: ``(lane, segment)`` in the order to fly them; ``step_of_lane``: +1 where a lane is
     flown towards higher segment indices, -1 the other way, its keys in the order the lanes are flown
-    (``team_mapping`` compares lanes by their place in it). A stretch may begin or end inside a lane,
-    whose other part is a teammate's.
+    (``team_mapping`` compares lanes by their place in it).
     """
 
     segments: tuple[tuple[int, int], ...]
     step_of_lane: dict[int, int]
 
-    def holds(self, lane: int, segment: int) -> bool:
-        return (lane, segment) in self._members
 
-    def count(self, marked: np.ndarray) -> int:
-        """How many of the block's segments ``marked`` (bool ``(lanes, segments)``) marks."""
-        return int(marked[self._index].sum()) if self.segments else 0
+def sweep_order(layout: LaneLayout, block: range, home_rc: tuple[int, int]) -> SweepOrder:
+    """The order to sweep ``block``'s lanes in, from the home cell ``home_rc``.
 
-    @functools.cached_property
-    def _members(self) -> frozenset[tuple[int, int]]:
-        return frozenset(self.segments)
-
-    @functools.cached_property
-    def _index(self) -> tuple[np.ndarray, np.ndarray]:
-        return tuple(np.array(self.segments, dtype=np.int64).T)
-
-
-_DIRECTION_TIE = 0.005
-"""The share by which the other serpentine must be better to be chosen: the teammates' homes lie metres
-apart, and every agent must pick the same serpentine from its own."""
-
-
-def team_sweep_orders(layout: LaneLayout, team_size: int, home_rc: tuple[int, int]) -> list[SweepOrder]:
-    """The team's sweep: one serpentine through every lane, cut into one stretch per agent (id order).
-
-    Each stretch is flown from its end nearer home, and the cuts make the longest ride plus stretch as
-    short as can be, wherever they fall, inside a lane too. Rejected: whole lanes per agent — on
-    valley 22 lanes split 6 / 5 / 5 / 6 among 4 agents, and an outer block's 6 lanes and its 0.6 km
-    ride (15.6 km) were the critical path where the balanced stretches take 14.3 km; with 6 agents
-    the outer blocks' 4 lanes and ride were 10.8 km against about 10.
-    Of the two serpentines (lane 0 flown one way or the other), the one whose longest stretch is
-    shorter, by more than ``_DIRECTION_TIE``; a stretch is flown backwards only when that end is
-    nearer by more than a segment. Both so that teammates, which compute every stretch from homes
-    metres apart, agree. Computed once per layout, team and home (20 ms on valley).
+    The first lane is the block's edge lane nearer home, flown from its end nearer home; each
+    next lane turns back (a boustrophedon), so the sweep never crosses the block empty. Rejected:
+    the nearest pending segment each time — it skipped segments left pending by a shadow and flew
+    back across the block for them, ~20 % of a valley run.
     """
-    if team_size < 1:
-        raise ValueError(f"team_sweep_orders: team_size must be positive, got {team_size!r}")
-    key = (layout.vertical, tuple(layout.lane_edges.tolist()), tuple(layout.segment_edges.tolist()))
-    return list(_team_sweep_orders(key, team_size, (int(home_rc[0]), int(home_rc[1]))))
-
-
-@functools.lru_cache(maxsize=8)
-def _team_sweep_orders(layout_key: tuple, team_size: int, home_rc: tuple[int, int]) -> tuple[SweepOrder, ...]:
-    vertical, lane_edges, segment_edges = layout_key
-    layout = LaneLayout(vertical, np.array(lane_edges, dtype=np.int64),
-                        np.array(segment_edges, dtype=np.int64))
-    home = np.asarray(home_rc, dtype=np.float64)
-    best = None
-    for first_step in (1, -1):
-        serpentine = _serpentine(layout, first_step)
-        centres = np.array([layout.centre_rc(*target) for target in serpentine], dtype=np.float64)
-        arc = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(centres, axis=0).T))))
-        ride = np.hypot(*(centres - home).T)
-        longest, cuts = _balanced_cuts(arc, ride, team_size)
-        if best is None or longest < best[0] * (1 - _DIRECTION_TIE):
-            best = longest, cuts, serpentine, ride, first_step
-    _, cuts, serpentine, ride, first_step = best
-    orders = []
-    for first, stop in itertools.pairwise(cuts):
-        backwards = stop > first and ride[stop - 1] < ride[first] - _nearer_by_cells(layout)
-        stretch = serpentine[first:stop][::-1] if backwards else serpentine[first:stop]
-        orders.append(_order_of(stretch, first_step, backwards))
-    return tuple(orders)
-
-
-def _nearer_by_cells(layout: LaneLayout) -> float:
-    return float(np.mean(np.diff(layout.segment_edges)))
-
-
-def _serpentine(layout: LaneLayout, first_step: int) -> list[tuple[int, int]]:
-    """Every segment, lane 0 flown in direction ``first_step``, each next lane turned back."""
-    segments = []
-    for lane in range(layout.lanes):
-        step = first_step if lane % 2 == 0 else -first_step
+    home_across, home_along = (home_rc[1], home_rc[0]) if layout.vertical else home_rc
+    lanes = list(block)
+    if abs(home_across - layout.lane_edges[block.stop]) < abs(home_across - layout.lane_edges[block.start]):
+        lanes.reverse()
+    nearer_end = abs(home_along - layout.segment_edges[-1]) < abs(home_along - layout.segment_edges[0])
+    first_step = -1 if nearer_end else 1
+    segments: list[tuple[int, int]] = []
+    step_of_lane: dict[int, int] = {}
+    for index, lane in enumerate(lanes):
+        step = first_step if index % 2 == 0 else -first_step
+        step_of_lane[lane] = step
         indices = range(layout.segments) if step == 1 else range(layout.segments - 1, -1, -1)
         segments.extend((lane, segment) for segment in indices)
-    return segments
-
-
-def _balanced_cuts(arc: np.ndarray, ride: np.ndarray, pieces: int) -> tuple[float, list[int]]:
-    """Cut the serpentine (``arc``: position of each segment along it, ``ride``: from home, in cells) into
-    at most ``pieces`` stretches, the longest of ride-to-the-nearer-end + length as short as can be.
-
-    Bisection on that longest cost, each try a greedy pass: a stretch's cost never falls as it grows
-    (its ends' rides change by no more than the arc added), so the greedy pass takes the fewest
-    stretches any cut could. Returns the longest cost and the cut indices, ``pieces + 1`` of them
-    (empty stretches at the end when there are fewer segments than agents).
-    """
-    def greedy(limit: float) -> list[int] | None:
-        cuts, first = [0], 0
-        while first < len(arc):
-            cost = np.minimum(ride[first], ride[first:]) + arc[first:] - arc[first]
-            taken = int(np.searchsorted(cost, limit, side="right"))
-            if taken == 0 or len(cuts) > pieces:
-                return None
-            first += taken
-            cuts.append(first)
-        return cuts
-
-    low, high = 0.0, float(arc[-1] + ride.max())
-    while high - low > 0.5:
-        middle = 0.5 * (low + high)
-        if greedy(middle) is None:
-            low = middle
-        else:
-            high = middle
-    cuts = greedy(high)
-    return high, cuts + [len(arc)] * (pieces + 1 - len(cuts))
-
-
-def _order_of(stretch: list[tuple[int, int]], first_step: int, flown_backwards: bool) -> SweepOrder:
-    """The stretch as a sweep order: its lanes' steps are the serpentine's, turned round if flown back."""
-    step_of_lane: dict[int, int] = {}
-    for lane, _ in stretch:
-        step = first_step if lane % 2 == 0 else -first_step
-        step_of_lane.setdefault(lane, -step if flown_backwards else step)
-    return SweepOrder(tuple(stretch), step_of_lane)
+    return SweepOrder(tuple(segments), step_of_lane)
 
 
 def segment_cells(layout: LaneLayout, marked: np.ndarray,

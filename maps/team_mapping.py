@@ -93,10 +93,10 @@ class MappingParams:
     vehicle is already in. ``path_tolerance``: the share of extra path cost a waypoint shortcut may
     add (``maps.paths.simplify_path``). ``lease_ms``: how long an announced claim holds [sim ms].
 
-    Coverage (``strategy``, ``maps.coverage``): ``team_size`` cuts the sweep into blocks (``None``: the
-    highest agent id heard + 1), lanes ``lane_spacing_factor × 2 × sensor_range_m`` apart, a segment
-    pending while more than ``lane_min_unknown_share`` of its rectangle is unknown; the blocks are
-    balanced and flown from ``home_xy_m`` (where the team took off; ``None``: the grid's centre); a
+    Coverage (``strategy``, ``maps.coverage``): ``team_size`` splits the lanes (``None``: the highest
+    agent id heard + 1), lanes ``lane_spacing_factor × 2 × sensor_range_m`` apart, a segment pending
+    while more than ``lane_min_unknown_share`` of its rectangle is unknown; each block is swept in
+    boustrophedon order from ``home_xy_m`` (where the team took off; ``None``: the grid's centre); a
     run goes on along the lane up to ``lane_run_m``; a segment needing a detour of more than
     ``lane_detour_m`` over the straight line is left for the clean-up; a pocket the sweep has passed
     is cleaned up on the way when within ``local_cleanup_m`` of path cost (the lane decision's
@@ -369,13 +369,14 @@ class _Lanes:
     gain_radius_m: float
     max_detour_m: float
     cost_per_m: float
-    orders: list[coverage.SweepOrder]
+    blocks: list[range]
+    home_rc: tuple[int, int]
     order: coverage.SweepOrder
 
 
 def _lanes(states: np.ndarray, spec: GridSpec, own_id: int, teammates: list[Allocation],
            params: MappingParams, shunned: frozenset[tuple[int, int]]) -> _Lanes:
-    """The lane layout, its pending segments, the team's stretches of the sweep and the own one.
+    """The lane layout, its pending segments, the team's blocks and the own block's sweep order.
 
     A ``shunned`` segment is not pending: it is no lane step now, and no lane run goes through it.
     """
@@ -387,14 +388,14 @@ def _lanes(states: np.ndarray, spec: GridSpec, own_id: int, teammates: list[Allo
     for lane, segment in shunned:
         if 0 <= lane < pending.shape[0] and 0 <= segment < pending.shape[1]:
             pending[lane, segment] = False
+    blocks = coverage.lane_blocks(layout.lanes, _team_size(own_id, teammates, params))
     home_xy_m = params.home_xy_m or spec.xy_of_cell(spec.rows // 2, spec.cols // 2)
     home_rc = tuple(int(v) for v in spec.cell_of_xy(*home_xy_m))
-    orders = coverage.team_sweep_orders(layout, _team_size(own_id, teammates, params), home_rc)
+    order = coverage.sweep_order(layout, blocks[min(own_id, len(blocks) - 1)], home_rc)
     # a segment is worth a flight by the clean-up's bar: what a clean-up would leave, a lane leaves too
     return _Lanes(layout, pending, max(min_unknown, params.cleanup_min_gain_cells),
                   0.5 * float(min(along.min(), across.min())), _GAIN_RANGE_SHARE * params.sensor_range_m,
-                  params.lane_detour_m, _straight_cost_per_m(params), orders,
-                  orders[min(own_id, len(orders) - 1)])
+                  params.lane_detour_m, _straight_cost_per_m(params), blocks, home_rc, order)
 
 
 def _coverage_decision(
@@ -559,23 +560,16 @@ def _not_passed(order: coverage.SweepOrder, own: Allocation | None, front: tuple
     claim further out is a help trip, made when the whole block had been passed. A front outside
     the block is a help trip too, and so is a claim next to the block made on one: the neighbour's
     edge lane standing for the own first lane reopened the whole block (valley, 4 agents, full
-    stack: a helper in lane 15 swept lane 16 again, 2 km, for one leftover segment). Outside the block
-    means outside its segments: in a lane two blocks share, the teammate's part is a help trip (a UAV
-    helping there took the lane for its own front and flew 1.3 km back to its own part). Without a claim
+    stack: a helper in lane 15 swept lane 16 again, 2 km, for one leftover segment). Without a claim
     (the first decision, a restart) only the front counts, and without either nothing is passed.
-    Behind the UAV means behind it while it is within one lane of that lane; further away, on its way
-    to a block that begins inside a lane or round an obstacle, the front's segment stands for it
-    (valley, 6 agents: a UAV came to its first lane level with the far end of its part, counted the
-    900 m before as passed, and swept them as leftovers at the end).
     """
-    helping = front is not None and not order.holds(*front)
+    helping = front is not None and front[0] not in order.step_of_lane
     lane = None if front is None or helping else front[0]
     if own is not None:
-        own_rc = tuple(int(v) for v in spec.cell_of_xy(*own.goal_xy_m))
-        claimed_lane = coverage.lane_of_cell(layout, own_rc)
+        own_r, own_c = (int(v) for v in spec.cell_of_xy(*own.goal_xy_m))
+        claimed_lane = coverage.lane_of_cell(layout, (own_r, own_c))
         claimed = _sweep_lane(order, claimed_lane)
-        helping_still = helping and not order.holds(claimed_lane, coverage.segment_of_cell(layout, own_rc))
-        if claimed is None or helping_still:
+        if claimed is None or (helping and claimed_lane not in order.step_of_lane):
             return ()
         lanes_in_order = list(order.step_of_lane)
         if lane is None or lanes_in_order.index(claimed) >= lanes_in_order.index(lane):
@@ -586,8 +580,6 @@ def _not_passed(order: coverage.SweepOrder, own: Allocation | None, front: tuple
         return ()
     first = next(index for index, (each, _) in enumerate(order.segments) if each == lane)
     here = coverage.segment_of_cell(layout, start_rc)
-    if front is not None and front[0] == lane and abs(coverage.lane_of_cell(layout, start_rc) - lane) > 1:
-        here = front[1]
     step = order.step_of_lane[lane]
     return tuple((each, segment) for each, segment in order.segments[first:]
                  if each != lane or (segment - here) * step >= -1)
@@ -595,8 +587,6 @@ def _not_passed(order: coverage.SweepOrder, own: Allocation | None, front: tuple
 
 def _sweep_lane(order: coverage.SweepOrder, lane: int) -> int | None:
     """The block lane ``lane`` stands for: itself, the edge lane for the lane next to the block, else None."""
-    if not order.step_of_lane:
-        return None
     nearest = min(order.step_of_lane, key=lambda each: abs(each - lane))
     return nearest if abs(nearest - lane) <= 1 else None
 
@@ -664,7 +654,7 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
     (valley, 4 agents) and came when their owners had finished. Returns the segment, its goal and
     the run's step.
     """
-    left_per_block = [order.count(lanes.pending) for order in lanes.orders]
+    left_per_block = [int(lanes.pending[block.start:block.stop].sum()) for block in lanes.blocks]
     ranked = sorted(((left, index) for index, left in enumerate(left_per_block) if index != own_id),
                     reverse=True)
     segment_m = lanes.layout.segment_length_m(spec.resolution_m)
@@ -674,7 +664,7 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
         workers = _workers_in_block(lanes, index, teammates, spec)
         if index not in workers:
             continue
-        order = lanes.orders[index]
+        order = coverage.sweep_order(lanes.layout, lanes.blocks[index], lanes.home_rc)
         chosen = _first_pending(states, lanes, order.segments[::-1], field, spec, teammates,
                                 params.steal_clearance_m)
         if chosen is not None and field.cost_m[chosen[1]] * len(workers) < left * segment_m:
@@ -722,12 +712,11 @@ def _workers_in_block(lanes: _Lanes, block_index: int, teammates: list[Allocatio
     behind ridges); a helper flown across the area for those came when nothing was left for a lane
     (valley, 4 agents: 170 s for one segment), and the clean-up's frontiers judge them better.
     """
-    order = lanes.orders[block_index]
+    block = lanes.blocks[block_index]
     workers = set()
     for claim in teammates:
         goal_rc = tuple(int(v) for v in spec.cell_of_xy(*claim.goal_xy_m))
-        if order.holds(coverage.lane_of_cell(lanes.layout, goal_rc),
-                       coverage.segment_of_cell(lanes.layout, goal_rc)):
+        if block.start <= coverage.lane_of_cell(lanes.layout, goal_rc) < block.stop:
             workers.add(claim.agent_id)
     return workers
 

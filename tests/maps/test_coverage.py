@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import replace
 
@@ -12,11 +11,12 @@ import pytest
 from maps import team_mapping
 from maps.allocation import Allocation
 from maps.coverage import (
+    lane_blocks,
     lane_layout,
     segment_cells,
     segment_goal,
     segment_of_cell,
-    team_sweep_orders,
+    sweep_order,
     unknown_per_segment,
 )
 from maps.grid import CellState, GridSpec
@@ -39,54 +39,14 @@ def test_lanes_are_at_most_the_spacing_apart_and_every_lane_point_is_inside_the_
     assert SPEC.contains(rows, cols).all()
 
 
-def _stretch_km(layout, order, home_rc) -> float:
-    """Ride from home to the stretch's first segment plus the stretch's own flight [km]."""
-    centres = [layout.centre_rc(*target) for target in order.segments]
-    path = sum(math.dist(a, b) for a, b in itertools.pairwise(centres))
-    return (math.dist(centres[0], home_rc) + path) * SPEC.resolution_m / 1000.0
-
-
-@pytest.mark.parametrize(("team", "home_rc"), [(1, (119, 99)), (2, (60, 50)), (3, (119, 0)), (4, (0, 50)),
-                                               (6, (119, 99))])
-def test_the_team_sweep_flies_every_segment_once_in_one_serpentine_cut_into_stretches(team, home_rc):
-    layout = lane_layout(SPEC, RANGE_M)
-    orders = team_sweep_orders(layout, team, home_rc)
-    assert len(orders) == team
-    flown = [target for order in orders for target in order.segments]
-    assert sorted(flown) == [(lane, seg) for lane in range(layout.lanes) for seg in range(layout.segments)]
-    for order in orders:
-        for (lane, seg), (next_lane, next_seg) in itertools.pairwise(order.segments):
-            if lane == next_lane:
-                assert next_seg - seg == order.step_of_lane[lane], "a lane is flown one way, in turn"
-            else:
-                assert abs(next_lane - lane) == 1 and next_seg == seg in (0, layout.segments - 1), \
-                    "the next lane begins where the last one ended"
-        first, last = layout.centre_rc(*order.segments[0]), layout.centre_rc(*order.segments[-1])
-        assert math.dist(first, home_rc) <= math.dist(last, home_rc) + layout.segment_length_m(1.0), \
-            "flown from its end nearer home"
-
-
-def test_the_stretches_balance_ride_and_sweep_where_whole_lanes_per_agent_cannot():
-    """Valley: 22 lanes among 4 agents were 6 / 5 / 5 / 6; an outer block's 6 lanes and ride, 15.6 km, set
-    the mission's length."""
-    valley = GridSpec(500, 500, 5.0)
-    layout = lane_layout(valley, RANGE_M, 0.95)
-    home_rc = (494, 250)
-    orders = team_sweep_orders(layout, 4, home_rc)
-    costs = [_stretch_km(layout, order, home_rc) for order in orders]
-    assert max(costs) - min(costs) < 0.1 and max(costs) < 14.8, costs
-    assert any(len({seg for lane, seg in order.segments if lane == order.segments[0][0]}) < layout.segments
-               for order in orders), "some stretch begins inside a lane"
-
-
-def test_a_stretch_is_turned_round_only_when_its_far_end_is_nearer_home_by_more_than_a_segment():
-    """Teammates compute each other's stretches from homes metres apart: a tie must not turn one round."""
-    layout = lane_layout(SPEC, RANGE_M)
-    left = team_sweep_orders(layout, 1, (SPEC.rows - 1, SPEC.cols // 2 - 1))[0]
-    right = team_sweep_orders(layout, 1, (SPEC.rows - 1, SPEC.cols // 2 + 1))[0]
-    assert left.segments == right.segments
-    with pytest.raises(ValueError, match="team_size"):
-        team_sweep_orders(layout, 0, (0, 0))
+@pytest.mark.parametrize(("lanes", "team"), [(5, 2), (24, 6), (3, 3), (2, 4)])
+def test_lanes_are_split_into_contiguous_blocks_without_overlap(lanes, team):
+    blocks = lane_blocks(lanes, team)
+    assert len(blocks) == team
+    flat = [lane for block in blocks for lane in block]
+    assert flat == list(range(lanes)), "every lane in exactly one block, in order"
+    sizes = [len(block) for block in blocks]
+    assert max(sizes) - min(sizes) <= 1
 
 
 def test_unknown_counts_per_segment_add_up_to_the_unknown_cells():
@@ -114,13 +74,15 @@ def test_a_segment_goal_inside_an_obstacle_moves_to_its_cheapest_reachable_cell(
     assert segment_goal(cost, layout, 0, 3) is None
 
 
-def test_a_lone_sweep_starts_at_the_edge_lane_nearer_home_from_its_end_nearer_home_and_turns_back_each_lane():
+def test_the_sweep_order_starts_at_the_block_edge_nearer_home_and_turns_back_each_lane():
     layout = lane_layout(SPEC, RANGE_M)
+    block = range(0, 3)
     home_rc = (SPEC.rows - 1, SPEC.cols - 1)  # south-east corner
-    order = team_sweep_orders(layout, 1, home_rc)[0]
-    assert [lane for lane, _ in order.segments[::layout.segments]] == [4, 3, 2, 1, 0]
-    assert order.segments[0] == (4, layout.segments - 1), "first lane flown from its southern end"
-    assert [order.step_of_lane[lane] for lane in (4, 3, 2)] == [-1, 1, -1]
+    order = sweep_order(layout, block, home_rc)
+    assert [lane for lane, _ in order.segments[::layout.segments]] == [2, 1, 0]
+    assert order.segments[0] == (2, layout.segments - 1), "first lane flown from its southern end"
+    assert [order.step_of_lane[lane] for lane in (2, 1, 0)] == [-1, 1, -1]
+    assert sorted(order.segments) == [(lane, seg) for lane in block for seg in range(layout.segments)]
 
 
 def test_segment_cells_cover_exactly_the_marked_rectangles():
@@ -134,15 +96,6 @@ def test_segment_cells_cover_exactly_the_marked_rectangles():
     assert np.array_equal(cells, expected)
 
 
-def _map_the_stretch(states: np.ndarray, agent: int) -> None:
-    """Mark the cells of ``agent``'s stretch of PARAMS' 2-agent sweep (home at the centre) free."""
-    layout = lane_layout(SPEC, RANGE_M)
-    marked = np.zeros((layout.lanes, layout.segments), dtype=bool)
-    order = team_sweep_orders(layout, 2, (SPEC.rows // 2, SPEC.cols // 2))[agent]
-    marked[tuple(np.array(order.segments).T)] = True
-    states[segment_cells(layout, marked)] = CellState.FREE
-
-
 def _half_known_with_a_wall() -> np.ndarray:
     states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
     states[80:, :] = CellState.FREE
@@ -154,17 +107,19 @@ def test_lane_runs_never_cross_known_obstacles_and_agents_keep_to_their_blocks()
     states = _half_known_with_a_wall()
     blocked = blocked_cells(cost_map(states, None, SPEC, PARAMS), states)
     layout = lane_layout(SPEC, RANGE_M)
-    orders = team_sweep_orders(layout, 2, (SPEC.rows // 2, SPEC.cols // 2))  # PARAMS: home at the centre
+    blocks = lane_blocks(layout.lanes, 2)
     for agent, start_xy in ((0, (20.0, 580.0)), (1, (480.0, 580.0)), (0, (250.0, 450.0))):
         decision = decide(states, None, SPEC, start_xy, agent, [], PARAMS, 0)
         assert decision.status is Status.GO and decision.reason.startswith("coverage: lane")
         assert polyline_clear(blocked, SPEC, [start_xy, *decision.waypoints_xy_m])
-        assert orders[agent].holds(*decision.target), f"agent {agent} left its stretch for {decision.target}"
+        col = int(decision.goal_xy_m[0] // SPEC.resolution_m)
+        lane = int(np.searchsorted(layout.lane_edges, col, side="right")) - 1
+        assert lane in blocks[agent], f"agent {agent} left its block for lane {lane}"
 
 
 def test_an_agent_whose_block_is_done_helps_away_from_the_teammates_claim():
     states = _half_known_with_a_wall()
-    _map_the_stretch(states, 0)
+    states[:, :50] = CellState.FREE  # agent 0's block is mapped
     sweeping = _claim_at((400.0, 100.0), agent=1)  # agent 1 is still sweeping its block
     decision = decide(states, None, SPEC, (100.0, 300.0), 0, [sweeping], PARAMS, 0)
     assert decision.status is Status.GO and decision.reason.startswith("coverage: helping")
@@ -175,7 +130,7 @@ def test_an_agent_whose_block_is_done_helps_away_from_the_teammates_claim():
 def test_no_help_for_a_block_its_owner_has_left_or_one_it_would_finish_first():
     """A helper flown across valley for what its owner had left behind came 170 s too late."""
     states = _half_known_with_a_wall()
-    _map_the_stretch(states, 0)
+    states[:, :50] = CellState.FREE
     left = _claim_at((100.0, 500.0), agent=1)  # agent 1 works outside its block
     decision = decide(states, None, SPEC, (100.0, 300.0), 0, [left], PARAMS, 0)
     assert not decision.reason.startswith("coverage: helping")
@@ -242,7 +197,7 @@ def test_a_shadow_the_sweep_has_passed_is_left_for_the_clean_up_not_flown_back_t
     layout = lane_layout(SPEC, RANGE_M)
     home_rc = (SPEC.rows - 1, 0)
     params = replace(PARAMS, home_xy_m=spec_xy(home_rc))
-    order = team_sweep_orders(layout, 2, home_rc)[0]  # lane 0 first, flown north
+    order = sweep_order(layout, range(0, 3), home_rc)  # lane 0 first, flown north
     assert order.step_of_lane[0] == -1
     states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
     states[60:, :] = CellState.FREE  # the southern half is mapped...
@@ -261,7 +216,7 @@ def test_a_clean_up_in_a_passed_lane_does_not_move_the_sweep_back_into_it():
     layout = lane_layout(SPEC, RANGE_M)
     home_rc = (SPEC.rows - 1, 0)
     params = replace(PARAMS, team_size=1, home_xy_m=spec_xy(home_rc))
-    order = team_sweep_orders(layout, 1, home_rc)[0]
+    order = sweep_order(layout, range(layout.lanes), home_rc)
     assert (order.step_of_lane[0], order.step_of_lane[1]) == (-1, 1), "lane 0 flown north, lane 1 south"
     states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
     states[:, layout.lane_edges[0]:layout.lane_edges[1]] = CellState.FREE  # lane 0 swept...
@@ -283,7 +238,7 @@ def test_a_clean_up_back_in_the_block_after_a_help_trip_resumes_the_sweep_there(
     layout = lane_layout(SPEC, RANGE_M)
     home_rc = (SPEC.rows - 1, 0)
     params = replace(PARAMS, team_size=2, home_xy_m=spec_xy(home_rc))
-    assert not team_sweep_orders(layout, 2, home_rc)[0].holds(4, 10)
+    assert list(lane_blocks(layout.lanes, 2)[0]) == [0, 1]
     states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
     rows, cols = layout.rectangle(0, 5)
     states[rows, cols] = CellState.UNKNOWN  # a shadow ahead of the UAV in its own block's lane 0
@@ -349,7 +304,7 @@ def test_no_help_where_the_agents_already_there_would_sweep_the_rest_during_the_
 
 def test_a_helpers_run_ends_clear_of_the_teammates_claims():
     states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
-    _map_the_stretch(states, 0)
+    states[:, :50] = CellState.FREE  # agent 0's block is mapped
     teammate = _claim_at((400.0, 300.0), agent=1)
     decision = decide(states, None, SPEC, (100.0, 300.0), 0, [teammate], PARAMS, 0)
     assert decision.status is Status.GO and decision.reason.startswith("coverage: helping"), decision.reason
@@ -402,32 +357,3 @@ def test_a_help_trip_next_to_the_block_does_not_restart_the_own_sweep():
     decision = decide(states, None, SPEC, helper_xy, 1, [owner, _claim_at(helper_xy, agent=1)], params, 0,
                       front=(1, 12))
     assert decision.status is Status.GO and not decision.reason.startswith("coverage: lane "), decision.reason
-
-
-def test_a_uav_on_its_way_to_a_stretch_that_begins_inside_a_lane_flies_all_of_that_lane_part():
-    """A stretch beginning mid-lane is reached from anywhere; valley, 6 agents: the UAV came to lane 3 level
-    with its far end, counted the 900 m before as passed, and swept them as leftovers at the end."""
-    layout = lane_layout(SPEC, RANGE_M)
-    order = team_sweep_orders(layout, 2, (SPEC.rows // 2, SPEC.cols // 2))[1]
-    assert order.segments[0] == (2, 10) and order.step_of_lane[2] == 1, "agent 1 begins mid-lane 2, south"
-    states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
-    states[100:, :] = CellState.FREE
-    uav_xy = spec_xy((110, 90))  # in lane 4, level with lane 2's segment 18
-    claim = _claim_at(spec_xy(layout.centre_rc(2, 10)), agent=1)
-    decision = decide(states, None, SPEC, uav_xy, 1, [claim], PARAMS, 0, front=(2, 10))
-    assert decision.status is Status.GO and decision.target == (2, 10), decision.reason
-
-
-def test_help_in_the_teammates_part_of_a_shared_lane_does_not_restart_the_own_sweep_there():
-    """Valley, 4 agents, full stack: a UAV helping in its teammate's part of the lane both blocks share
-    took that lane for its own sweep's front and flew 1.3 km back to that lane's own part for one segment."""
-    layout = lane_layout(SPEC, RANGE_M)
-    own = team_sweep_orders(layout, 2, (SPEC.rows // 2, SPEC.cols // 2))[0]
-    assert own.holds(2, 5) and not own.holds(2, 15), "lane 2 is shared: its north half is agent 0's"
-    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
-    states[layout.rectangle(2, 5)] = CellState.UNKNOWN  # a shadow left in the own part of lane 2
-    states[layout.rectangle(2, 19)] = CellState.UNKNOWN  # the teammate's part still to sweep
-    uav_xy = spec_xy(layout.centre_rc(2, 15))
-    helping = _claim_at(uav_xy)
-    decision = decide(states, None, SPEC, uav_xy, 0, [helping], PARAMS, 0, front=(2, 15))
-    assert decision.status is Status.GO and not decision.reason.startswith("coverage: lane"), decision.reason
