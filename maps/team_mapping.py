@@ -278,6 +278,10 @@ def decide(
     useful = [f for f in frontiers if f.gain_cells >= params.min_gain_cells
               and f.gain_cells * cell_area_m2 >= params.min_gain_m2_per_m * f.path_cost_m]
     if not useful and lane_decision is None:
+        if not (states == CellState.FREE).any():
+            # a frontier borders known free space: without any, no frontier means no map, not done
+            # (a companion's first decision can come before its first sweep at the flight level)
+            return Decision(Status.STARVED, "nothing mapped free yet: waiting for the sensor")
         return Decision(Status.DONE, f"no reachable frontier left ({len(frontiers)} without useful gain)")
     if (left_cells := _left_cells(states, spec, useful, params)) is not None:
         return Decision(Status.DONE, f"{len(useful)} frontiers left, {left_cells:.0f} cells: within the "

@@ -112,6 +112,14 @@ def test_done_when_no_reachable_frontier_remains():
     assert decision.status is Status.DONE and decision.waypoints_xy_m == ()
 
 
+def test_a_map_with_nothing_known_free_is_never_done():
+    """A companion's first decision once at altitude came before its first sweep there: it said done,
+    and a team whose members all said so would have agreed on an empty map."""
+    states = np.full((30, 30), CellState.UNKNOWN, dtype=np.uint8)
+    decision = decide(states, None, GridSpec(30, 30, 1.0), (5.5, 5.5), 0, [], PARAMS, 0)
+    assert decision.status is Status.STARVED and "nothing mapped" in decision.reason, decision.reason
+
+
 def test_thesis_configuration_decides_from_the_probability_map():
     states = two_sided_map()
     probability = np.where(states == CellState.OCCUPIED, 0.9, np.where(states == CellState.FREE, 0.1, 0.5))
