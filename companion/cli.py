@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import faulthandler
+import io
 import logging
 import signal
 import sys
@@ -54,6 +55,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def log_tasks() -> None:
+    """`kill -USR2 PID`: every asyncio task's stack to the log (SIGUSR1 gives the threads')."""
+    for task in asyncio.all_tasks():
+        stream = io.StringIO()
+        task.print_stack(file=stream)
+        log.warning("task %s:\n%s", task.get_name(), stream.getvalue())
+
+
 def run(config: CompanionConfig) -> int:
     """Fly ``config``'s mission until it ends; returns the exit code."""
     companion = Companion(config)
@@ -63,6 +72,7 @@ def run(config: CompanionConfig) -> int:
         loop = asyncio.get_running_loop()
         for signum in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(signum, companion.stop)
+        loop.add_signal_handler(signal.SIGUSR2, log_tasks)
         return await companion.run()
 
     try:
@@ -110,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"skyscout companion: --connect-timeout must be positive, got {args.connect_timeout}",
               file=sys.stderr)
         return EXIT_USAGE
+    # `kill -USR1 PID` writes every thread's stack to the log: what a hung companion is doing
+    faulthandler.register(signal.SIGUSR1, file=sys.stderr, all_threads=True)
     config = CompanionConfig(
         agent_id=args.agent_id,
         mavlink_url=args.mavlink or default_mavlink_url(args.agent_id),

@@ -105,10 +105,11 @@ def report_a_hung_shutdown(timeout_s: float) -> None:
     """Write every thread's stack to stderr (the companion's log) if the process is still here in
     ``timeout_s`` wall seconds; ``companion.cli.run`` cancels it once the event loop has closed.
 
-    Three times under heavy load (sixteenth stop: two mission tests of one CI run beside two
-    benchmarks, one in 30 repeats beside busy loops), a companion said its agent ended and never
-    got to its last log line: it hung closing the team link, the vehicle link (MAVSDK) or asyncio's
-    thread pool, and the logs do not say which. Its stacks will.
+    Armed where the mission loop ends, before the guard task is cancelled: under load a companion
+    said its agent ended and never got to its last log line (three times in the sixteenth stop,
+    once in CI in the nineteenth). The tasks' stacks (SIGUSR2, ``companion.cli.log_tasks``) then
+    showed the guard still waiting for a position report, its cancellation lost to Python 3.11's
+    ``asyncio.wait_for`` (see ``vehicle_link._Wake``).
     """
     faulthandler.dump_traceback_later(timeout_s, repeat=False, file=sys.stderr)
 
@@ -301,7 +302,6 @@ class Companion:
             try:
                 return await self._loop()
             finally:
-                report_a_hung_shutdown(SHUTDOWN_REPORT_S)
                 self.team.close()
         finally:
             await self.link.close()
@@ -345,6 +345,7 @@ class Companion:
         try:
             return await self._cycles()
         finally:
+            report_a_hung_shutdown(SHUTDOWN_REPORT_S)  # from here on, shutting down takes seconds
             guard.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await guard

@@ -139,7 +139,14 @@ class LinkCounters:
 
 
 class _Wake:
-    """One waiter for the first report stamped at or after a sim time: woken once for it, not per report."""
+    """One waiter for the first report stamped at or after a sim time: woken once for it, not per report.
+
+    The wait is ``asyncio.timeout``, not ``asyncio.wait_for``: on Python 3.11 ``wait_for`` returns
+    normally when the task is cancelled in the loop pass in which a report sets the future, so the
+    cancellation is lost. The guard's task waits here in a loop until it is cancelled, and a lost
+    cancellation left a companion that had landed hanging for good (one mission test in ~15 under
+    load, and once in CI).
+    """
 
     def __init__(self) -> None:
         self._future: asyncio.Future | None = None
@@ -148,7 +155,8 @@ class _Wake:
     async def wait(self, not_before_ms: int, timeout_s: float | None) -> None:
         self._future, self._wanted_ms = asyncio.get_running_loop().create_future(), not_before_ms
         try:
-            await asyncio.wait_for(self._future, timeout_s)
+            async with asyncio.timeout(timeout_s):
+                await self._future
         finally:
             self._future = None
 

@@ -118,8 +118,13 @@ def fly_short_mission(tmp_path: Path, speedup: float, port_block, wait_for_exit:
             merged = classify(observer.merged.log_odds)
             traffic = observer.traffic()
         exit_code = companion.process.poll()
+        if wait_for_exit and exit_code is None:
+            for signum in (signal.SIGUSR1, signal.SIGUSR2):  # threads' and tasks' stacks to its log
+                os.kill(companion.process.pid, signum)
+                time.sleep(1.0)
+    log_tail = companion.log_path.read_text(errors="replace")[-15000:]
     return {"statuses": statuses, "final": final, "merged": merged, "traffic": traffic, "exit": exit_code,
-            "spec": spec}
+            "spec": spec, "log_tail": log_tail}
 
 
 def score_area(merged: np.ndarray, spec) -> tuple[float, float]:
@@ -159,7 +164,7 @@ def check_mission(result: dict) -> None:
 def test_a_short_mission_maps_its_area_lands_and_exits_at_speedup_20(tmp_path, port_block):
     result = fly_short_mission(tmp_path, 20.0, port_block, wait_for_exit=True)
     check_mission(result)
-    assert result["exit"] == 0
+    assert result["exit"] == 0, result["log_tail"]
     assert result["final"].status == "done" and result["final"].context == "Done"
     assert not result["final"].in_air and not result["final"].armed
 
@@ -175,7 +180,7 @@ def test_a_frozen_vehicle_link_is_reported_and_the_mission_goes_on(tmp_path, por
     lost = statuses.index("vehicle_lost")
     assert "done" in statuses[lost:], statuses
     check_mission(result)
-    assert result["exit"] == 0
+    assert result["exit"] == 0, result["log_tail"]
 
 
 def test_a_vehicle_link_lost_for_good_fails_the_mission_with_exit_3(tmp_path, port_block):
@@ -195,7 +200,7 @@ def test_a_lost_team_link_holds_in_lost_link_and_the_mission_resumes_when_it_is_
     assert "team link lost" in log and "team link back" in log
     assert "LostLink" in log[log.index("team link lost"):]
     check_mission(result)
-    assert result["exit"] == 0
+    assert result["exit"] == 0, result["log_tail"]
 
 
 def test_a_ground_station_hold_is_kept_until_resume_and_every_request_is_answered(tmp_path, port_block):

@@ -15,6 +15,7 @@ from companion.vehicle_link import (
     NoAutopilotError,
     VehicleLink,
     Waypoint,
+    _Wake,
     interpolate_pose,
     mission_items,
 )
@@ -75,3 +76,22 @@ def test_a_mission_uploaded_right_after_a_hold_is_started_though_the_mode_still_
 
     asyncio.run(fly())
     assert calls == ["upload", "hold", "upload", "start", "upload"]
+
+
+@pytest.mark.parametrize("timeout_s", [None, 5.0])
+def test_a_wait_cancelled_as_its_report_arrives_ends_cancelled(timeout_s):
+    """The guard's wait for the next report, cancelled in the loop pass that sets its future (at the
+    mission's end): ``asyncio.wait_for`` on Python 3.11 returned instead, the guard looped on, and
+    the companion never exited."""
+
+    async def race():
+        wake = _Wake()
+        waiter = asyncio.create_task(wake.wait(0, timeout_s))
+        await asyncio.sleep(0)  # the waiter now awaits its future
+        wake.offer(10)
+        waiter.cancel()
+        with pytest.raises(asyncio.CancelledError):
+            await waiter
+        assert waiter.cancelled()
+
+    asyncio.run(race())
