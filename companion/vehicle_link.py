@@ -144,8 +144,8 @@ class _Wake:
     The wait is ``asyncio.timeout``, not ``asyncio.wait_for``: on Python 3.11 ``wait_for`` returns
     normally when the task is cancelled in the loop pass in which a report sets the future, so the
     cancellation is lost. The guard's task waits here in a loop until it is cancelled, and a lost
-    cancellation left a companion that had landed hanging for good (one mission test in ~15 under
-    load, and once in CI).
+    cancellation left a companion that had landed hanging for good (4 of 30 loaded repeats of a
+    mission test, and once in CI).
     """
 
     def __init__(self) -> None:
