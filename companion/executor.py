@@ -15,6 +15,7 @@ the loop, would end the mission on one lost acknowledgement of a radio link.
 from __future__ import annotations
 
 import asyncio
+import itertools
 import logging
 import math
 import time
@@ -44,9 +45,24 @@ from maps.allocation import Allocation
 from maps.geo import GeoFrame, ned_from_world_xy, world_xy_from_ned
 from maps.paths import OutsideGridError
 from maps.search import NoPathError
-from maps.team_mapping import Status
+from maps.team_mapping import Decision, Status
 
 log = logging.getLogger("skyscout.companion.executor")
+
+
+def where_it_goes(decision: Decision, own_xy_m: tuple[float, float]) -> str:
+    """A GO decision's goal, route length and expected gain for the log ('' otherwise).
+
+    The reason names the kind of goal; where it lies and what it should see is what a review of
+    a run's end game needs (which frontiers the team chased, and how far it flew for each).
+    """
+    if decision.status is not Status.GO or decision.goal_xy_m is None:
+        return ""
+    points = (own_xy_m, *decision.waypoints_xy_m)
+    route_m = sum(math.dist(a, b) for a, b in itertools.pairwise(points))
+    gain = "" if decision.frontier is None else f", gain {decision.frontier.gain_cells:.0f} cells"
+    x_m, y_m = decision.goal_xy_m
+    return f", goal ({x_m:.0f}, {y_m:.0f}) m, {route_m:.0f} m away{gain}"
 
 CLEARANCE_ALT_M = 3.0
 """Take-off height before the climb to cruise: PX4 climbs a take-off at MPC_TKO_SPEED (1.5 m/s)
@@ -180,7 +196,8 @@ class Executor:
                                            situation.claims, situation.now_ms,
                                            fresh_ms=self.planner.await_period_ms)
         self.state.scan_done = False
-        log.info("t=%.1f decision %s: %s", situation.now_ms / 1000, decision.status.value, decision.reason)
+        log.info("t=%.1f decision %s: %s%s", situation.now_ms / 1000, decision.status.value, decision.reason,
+                 where_it_goes(decision, situation.own_xy_m))
         if decision.status is Status.GO:
             self._announce_claim(situation.now_ms)
         return False
@@ -235,9 +252,10 @@ class Executor:
                                            keep_route=reason is not ReplanReason.BLOCKED)
         decided_ms = 1000 * (time.perf_counter() - started_s)
         x_m, y_m = situation.own_xy_m
-        log.info("t=%.1f re-plan (%s) at (%.0f, %.0f) m, %.1f m/s, %.0f m from a wall -> %s: %s "
+        log.info("t=%.1f re-plan (%s) at (%.0f, %.0f) m, %.1f m/s, %.0f m from a wall -> %s: %s%s "
                  "(%.0f ms wall)", situation.now_ms / 1000, reason.value, x_m, y_m, speed_m_s, clearance_m,
-                 decision.status.value, decision.reason, decided_ms)
+                 decision.status.value, decision.reason, where_it_goes(decision, situation.own_xy_m),
+                 decided_ms)
         if decision.status is Status.GO:
             self._announce_claim(situation.now_ms)
         else:

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from companion.cxbr.agent import Agent
+from companion.executor import where_it_goes
 from companion.mapping_behaviours import (
     EXTRA_FACTS,
     PLAN_ID,
@@ -285,3 +287,15 @@ def test_with_a_heading_only_the_walls_ahead_count():
     assert p.clearance_m(log_odds, START_XY, heading_xy=east) == pytest.approx(6.0)
     assert p.clearance_m(log_odds, START_XY, heading_xy=north) == pytest.approx(10.0)
     assert p.clearance_m(log_odds, START_XY, heading_xy=west) == float("inf")
+
+
+def test_the_log_says_where_a_decision_goes_how_far_and_what_it_should_see():
+    decision = planner().select(corridor_map(), START_XY, [], now_ms=0)
+    assert decision.status is Status.GO and decision.frontier is not None
+    text = where_it_goes(decision, START_XY)
+    route = [START_XY, *decision.waypoints_xy_m]
+    length_m = sum(float(np.hypot(b[0] - a[0], b[1] - a[1])) for a, b in itertools.pairwise(route))
+    assert f"goal ({decision.goal_xy_m[0]:.0f}, {decision.goal_xy_m[1]:.0f}) m" in text
+    assert f"{length_m:.0f} m away" in text and length_m > 20
+    assert f"gain {decision.frontier.gain_cells:.0f} cells" in text
+    assert where_it_goes(replace(decision, status=Status.DONE, goal_xy_m=None), START_XY) == ""
