@@ -28,7 +28,7 @@ import yaml
 from maps.allocation import AllocationMode as Allocation
 from maps.geo import GeoFrame
 from maps.grid import GridSpec
-from maps.team_mapping import MISSION_COVERAGE_GOAL, Selection, Strategy
+from maps.team_mapping import MISSION_COVERAGE_GOAL, MISSION_SAFETY_RADIUS_M, Selection, Strategy
 from maps.world import float_or_inf, shown_value
 
 SCHEMA_VERSION = 1
@@ -84,7 +84,7 @@ class PlannerOptions:
     strategy: Strategy = Strategy.FRONTIER
     selection: Selection = Selection.UTILITY
     allocation: Allocation = Allocation.OURS
-    safety_radius_m: float = 10.0
+    safety_radius_m: float = MISSION_SAFETY_RADIUS_M
     sensitivity: float = 100.0
     convolve: int = 3
     utility_lambda: float = 50.0  # m² per m; measured on small (docs/companion.md): 1 -> 1535 s, 50 -> 771 s

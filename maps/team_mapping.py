@@ -167,19 +167,25 @@ class MappingParams:
 
 
 MISSION_COVERAGE_GOAL = 0.995  # a mapping mission's default coverage goal (the issue asks for 0.99)
+MISSION_SAFETY_RADIUS_M = 10.0  # a mapping mission's default clearance from walls (planner.safety_radius_m)
 
 
 def explore_params(strategy: Strategy, sensor_range_m: float, team_size: int | None = None) -> MappingParams:
     """The tuned parameters of a strategy (what ``skyscout bench maps --explore`` measured).
 
     The coverage strategy ends at the companion's default coverage goal, so that the headless
-    team stops when a scenario's would (at 1.0 it flew 4 % longer with 6 agents on valley).
+    team stops when a scenario's would (at 1.0 it flew 4 % longer with 6 agents on valley). Both
+    keep the companion's default clearance from walls: with the 2 m of ``InflationParams()`` the
+    headless team flew where a companion's 10 m forbid, and met none of the full stack's end game
+    (the twentieth stop, valley with 4 agents: 1617 s headless at 2 m, 1745 s at 10 m with the same
+    long trips back for leftovers as the full stack's 1672–1739 s).
     """
+    inflation = InflationParams(safety_radius_m=MISSION_SAFETY_RADIUS_M)
     if strategy is Strategy.FRONTIER:
-        return MappingParams(sensor_range_m=sensor_range_m)
+        return MappingParams(sensor_range_m=sensor_range_m, inflation=inflation)
     return MappingParams(strategy=Strategy.COVERAGE, sensor_range_m=sensor_range_m, team_size=team_size,
                          lane_spacing_factor=0.95, cleanup_min_gain_cells=30.0, min_gain_m2_per_m=2.0,
-                         coverage_goal=MISSION_COVERAGE_GOAL)
+                         coverage_goal=MISSION_COVERAGE_GOAL, inflation=inflation)
 
 
 @dataclass(frozen=True)
