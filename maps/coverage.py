@@ -126,18 +126,26 @@ def lane_blocks(lanes: int, team_size: int) -> list[range]:
     return [range(int(a), int(b)) for a, b in itertools.pairwise(edges)]
 
 
-def segment_goal(cost_m: np.ndarray, layout: LaneLayout, lane: int, segment: int) -> tuple[int, int] | None:
+def segment_goal(cost_m: np.ndarray, layout: LaneLayout, lane: int, segment: int,
+                 states: np.ndarray | None = None) -> tuple[int, int] | None:
     """Where to fly for a segment: its centre cell, or else its cheapest reachable cell; None if none.
 
     Cheapest, not nearest the centre: when an obstacle covers the centre, the UAV looks from the
     side it comes from; the goal nearest the centre could lie behind the obstacle and send it all
-    the way round for a shadow the next lane sees anyway.
+    the way round for a shadow the next lane sees anyway. With ``states``, a segment whose rectangle
+    holds known walls is looked at from a known free cell: its unknown cells are then mostly the
+    inside of an obstacle, and a goal among them is a cell inside a hill, reached through an
+    unmapped stretch of its flank and seeing nothing but unknown cells around it (the twentieth
+    stop: valley, 4 agents, a 2 km ride back for such a goal at the end of the sweep).
     """
-    centre = layout.centre_rc(lane, segment)
-    if np.isfinite(cost_m[centre]):
-        return centre
     rows, cols = layout.rectangle(lane, segment)
-    patch = cost_m[rows, cols]
+    free = None
+    if states is not None and (states[rows, cols] == CellState.OCCUPIED).any():
+        free = states[rows, cols] == CellState.FREE
+    centre = layout.centre_rc(lane, segment)
+    if np.isfinite(cost_m[centre]) and (free is None or free[centre[0] - rows.start, centre[1] - cols.start]):
+        return centre
+    patch = cost_m[rows, cols] if free is None else np.where(free, cost_m[rows, cols], np.inf)
     if not np.isfinite(patch).any():
         return None
     row, col = np.unravel_index(int(np.argmin(patch)), patch.shape)

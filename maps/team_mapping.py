@@ -447,10 +447,11 @@ def _coverage_decision(
     if helped is None:
         return None
     (lane, segment), goal_rc, step = helped
-    leftover = _nearest_leftover(states, lanes, field, spec, float(field.cost_m[goal_rc]))
+    leftover = _nearest_leftover(states, lanes, field, spec, float(field.cost_m[goal_rc]), own_id, teammates,
+                                 params.steal_clearance_m)
     if leftover is not None:
-        (lane, segment), goal_rc = leftover
-        run = _lane_run(lanes, lane, segment, order.step_of_lane[lane], goal_rc, blocked, spec, params)
+        (lane, segment), goal_rc, step = leftover
+        run = _lane_run(lanes, lane, segment, step, goal_rc, blocked, spec, params)
         return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
                    f"coverage: leftover in lane {lane} segment {segment}, run of {len(run)}")
     run = _lane_run(lanes, lane, segment, step, goal_rc, blocked, spec, params, teammates)
@@ -497,6 +498,7 @@ def _go(goal_rc: tuple[int, int], run_rc: list[tuple[int, int]], field: CostFiel
 
 def _first_pending(states: np.ndarray, lanes: _Lanes, segments: tuple[tuple[int, int], ...] | list,
                    field: CostField, spec: GridSpec, avoid: list[Allocation] = (), clearance_m: float = 0.0,
+                   look_from_free: bool = False,
                    ) -> tuple[tuple[int, int], tuple[int, int]] | None:
     """The first of ``segments`` that is pending, reachable, at least a half segment away and worth a look.
 
@@ -504,7 +506,9 @@ def _first_pending(states: np.ndarray, lanes: _Lanes, segments: tuple[tuple[int,
     as unknown (a segment behind a ridge is left to the clean-up, not reached by flying round the
     ridge). Worth a look: its goal sees at least ``lanes.min_gain_cells`` unknown cells (line of
     sight), so that unknown cells no sweep can reach (inside obstacles, behind walls) do not hold an
-    agent there. A goal within ``clearance_m`` of a claim in ``avoid`` is skipped. Gains are
+    agent there. A goal within ``clearance_m`` of a claim in ``avoid`` is skipped. With
+    ``look_from_free`` a segment with known walls is looked at from a known free cell
+    (``coverage.segment_goal``): a help trip's goals, which lie where the sweep is not. Gains are
     counted ``_GAIN_BATCH`` candidates at a time, and the search (``field``) is carried further only
     when the next candidate lies beyond it, so the order is followed only as far as needed.
     """
@@ -518,17 +522,19 @@ def _first_pending(states: np.ndarray, lanes: _Lanes, segments: tuple[tuple[int,
                 return chosen
             batch = []
             field.reach(limit_m)
-        goal = _acceptable_goal(lanes, lane, segment, field, spec, avoid, clearance_m)
+        goal = _acceptable_goal(lanes, lane, segment, field, spec, avoid, clearance_m,
+                                states if look_from_free else None)
         if goal is not None:
             batch.append(((lane, segment), goal))
     return _first_worth_a_look(states, lanes, spec, batch)
 
 
 def _acceptable_goal(lanes: _Lanes, lane: int, segment: int, field: CostField, spec: GridSpec,
-                     avoid: list[Allocation], clearance_m: float) -> tuple[int, int] | None:
+                     avoid: list[Allocation], clearance_m: float, states: np.ndarray | None = None,
+                     ) -> tuple[int, int] | None:
     """The segment's goal if it is reachable without too long a detour, far enough and clear of
     ``avoid`` (see ``_first_pending``); None otherwise. ``field`` must reach the segment's cost limit."""
-    goal = coverage.segment_goal(field.cost_m, lanes.layout, lane, segment)
+    goal = coverage.segment_goal(field.cost_m, lanes.layout, lane, segment, states)
     if goal is None:
         return None
     start_r, start_c = field.start_rc
@@ -661,8 +667,9 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
     than the ride times the agents already working there (the owner and the helpers claiming goals
     in it), which sweep that much each while the helper rides; help pays only for what is left
     when it arrives. A helper flown across the area flip-flopped between the two outer blocks
-    (valley, 4 agents) and came when their owners had finished. Returns the segment, its goal and
-    the run's step.
+    (valley, 4 agents) and came when their owners had finished. A segment with known walls is
+    looked at from a known free cell: a goal in its unknown cells would lie inside the obstacle,
+    reached through a gap in its flank. Returns the segment, its goal and the run's step.
     """
     left_per_block = [int(lanes.pending[block.start:block.stop].sum()) for block in lanes.blocks]
     ranked = sorted(((left, index) for index, left in enumerate(left_per_block) if index != own_id),
@@ -676,7 +683,7 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
             continue
         order = coverage.sweep_order(lanes.layout, lanes.blocks[index], lanes.home_rc)
         chosen = _first_pending(states, lanes, order.segments[::-1], field, spec, teammates,
-                                params.steal_clearance_m)
+                                params.steal_clearance_m, look_from_free=True)
         if chosen is not None and field.cost_m[chosen[1]] * len(workers) < left * segment_m:
             (lane, segment), goal_rc = chosen
             return (lane, segment), goal_rc, -order.step_of_lane[lane]
@@ -684,33 +691,48 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
 
 
 def _nearest_leftover(states: np.ndarray, lanes: _Lanes, field: CostField, spec: GridSpec, max_cost_m: float,
-                      ) -> tuple[tuple[int, int], tuple[int, int]] | None:
-    """The own block's pending segment cheapest to reach by any path, if it costs at most ``max_cost_m``.
+                      own_id: int, teammates: list[Allocation], clearance_m: float,
+                      ) -> tuple[tuple[int, int], tuple[int, int], int] | None:
+    """The pending segment a sweep left cheapest to reach by any path, if it costs at most ``max_cost_m``.
 
-    What the sweep left behind a ridge (a detour over ``lanes.max_detour_m``) or passed is nobody
-    else's work: a helper claims in a block only while its owner sweeps it (``_workers_in_block``).
-    Asked before a help trip of ``max_cost_m``, within which ``field`` is settled. Without it, on
-    valley with 2 agents in the full stack, a UAV left 700 m of its last lane behind a ridge for a
-    2.3 km help trip that came when the work was done, and its teammate flew 1.8 km back for the
-    lane at the end (3,151–3,342 s of a 3,351 s run). Worth a look as in ``_first_pending``.
-    It is a clean-up, not a lane step: as the sweep's front it would reopen the lanes after its
-    own in the order, whose first pending segment may lie across the block (valley, 4 agents, full
-    stack: a UAV at a lane's north end flew 2.2 km to the south end of the lane before for one).
+    What a sweep left behind a ridge (a detour over ``lanes.max_detour_m``) or passed: in the own
+    block, or in a block whose owner has left it (``_workers_in_block``), whoever is nearest goes;
+    a goal within ``clearance_m`` of a teammate's claim is left to it. Asked before a help trip of
+    ``max_cost_m``, within which ``field`` is settled. Without it, on valley with 2 agents in the
+    full stack, a UAV left 700 m of its last lane behind a ridge for a 2.3 km help trip that came
+    when the work was done, and its teammate flew 1.8 km back for the lane at the end (3,151–3,342 s
+    of a 3,351 s run). With the own block's only, a UAV rode 2.4 km back for a pocket its own sweep
+    had left, 850 m from a teammate done with its block (the twentieth stop, valley, 4 agents).
+    Worth a look as in ``_first_pending``. It is a clean-up, not a lane step: as the sweep's front
+    it would reopen the lanes after its own in the order, whose first pending segment may lie across
+    the block (valley, 4 agents, full stack: a UAV at a lane's north end flew 2.2 km to the south
+    end of the lane before for one). Returns the segment, its goal and its lane's step.
     """
     start_r, start_c = field.start_rc
+    own_block = min(own_id, len(lanes.blocks) - 1)
+    orders = [lanes.order]
+    for index, block in enumerate(lanes.blocks):
+        if index != own_block and index not in _workers_in_block(lanes, index, teammates, spec):
+            orders.append(coverage.sweep_order(lanes.layout, block, lanes.home_rc))
     candidates = []
-    for lane, segment in lanes.order.segments:
-        if not lanes.pending[lane, segment]:
-            continue
-        goal = coverage.segment_goal(field.cost_m, lanes.layout, lane, segment)
-        if (goal is not None and field.cost_m[goal] <= max_cost_m
-                and math.hypot(goal[0] - start_r, goal[1] - start_c) >= lanes.min_move_cells):
-            candidates.append((float(field.cost_m[goal]), (lane, segment), goal))
+    for order in orders:
+        for lane, segment in order.segments:
+            if not lanes.pending[lane, segment]:
+                continue
+            goal = coverage.segment_goal(field.cost_m, lanes.layout, lane, segment, states)
+            if (goal is None or field.cost_m[goal] > max_cost_m
+                    or math.hypot(goal[0] - start_r, goal[1] - start_c) < lanes.min_move_cells):
+                continue
+            if any(math.dist(spec.xy_of_cell(*goal), claim.goal_xy_m) < clearance_m for claim in teammates):
+                continue
+            candidates.append((float(field.cost_m[goal]), (lane, segment), goal, order.step_of_lane[lane]))
     candidates.sort()
     for first in range(0, len(candidates), _GAIN_BATCH):
-        batch = [(target, goal) for _, target, goal in candidates[first:first + _GAIN_BATCH]]
-        if (chosen := _first_worth_a_look(states, lanes, spec, batch)) is not None:
-            return chosen
+        chunk = candidates[first:first + _GAIN_BATCH]
+        chosen = _first_worth_a_look(states, lanes, spec, [(target, goal) for _, target, goal, _ in chunk])
+        if chosen is not None:
+            step = next(step for _, target, _, step in chunk if target == chosen[0])
+            return chosen[0], chosen[1], step
     return None
 
 

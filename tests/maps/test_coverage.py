@@ -74,6 +74,21 @@ def test_a_segment_goal_inside_an_obstacle_moves_to_its_cheapest_reachable_cell(
     assert segment_goal(cost, layout, 0, 3) is None
 
 
+def test_a_segment_with_known_walls_is_looked_at_from_a_known_free_cell_however_cheap_the_unknown():
+    layout = lane_layout(SPEC, RANGE_M)
+    cost = np.ones(SPEC.shape)  # unknown cells are passable: a hill's inside through a gap in its flank
+    rows, cols = layout.rectangle(0, 3)
+    states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
+    assert segment_goal(cost, layout, 0, 3, states) == layout.centre_rc(0, 3), "no wall: the centre"
+    states[rows.start + 1, cols] = CellState.OCCUPIED  # the hill's flank
+    assert segment_goal(cost, layout, 0, 3, states) is None, "nothing known free: no goal to look from"
+    states[rows.start, cols.start] = CellState.FREE
+    cost[rows.start, cols.start] = 50.0  # dearer than every unknown cell around it
+    assert segment_goal(cost, layout, 0, 3, states) == (rows.start, cols.start)
+    states[layout.centre_rc(0, 3)] = CellState.FREE
+    assert segment_goal(cost, layout, 0, 3, states) == layout.centre_rc(0, 3)
+
+
 def test_the_sweep_order_starts_at_the_block_edge_nearer_home_and_turns_back_each_lane():
     layout = lane_layout(SPEC, RANGE_M)
     block = range(0, 3)
@@ -357,3 +372,23 @@ def test_a_help_trip_next_to_the_block_does_not_restart_the_own_sweep():
     decision = decide(states, None, SPEC, helper_xy, 1, [owner, _claim_at(helper_xy, agent=1)], params, 0,
                       front=(1, 12))
     assert decision.status is Status.GO and not decision.reason.startswith("coverage: lane "), decision.reason
+
+
+def test_what_a_sweep_left_in_a_block_its_owner_has_left_goes_to_the_nearest_teammate():
+    """Valley, 4 agents: a UAV rode 2.4 km back for its block's pocket, 850 m from a teammate done."""
+    layout = lane_layout(SPEC, RANGE_M)
+    params = replace(PARAMS, team_size=3, home_xy_m=spec_xy((SPEC.rows - 1, 0)))
+    assert [list(block) for block in lane_blocks(layout.lanes, 3)] == [[0, 1], [2], [3, 4]]
+    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
+    states[:, layout.lane_edges[3]:] = CellState.UNKNOWN  # agent 2 still sweeps lanes 3 and 4
+    rows, cols = layout.rectangle(1, 10)
+    states[rows, cols] = CellState.UNKNOWN  # what agent 0's sweep left in its lane 1
+    sweeping = _claim_at(spec_xy(layout.centre_rc(3, 17)), agent=2)
+    in_lane_2 = spec_xy(layout.centre_rc(2, 12))  # agent 1, its own block done
+    decision = decide(states, None, SPEC, in_lane_2, 1, [sweeping, _claim_at(in_lane_2, agent=1)], params, 0)
+    assert decision.reason.startswith("coverage: leftover in lane 1 segment 10"), decision.reason
+    assert decision.target is None, "a clean-up: the sweep's front stays where it is"
+    back_in_its_block = _claim_at(spec_xy(layout.centre_rc(0, 12)), agent=0)  # 100 m from the leftover
+    decision = decide(states, None, SPEC, in_lane_2, 1, [sweeping, back_in_its_block,
+                                                        _claim_at(in_lane_2, agent=1)], params, 0)
+    assert decision.reason.startswith("coverage: helping in lane 4"), decision.reason
