@@ -49,21 +49,6 @@ from maps.team_mapping import Decision, Status
 
 log = logging.getLogger("skyscout.companion.executor")
 
-
-def where_it_goes(decision: Decision, own_xy_m: tuple[float, float]) -> str:
-    """A GO decision's goal, route length and expected gain for the log ('' otherwise).
-
-    The reason names the kind of goal; where it lies and what it should see is what a review of
-    a run's end game needs (which frontiers the team chased, and how far it flew for each).
-    """
-    if decision.status is not Status.GO or decision.goal_xy_m is None:
-        return ""
-    points = (own_xy_m, *decision.waypoints_xy_m)
-    route_m = sum(math.dist(a, b) for a, b in itertools.pairwise(points))
-    gain = "" if decision.frontier is None else f", gain {decision.frontier.gain_cells:.0f} cells"
-    x_m, y_m = decision.goal_xy_m
-    return f", goal ({x_m:.0f}, {y_m:.0f}) m, {route_m:.0f} m away{gain}"
-
 CLEARANCE_ALT_M = 3.0
 """Take-off height before the climb to cruise: PX4 climbs a take-off at MPC_TKO_SPEED (1.5 m/s)
 but a mission leg at MPC_Z_VEL_MAX_UP (3 m/s), so lifting off and then flying a waypoint straight
@@ -117,6 +102,21 @@ class ExecutorState:
     failures: int = 0
     slowed_ms: int = 0  # sim time flown below cruise speed (the speed governor's cost)
     executed: dict[str, int] = field(default_factory=dict)
+
+
+def where_it_goes(decision: Decision, own_xy_m: tuple[float, float]) -> str:
+    """A GO decision's goal, route length and expected gain for the log ('' otherwise).
+
+    The reason names the kind of goal; where it lies and what it should see is what a review of
+    a run's end game needs (which frontiers the team chased, and how far it flew for each).
+    """
+    if decision.status is not Status.GO or decision.goal_xy_m is None:
+        return ""
+    points = (own_xy_m, *decision.waypoints_xy_m)
+    route_m = sum(math.dist(a, b) for a, b in itertools.pairwise(points))
+    gain = "" if decision.frontier is None else f", gain {decision.frontier.gain_cells:.0f} cells"
+    x_m, y_m = decision.goal_xy_m
+    return f", goal ({x_m:.0f}, {y_m:.0f}) m, {route_m:.0f} m away{gain}"
 
 
 class Executor:
