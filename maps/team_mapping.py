@@ -542,9 +542,16 @@ def _acceptable_goal(lanes: _Lanes, lane: int, segment: int, field: CostField, s
     detour_limit_m = straight_cells * spec.resolution_m * lanes.cost_per_m + lanes.max_detour_m
     if straight_cells < lanes.min_move_cells or field.cost_m[goal] > detour_limit_m:
         return None
-    if avoid and any(math.dist(spec.xy_of_cell(*goal), claim.goal_xy_m) < clearance_m for claim in avoid):
+    if _near_a_claim(goal, avoid, clearance_m, spec):
         return None
     return goal
+
+
+def _near_a_claim(goal_rc: tuple[int, int], claims: list[Allocation], clearance_m: float,
+                  spec: GridSpec) -> bool:
+    """A claim's goal lies within ``clearance_m`` of ``goal_rc``: that goal is left to the claim's holder."""
+    goal_xy_m = spec.xy_of_cell(*goal_rc)
+    return any(math.dist(goal_xy_m, claim.goal_xy_m) < clearance_m for claim in claims)
 
 
 def _first_worth_a_look(states: np.ndarray, lanes: _Lanes, spec: GridSpec,
@@ -714,25 +721,23 @@ def _nearest_leftover(states: np.ndarray, lanes: _Lanes, field: CostField, spec:
     for index, block in enumerate(lanes.blocks):
         if index != own_block and index not in _workers_in_block(lanes, index, teammates, spec):
             orders.append(coverage.sweep_order(lanes.layout, block, lanes.home_rc))
+    step_of_lane = {lane: step for order in orders for lane, step in order.step_of_lane.items()}
     candidates = []
-    for order in orders:
-        for lane, segment in order.segments:
-            if not lanes.pending[lane, segment]:
-                continue
-            goal = coverage.segment_goal(field.cost_m, lanes.layout, lane, segment, states)
-            if (goal is None or field.cost_m[goal] > max_cost_m
-                    or math.hypot(goal[0] - start_r, goal[1] - start_c) < lanes.min_move_cells):
-                continue
-            if any(math.dist(spec.xy_of_cell(*goal), claim.goal_xy_m) < clearance_m for claim in teammates):
-                continue
-            candidates.append((float(field.cost_m[goal]), (lane, segment), goal, order.step_of_lane[lane]))
+    for lane, segment in (target for order in orders for target in order.segments):
+        if not lanes.pending[lane, segment]:
+            continue
+        goal = coverage.segment_goal(field.cost_m, lanes.layout, lane, segment, states)
+        if (goal is None or field.cost_m[goal] > max_cost_m
+                or math.hypot(goal[0] - start_r, goal[1] - start_c) < lanes.min_move_cells
+                or _near_a_claim(goal, teammates, clearance_m, spec)):
+            continue
+        candidates.append((float(field.cost_m[goal]), (lane, segment), goal))
     candidates.sort()
     for first in range(0, len(candidates), _GAIN_BATCH):
-        chunk = candidates[first:first + _GAIN_BATCH]
-        chosen = _first_worth_a_look(states, lanes, spec, [(target, goal) for _, target, goal, _ in chunk])
-        if chosen is not None:
-            step = next(step for _, target, _, step in chunk if target == chosen[0])
-            return chosen[0], chosen[1], step
+        batch = [(target, goal) for _, target, goal in candidates[first:first + _GAIN_BATCH]]
+        if (chosen := _first_worth_a_look(states, lanes, spec, batch)) is not None:
+            (lane, segment), goal = chosen
+            return (lane, segment), goal, step_of_lane[lane]
     return None
 
 
