@@ -99,6 +99,60 @@ def test_dijkstra_field_matches_its_paths():
         assert path_cost_m(cost, spec, path) == pytest.approx(field.cost_m[goal])
 
 
+
+def relaxed_costs(cost: np.ndarray, spec: GridSpec, start_rc: tuple[int, int]) -> np.ndarray:
+    """Least path costs by relaxing every step until nothing changes (Bellman–Ford): slow, plainly right."""
+    rows, cols = cost.shape
+    best = np.full(cost.shape, np.inf)
+    best[start_rc] = 0.0
+    factor = np.where(np.isfinite(cost), cost, 1.0)  # the start is entered even when forbidden
+    changed = True
+    while changed:
+        changed = False
+        for r in range(rows):
+            for c in range(cols):
+                if not math.isfinite(best[r, c]):
+                    continue
+                for dr in (-1, 0, 1):
+                    for dc in (-1, 0, 1):
+                        nr, nc = r + dr, c + dc
+                        if (dr, dc) == (0, 0) or not (0 <= nr < rows and 0 <= nc < cols):
+                            continue
+                        if not np.isfinite(cost[nr, nc]):
+                            continue
+                        if dr and dc and not (np.isfinite(cost[r, nc]) and np.isfinite(cost[nr, c])):
+                            continue
+                        step_m = spec.resolution_m * (math.sqrt(2.0) if dr and dc else 1.0)
+                        candidate = best[r, c] + step_m * 0.5 * (factor[r, c] + factor[nr, nc])
+                        if candidate < best[nr, nc] - 1e-12:
+                            best[nr, nc] = candidate
+                            changed = True
+    return best
+
+
+@pytest.mark.parametrize("low, high", [(1.0, 5.0), (0.2, 0.3), (0.2, 60.0), (1.0, 1.0)])
+def test_dijkstra_costs_are_exact_for_any_spread_of_factors(low, high):
+    """The bucket queue's width follows the cheapest step: factors under 1 and a dear escape margin too."""
+    rng = np.random.default_rng(int(high))
+    spec = GridSpec(18, 21, 2.5)
+    cost = rng.uniform(low, high, spec.shape)
+    cost[rng.random(spec.shape) < 0.2] = np.inf
+    cost[9, 10] = np.inf  # a forbidden start (a vehicle inside a margin) is still left
+    field = cost_to_all(cost, spec, (9, 10))
+    expected = relaxed_costs(cost, spec, (9, 10))
+    assert np.array_equal(np.isfinite(field.cost_m), np.isfinite(expected))
+    reached = np.isfinite(expected)
+    assert np.allclose(field.cost_m[reached], expected[reached], rtol=1e-12)
+    for goal in map(tuple, np.argwhere(reached)[::37]):
+        assert path_cost_m(cost, spec, field.path_to(goal)) == pytest.approx(expected[goal], rel=1e-12)
+
+
+def test_a_cost_map_of_absurd_factor_spread_is_rejected():
+    cost = np.ones((4, 4))
+    cost[0, 0] = 1e-9
+    with pytest.raises(ValueError, match="spread"):
+        cost_to_all(cost, GridSpec(4, 4, 1.0), (1, 1))
+
 @settings(max_examples=40, deadline=None, derandomize=True)
 @given(
     walls=arrays(np.bool_, (14, 14), elements=st.booleans()),
