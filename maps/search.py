@@ -55,7 +55,7 @@ class CostField:
     """Dijkstra's result: ``cost_m[r, c]`` the least path cost from ``start_rc`` (``inf`` if not reached).
 
     ``parent[r, c]`` is the flat index of the previous cell on that path (-1 at the start; only
-    settled cells' entries are final). Arrays are ``(rows, cols)``, float64 and int64. The search
+    settled cells' entries are meaningful). Arrays are ``(rows, cols)``, float64 and int64. The search
     settles cells up to ``max_cost_m`` of path cost; beyond it ``inf`` means "not searched", not
     "unreachable", and :meth:`reach` carries the same search on to a higher bound. A decision
     asks for as much of the grid as its candidates need (the next lane step is near, a help trip
@@ -71,7 +71,7 @@ class CostField:
         n = cost.size
         self.start_rc = start_rc
         self.cost_m = np.full(cost.shape, np.inf)
-        self.parent = np.full(cost.shape, -1, dtype=np.int64)
+        self.parent = np.empty(cost.shape, dtype=np.int64)  # written as cells are reached
         self.max_cost_m = -math.inf
         self._cost = cost
         self._resolution_m = float(spec.resolution_m)
@@ -88,6 +88,7 @@ class CostField:
         self._dist[start] = 0.0
         self._head[0], self._slot[start] = start, 0
         self._next[start] = self._prev[start] = -1
+        self.parent.ravel()[start] = -1
         self._queue = np.array([1, 0], dtype=np.int64)  # queued cells, the lowest bucket that may hold one
         self.reach(max_cost_m)
 
