@@ -670,11 +670,12 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
     The owner sweeps its block from the front, a helper from the back, so they meet instead of
     crossing; goals within ``steal_clearance_m`` of a teammate's claim are left to its holder.
     Only where the helper gets there before the owner would: the owner is still sweeping the block
-    (it claims a goal there, ``_workers_in_block``) and the block's pending segments are longer
-    than the ride times the agents already working there (the owner and the helpers claiming goals
-    in it), which sweep that much each while the helper rides; help pays only for what is left
-    when it arrives. A helper flown across the area flip-flopped between the two outer blocks
-    (valley, 4 agents) and came when their owners had finished. A segment with known walls is
+    (it claims a goal there, ``_workers_in_block``) and the pending segments the owner sweeps
+    before it reaches the helper's goal (``_pending_before``) are longer than the ride times the
+    agents already working there (the owner and the helpers claiming goals in it), which sweep that
+    much each while the helper rides; help pays only for what is left when it arrives. A helper
+    flown across the area flip-flopped between the two outer blocks (valley, 4 agents) and came
+    when their owners had finished. A segment with known walls is
     looked at from a known free cell: a goal in its unknown cells would lie inside the obstacle,
     reached through a gap in its flank. Returns the segment, its goal and the run's step.
     """
@@ -691,10 +692,31 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
         order = coverage.sweep_order(lanes.layout, lanes.blocks[index], lanes.home_rc)
         chosen = _first_pending(states, lanes, order.segments[::-1], field, spec, teammates,
                                 params.steal_clearance_m, look_from_free=True)
-        if chosen is not None and field.cost_m[chosen[1]] * len(workers) < left * segment_m:
+        if chosen is None:
+            continue
+        owner = next(claim for claim in teammates if claim.agent_id == index)
+        ahead = _pending_before(order, lanes, owner, chosen[0], spec)
+        if field.cost_m[chosen[1]] * len(workers) < ahead * segment_m:
             (lane, segment), goal_rc = chosen
             return (lane, segment), goal_rc, -order.step_of_lane[lane]
     return None
+
+
+def _pending_before(order: coverage.SweepOrder, lanes: _Lanes, owner: Allocation, target: tuple[int, int],
+                    spec: GridSpec) -> int:
+    """The pending segments a block's owner sweeps before it reaches ``target``: those of the block's
+    order from the lane of its claim on, up to ``target``.
+
+    Not the block's pending segments: those behind ridges, which no lane reaches, stay pending to
+    the end, and counted as the owner's work they sent a helper 2.6 km across the area for the end
+    of the owner's last lane, which the owner reached 200 s before it could (valley, 4 agents,
+    full stack, the twenty-first stop).
+    """
+    goal_rc = tuple(int(v) for v in spec.cell_of_xy(*owner.goal_xy_m))
+    lane = _sweep_lane(order, coverage.lane_of_cell(lanes.layout, goal_rc))
+    first = next(index for index, (each, _) in enumerate(order.segments) if each == lane)
+    last = order.segments.index(target)
+    return int(sum(lanes.pending[each] for each in order.segments[first:last + 1]))
 
 
 def _nearest_leftover(states: np.ndarray, lanes: _Lanes, field: CostField, spec: GridSpec, max_cost_m: float,

@@ -308,7 +308,7 @@ def test_no_help_where_the_agents_already_there_would_sweep_the_rest_during_the_
     params = replace(PARAMS, team_size=3)
     states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
     states[:100, 60:] = CellState.UNKNOWN  # about 1 km of lane left in agent 2's block, 500 m away
-    owner = _claim_at((400.0, 20.0), agent=2)
+    owner = _claim_at((350.0, 20.0), agent=2)  # at the start of its first lane
     elsewhere = _claim_at((250.0, 300.0), agent=1)
     decision = decide(states, None, SPEC, (20.0, 580.0), 0, [owner, elsewhere], params, 0)
     assert decision.reason.startswith("coverage: helping"), decision.reason
@@ -316,6 +316,22 @@ def test_no_help_where_the_agents_already_there_would_sweep_the_rest_during_the_
     decision = decide(states, None, SPEC, (20.0, 580.0), 0, [owner, helping], params, 0)
     assert not decision.reason.startswith("coverage: helping"), decision.reason
 
+
+
+def test_no_help_for_the_end_of_the_lane_the_owner_is_sweeping_towards():
+    """Valley, 4 agents, full stack: a helper rode 2.6 km for the end of its owner's last lane, counting
+    as the owner's work the segments left behind the ridges of lanes it had passed."""
+    params = replace(PARAMS, team_size=3)
+    states = np.full(SPEC.shape, CellState.FREE, dtype=np.uint8)
+    states[:100, 60:80] = CellState.UNKNOWN  # 500 m left behind in the block's first lane (lane 3)
+    states[:60, 80:] = CellState.UNKNOWN  # and 300 m of its last lane (lane 4), flown towards y = 0
+    owner = _claim_at((450.0, 290.0), agent=2)
+    elsewhere = _claim_at((250.0, 300.0), agent=1)
+    decision = decide(states, None, SPEC, (20.0, 20.0), 0, [owner, elsewhere], params, 0)
+    assert not decision.reason.startswith("coverage: helping"), decision.reason
+    states[:, 80:] = CellState.UNKNOWN  # the owner has just begun its last lane: 600 m of it ahead
+    decision = decide(states, None, SPEC, (20.0, 20.0), 0, [owner, elsewhere], params, 0)
+    assert decision.reason.startswith("coverage: helping"), decision.reason
 
 def test_a_helpers_run_ends_clear_of_the_teammates_claims():
     states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
