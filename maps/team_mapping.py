@@ -705,11 +705,13 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
 def _pending_before(order: coverage.SweepOrder, lanes: _Lanes, owner: Allocation, target: tuple[int, int],
                     spec: GridSpec) -> int:
     """The pending segments a block's owner sweeps before it reaches ``target``: those of the block's
-    order from the lane of its claim on, up to ``target``.
+    order from the lane of its claim on, up to ``target``. It is 0 for a target in a lane the owner
+    has passed: what it left there it cleans up itself, or whoever is nearest once it has left the
+    block (``_nearest_leftover``).
 
     Not the block's pending segments: those behind ridges, which no lane reaches, stay pending to
     the end, and counted as the owner's work they sent a helper 2.6 km across the area for the end
-    of the owner's last lane, which the owner reached 200 s before it could (valley, 4 agents,
+    of the owner's last lane, which the owner reached 190 s before it could (valley, 4 agents,
     full stack, the twenty-first stop).
     """
     goal_rc = tuple(int(v) for v in spec.cell_of_xy(*owner.goal_xy_m))
