@@ -675,9 +675,9 @@ def _tail_of_busiest_block(states: np.ndarray, spec: GridSpec, field: CostField,
     agents already working there (the owner and the helpers claiming goals in it), which sweep that
     much each while the helper rides; help pays only for what is left when it arrives. A helper
     flown across the area flip-flopped between the two outer blocks (valley, 4 agents) and came
-    when their owners had finished. A segment with known walls is
-    looked at from a known free cell: a goal in its unknown cells would lie inside the obstacle,
-    reached through a gap in its flank. Returns the segment, its goal and the run's step.
+    when their owners had finished. A segment with known walls is looked at from a known free
+    cell: a goal in its unknown cells would lie inside the obstacle, reached through a gap in its
+    flank. Returns the segment, its goal and the run's step.
     """
     left_per_block = [int(lanes.pending[block.start:block.stop].sum()) for block in lanes.blocks]
     ranked = sorted(((left, index) for index, left in enumerate(left_per_block) if index != own_id),

@@ -317,7 +317,6 @@ def test_no_help_where_the_agents_already_there_would_sweep_the_rest_during_the_
     assert not decision.reason.startswith("coverage: helping"), decision.reason
 
 
-
 def test_no_help_for_the_end_of_the_lane_the_owner_is_sweeping_towards():
     """Valley, 4 agents, full stack: a helper rode 2.6 km for the end of its owner's last lane, counting
     as the owner's work the segments left behind the ridges of lanes it had passed."""
@@ -332,6 +331,7 @@ def test_no_help_for_the_end_of_the_lane_the_owner_is_sweeping_towards():
     states[:, 80:] = CellState.UNKNOWN  # the owner has just begun its last lane: 600 m of it ahead
     decision = decide(states, None, SPEC, (20.0, 20.0), 0, [owner, elsewhere], params, 0)
     assert decision.reason.startswith("coverage: helping"), decision.reason
+
 
 def test_a_helpers_run_ends_clear_of_the_teammates_claims():
     states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)

@@ -99,7 +99,6 @@ def test_dijkstra_field_matches_its_paths():
         assert path_cost_m(cost, spec, path) == pytest.approx(field.cost_m[goal])
 
 
-
 def relaxed_costs(cost: np.ndarray, spec: GridSpec, start_rc: tuple[int, int]) -> np.ndarray:
     """Least path costs by relaxing every step until nothing changes (Bellman–Ford): slow, plainly right."""
     rows, cols = cost.shape
