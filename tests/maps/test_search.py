@@ -152,6 +152,7 @@ def test_a_cost_map_of_absurd_factor_spread_is_rejected():
     with pytest.raises(ValueError, match="spread"):
         cost_to_all(cost, GridSpec(4, 4, 1.0), (1, 1))
 
+
 @settings(max_examples=40, deadline=None, derandomize=True)
 @given(
     walls=arrays(np.bool_, (14, 14), elements=st.booleans()),
