@@ -715,7 +715,7 @@ def _pending_before(order: coverage.SweepOrder, lanes: _Lanes, owner: Allocation
     full stack, the twenty-first stop).
     """
     goal_rc = tuple(int(v) for v in spec.cell_of_xy(*owner.goal_xy_m))
-    lane = _sweep_lane(order, coverage.lane_of_cell(lanes.layout, goal_rc))
+    lane = coverage.lane_of_cell(lanes.layout, goal_rc)  # in the block: the owner is among its workers
     first = next(index for index, (each, _) in enumerate(order.segments) if each == lane)
     last = order.segments.index(target)
     return int(sum(lanes.pending[each] for each in order.segments[first:last + 1]))
