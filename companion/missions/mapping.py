@@ -11,7 +11,7 @@ The binding contract for the companion (documented in docs/cxbr.md):
 
 * it feeds the input facts declared under ``facts:`` in ``mapping.yaml``, from MAVLink telemetry
   (``armed``, ``in_air``, ``altitude_m``, ``battery``, ``distance_to_base_m``, ``vehicle_lost``),
-  from the team link (``link_ok``, ``link_lost_s``, ``team_done``) and from its planner
+  from the team link (``team_ready``, ``link_ok``, ``link_lost_s``, ``team_done``) and from its planner
   (``frontier_available``, ``goal_selected``, ``goal_reached``, ``scan_done``);
 * it executes the commands below (:data:`COMMANDS`).
 """
@@ -102,6 +102,10 @@ COMMANDS: tuple[type[Command], ...] = (
 """Every command the mapping mission can emit: the executor must handle each one."""
 
 # --- behaviours ---------------------------------------------------------------------------------
+
+
+class Preflight(Context):
+    """On the ground, disarmed, until the team is up: nothing to command (the take-off waits)."""
 
 
 class Launching(Context):
@@ -200,6 +204,7 @@ class Finished(Context):
 
 REGISTRY = Registry(
     {
+        "preflight": Preflight,
         "launch": Launching,
         "explore": Exploring,
         "select_frontier": Selecting,

@@ -3,7 +3,7 @@
 # Format: companion/cxbr/loader.py; concepts and the fact contract: docs/cxbr.md.
 mission: mapping
 description: >
-  Take off, explore frontiers with the team (select, transit, scan), wait when no frontier is
+  Wait on the ground for the team, take off, explore frontiers with the team (select, transit, scan), wait when no frontier is
   free, come home when the map is done, the battery runs low or the team link stays down, land.
 
 parameters:
@@ -27,6 +27,7 @@ facts:                       # input facts, with their values before the first t
   link_ok: true              # the team link (Zenoh) is up
   link_lost_s: 0.0           # how long the team link has been down (0 while up)
   team_done: false           # the team declared the map complete
+  team_ready: false          # every teammate is on the team link, or the wait for them is over (companion/team_start.py)
   launch_clear: true         # no teammate climbing near this UAV's column (companion/launch_spacing.py)
   land_clear: true           # no teammate below flying through this UAV's column (companion/landing_spacing.py)
   frontier_available: true   # the team decision has a frontier this agent may claim
@@ -45,9 +46,10 @@ objective:
   done: "active_context == 'Done' and team_done"
   failed: "vehicle_lost or (active_context == 'Done' and not team_done)"
 
-default: Launch
+default: Preflight
 
 transitions:                 # ordered: emergencies first
+  Preflight: [Launch]
   Launch: [LowBattery, LostLink, ReturnToBase, Explore, AwaitFrontier]
   Explore: [LowBattery, LostLink, ReturnToBase, AwaitFrontier]
   AwaitFrontier: [LowBattery, LostLink, ReturnToBase, Explore]
@@ -57,9 +59,14 @@ transitions:                 # ordered: emergencies first
   Land: [Done]
 
 contexts:
+  Preflight:
+    behaviour: preflight
+
   Launch:
     behaviour: launch
     params: {alt_m: $cruise_alt_m}
+    sentinels:
+      team_up: team_ready or in_air
 
   Explore:
     behaviour: explore

@@ -34,7 +34,8 @@ class Flight:
         self.agent = Agent("uav1", SPEC.build(), lambda: self.now_s)
         self.agent.setup()
         self.agent.start()
-        self.launch = self.tick()
+        assert self.tick() == () and self.active == ("Preflight",)
+        self.launch = self.tick(team_ready=True)
 
     def tick(self, **facts):
         self.agent.update_facts(facts)
@@ -56,6 +57,28 @@ def test_launch_arms_and_takes_off_to_cruise_altitude():
     assert flight.launch == (Arm(), Takeoff(alt_m=120.0))
     assert flight.tick(armed=True, in_air=True, altitude_m=60.0) == ()  # still climbing
     assert flight.active == ("Launch",)
+
+
+def test_the_take_off_waits_on_the_ground_for_the_team():
+    """companion/team_start.py: the team takes off together, not as its companions come up."""
+    agent = Agent("uav1", SPEC.build(), lambda: 0.0)
+    agent.setup()
+    agent.start()
+    assert agent.tick() == ()
+    assert agent.active == ("Preflight",)
+    agent.update_facts({"team_ready": True})
+    assert agent.tick() == (Arm(), Takeoff(alt_m=120.0))
+    assert agent.active == ("Launch",)
+
+
+def test_a_companion_started_in_the_air_does_not_wait_for_the_team():
+    agent = Agent("uav1", SPEC.build(), lambda: 0.0)
+    agent.setup()
+    agent.start()
+    agent.update_facts({"armed": True, "in_air": True, "altitude_m": 40.0})
+    agent.tick()
+    assert agent.tick() == (Arm(), Takeoff(alt_m=120.0))
+    assert agent.active == ("Launch",)
 
 
 def test_a_teammate_climbing_beside_the_column_holds_the_launch():

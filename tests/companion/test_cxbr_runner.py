@@ -52,15 +52,22 @@ class CountingAgent(Agent):
 def make(clock) -> tuple[AgentRunner, Outbox]:
     outbox = Outbox()
     agent = CountingAgent("uav7", load_mapping_mission().build(), clock.now_s)
+    agent.update_facts({"team_ready": True})
     return AgentRunner(agent, clock, period_s=0.5, on_commands=outbox), outbox
+
+
+def launch(runner: AgentRunner, outbox: Outbox, clock: ManualClock):
+    """Start the runner and return its take-off batch: its first tick enters Preflight, the next leaves it."""
+    runner.start()
+    clock.advance(0.5)
+    return outbox.next()
 
 
 def test_runner_ticks_on_its_own_thread_and_takes_inputs_through_its_queue():
     clock = ManualClock()
     runner, outbox = make(clock)
-    runner.start()
+    thread, commands = launch(runner, outbox, clock)
     try:
-        thread, commands = outbox.next()
         assert thread == "cxbr-uav7" and commands == (Arm(), Takeoff(alt_m=120.0))
         runner.post_facts(CRUISE)
         clock.advance(0.5)
@@ -75,9 +82,8 @@ def test_runner_ticks_on_its_own_thread_and_takes_inputs_through_its_queue():
 def test_suspend_step_resume_from_another_thread():
     clock = ManualClock()
     runner, outbox = make(clock)
-    runner.start()
+    launch(runner, outbox, clock)
     try:
-        outbox.next()
         runner.suspend()
         runner.post_facts(CRUISE)
         assert outbox.empty_after(clock, 2.0)  # suspended: no tick acts on the new facts
@@ -96,9 +102,8 @@ def test_suspend_step_resume_from_another_thread():
 def test_a_request_that_does_not_fit_is_refused_without_killing_the_agent():
     clock = ManualClock()
     runner, outbox = make(clock)
-    runner.start()
+    launch(runner, outbox, clock)
     try:
-        outbox.next()
         runner.resume()  # not suspended
         runner.post_facts(CRUISE)
         clock.advance(0.5)
@@ -111,8 +116,7 @@ def test_a_request_that_does_not_fit_is_refused_without_killing_the_agent():
 def test_an_error_on_the_agents_thread_is_raised_to_whoever_joins():
     clock = ManualClock()
     runner, outbox = make(clock)
-    runner.start()
-    outbox.next()
+    launch(runner, outbox, clock)
     runner.post_facts({"active_context": "Done"})  # reserved: the fact base refuses it
     clock.advance(0.5)
     with pytest.raises(ValueError, match="reserved"):

@@ -1,0 +1,35 @@
+"""When a UAV may take off: the fact ``team_ready`` (our policy, pure).
+
+The team's mapping time runs from its first take-off, and the companions come up one by one: on
+the shared 2-core machine the six of a valley run took off over 4–7 s of sim time (9 s for four),
+and the first ones then hovered at their layers until the last climbed past them
+(``companion.launch_spacing``). So a UAV on the ground takes off only once every teammate of
+the scenario is on the team link (its liveliness token is there: its companion has connected to
+its vehicle and is about to run its mission), and the team climbs together, as a fleet on
+QGroundControl is launched with one command. ``max_wait_ms`` bounds the wait from the UAV's
+first check, so that a teammate that never comes up (a vehicle left in its box) does not keep
+the others on the ground. A UAV already in the air (a companion restarted in flight) never
+waits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+
+@dataclass
+class TeamStart:
+    """``team_ready`` for one UAV, with the wait's bound (sim ms)."""
+
+    max_wait_ms: int = 60_000
+    _first_ms: int | None = None
+
+    def ready(self, teammates: Iterable[int], members: Iterable[int], in_air: bool, now_ms: int) -> bool:
+        """May the UAV take off now? ``teammates``: the scenario's other agent ids; ``members``: the
+        agent ids on the team link now."""
+        if self._first_ms is None:
+            self._first_ms = now_ms
+        if in_air or now_ms - self._first_ms >= self.max_wait_ms:
+            return True
+        return set(teammates) <= set(members)
