@@ -80,6 +80,7 @@ from companion.zenoh_config import ZenohSettings
 from maps.geo import GeoFrame, world_xy_from_ned
 from maps.grid import OccupancyGrid
 from maps.sensor_model import SensorModel, integrate_sweep, load_sweep_kernel
+from maps.team_mapping import load_decision_kernels
 
 log = logging.getLogger("skyscout.companion")
 
@@ -283,6 +284,7 @@ class Companion:
         self._last_chain: tuple[str, ...] = ()  # the state names it after the mission ended
         self._sensor = SensorModel(max_range_m=scenario.sensor_range_m)
         load_sweep_kernel()  # before the loop: compiling at the first sweep would stall it
+        load_decision_kernels(self.planner.params)  # and at the first decision, the team's start
 
     @property
     def sim_elapsed_s(self) -> float:

@@ -322,6 +322,27 @@ def decide(
     )
 
 
+def load_decision_kernels(params: MappingParams) -> tuple[Decision, Decision]:
+    """Compile the decision's kernels now (or load them from numba's cache), not at the first decision.
+
+    A companion's first decision comes as its UAV reaches cruise altitude with the team waiting
+    to leave: it took 390 ms of wall time where the next ones took 20–70 ms (valley, 6 agents,
+    1.6 s of sim time at 4.7×). Two decisions on a small made-up map take both branches: the
+    coverage lanes on a mostly unknown one, the frontiers (their gains, the coverage goal, the
+    path) on a mostly known one; they are returned so that a test can tell they still do.
+    """
+    spec = GridSpec(80, 80, 5.0)
+    params = replace(params, team_size=1, home_xy_m=spec.xy_of_cell(40, 5))
+    start_xy_m = spec.xy_of_cell(40, 10)
+    unknown = np.full(spec.shape, CellState.UNKNOWN, dtype=np.uint8)
+    unknown[30:50, 0:20] = CellState.FREE
+    known = np.full(spec.shape, CellState.FREE, dtype=np.uint8)
+    known[0:4, 60:80] = CellState.UNKNOWN
+    unknown[38:42, 25:55] = known[38:42, 25:55] = CellState.OCCUPIED
+    return (decide(unknown, None, spec, start_xy_m, 0, [], params, 0),
+            decide(known, None, spec, start_xy_m, 0, [], replace(params, strategy=Strategy.FRONTIER), 0))
+
+
 def _left_cells(states: np.ndarray, spec: GridSpec, useful: list[Frontier], params: MappingParams,
                 ) -> float | None:
     """The unknown cells the ``useful`` frontiers' sweeps would see together, if within the coverage goal.

@@ -15,7 +15,15 @@ from maps.costs import InflationParams
 from maps.frontiers import frontier_mask
 from maps.grid import CellState, GridSpec
 from maps.paths import cell_of_xy, polyline_clear
-from maps.team_mapping import MappingParams, Selection, Status, Strategy, decide
+from maps.team_mapping import (
+    MappingParams,
+    Selection,
+    Status,
+    Strategy,
+    decide,
+    explore_params,
+    load_decision_kernels,
+)
 
 SPEC = GridSpec(60, 60, 1.0)
 PARAMS = MappingParams(strategy=Strategy.FRONTIER, sensor_range_m=8.0)
@@ -168,3 +176,11 @@ def test_bad_mapping_parameters_name_the_field():
         MappingParams(gain_discount=1.5)
     with pytest.raises(ValueError, match="lease_ms"):
         MappingParams(lease_ms=0)
+
+
+@pytest.mark.parametrize("team_size", [1, 6])
+def test_the_warm_up_takes_both_branches_of_the_decision(team_size):
+    """load_decision_kernels: its two made-up maps go through the lanes' and the frontiers' kernels."""
+    lanes, frontiers = load_decision_kernels(explore_params(Strategy.COVERAGE, 60.0, team_size))
+    assert lanes.status is Status.GO and lanes.reason.startswith("coverage: lane "), lanes.reason
+    assert frontiers.status is Status.GO and "pick of" in frontiers.reason, frontiers.reason
