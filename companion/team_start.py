@@ -5,11 +5,10 @@ the shared 2-core machine the six of a valley run took off over 4–7 s of sim t
 and the first ones then hovered at their layers until the last climbed past them
 (``companion.launch_spacing``). So a UAV on the ground takes off only once every teammate of
 the scenario is on the team link (its liveliness token is there: its companion has connected to
-its vehicle and is about to run its mission), and the team climbs together, as a fleet on
-QGroundControl is launched with one command. ``max_wait_ms`` bounds the wait from the UAV's
-first check, so that a teammate that never comes up (a vehicle left in its box) does not keep
-the others on the ground. A UAV already in the air (a companion restarted in flight) never
-waits.
+its vehicle and is about to run its mission), and the team climbs together. ``max_wait_ms``
+bounds the wait from the UAV's first check, so that a teammate that never comes up (a vehicle
+left in its box) does not keep the others on the ground. A UAV already in the air (a companion
+restarted in flight) never waits.
 """
 
 from __future__ import annotations

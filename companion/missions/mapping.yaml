@@ -3,8 +3,9 @@
 # Format: companion/cxbr/loader.py; concepts and the fact contract: docs/cxbr.md.
 mission: mapping
 description: >
-  Wait on the ground for the team, take off, explore frontiers with the team (select, transit, scan), wait when no frontier is
-  free, come home when the map is done, the battery runs low or the team link stays down, land.
+  Wait on the ground for the team, take off, explore frontiers with the team (select, transit,
+  scan), wait when no frontier is free, come home when the map is done, the battery runs low or
+  the team link stays down, land.
 
 parameters:
   cruise_alt_m: 120.0        # flight altitude above home (the world's flight_altitude_m)
