@@ -284,7 +284,6 @@ class Companion:
         self._last_chain: tuple[str, ...] = ()  # the state names it after the mission ended
         self._sensor = SensorModel(max_range_m=scenario.sensor_range_m)
         load_sweep_kernel()  # before the loop: compiling at the first sweep would stall it
-        load_decision_kernels(self.planner.params)  # and at the first decision, the team's start
 
     @property
     def sim_elapsed_s(self) -> float:
@@ -341,6 +340,9 @@ class Companion:
         self.agent = Agent(f"uav{self.config.agent_id}", spec.build(), self._now_s, trace=self.trace)
         self.agent.update_facts(EXTRA_FACTS)
         self.operator = OperatorControl(self.config.agent_id, self.link, self.team, self.agent, self.planner)
+        # not at the first decision, as the team leaves; nor before the vehicle answered: on a cold
+        # numba cache the compile takes seconds, and a vehicle that never answers must fail at once
+        load_decision_kernels(self.planner.params)
         log.info("agent %d: base (%.1f, %.1f) m, cruise %.1f m above home, grid %d x %d cells of %g m",
                  self.config.agent_id, *self._base_xy_m, self._cruise_alt_m, self.spec.rows, self.spec.cols,
                  self.spec.resolution_m)
