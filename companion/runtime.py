@@ -302,6 +302,11 @@ class Companion:
         try:
             home = await self._wait_for_home()
             self._prepare(home)
+            # the decision's kernels now, not at the first decision as the team leaves; not before
+            # the vehicle answered (a vehicle that never answers must fail at once), and in a worker
+            # thread: on a cold numba cache the compile takes seconds, and on the event loop it held
+            # the position reports back until the link read as lost
+            await asyncio.to_thread(load_decision_kernels, self.planner.params)
             self.team.open()
             try:
                 return await self._loop()
@@ -340,9 +345,6 @@ class Companion:
         self.agent = Agent(f"uav{self.config.agent_id}", spec.build(), self._now_s, trace=self.trace)
         self.agent.update_facts(EXTRA_FACTS)
         self.operator = OperatorControl(self.config.agent_id, self.link, self.team, self.agent, self.planner)
-        # not at the first decision, as the team leaves; nor before the vehicle answered: on a cold
-        # numba cache the compile takes seconds, and a vehicle that never answers must fail at once
-        load_decision_kernels(self.planner.params)
         log.info("agent %d: base (%.1f, %.1f) m, cruise %.1f m above home, grid %d x %d cells of %g m",
                  self.config.agent_id, *self._base_xy_m, self._cruise_alt_m, self.spec.rows, self.spec.cols,
                  self.spec.resolution_m)
