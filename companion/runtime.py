@@ -259,7 +259,7 @@ class Companion:
         self.trace = Trace(sink=log_sink(logging.getLogger("skyscout.companion.cxbr")))
         self.odometry = Odometry()
         self.guard_gaps = CheckGaps()
-        self.team_start = TeamStart()
+        self.team_start = TeamStart(frozenset(agent.id for agent in scenario.agents) - {config.agent_id})
         self.launch_spacing = LaunchSpacing()
         self.landing_spacing = LandingSpacing()
         self.explore_mark: tuple[float, int] | None = None  # (process CPU s, sim ms) on first exploring
@@ -588,7 +588,7 @@ class Companion:
             "vehicle_lost": self._vehicle_lost,
             **self._team_link_facts(),
             "team_done": self.team_done,
-            "team_ready": self._team_ready(situation.now_ms),
+            "team_ready": self.team_start.ready(self.team.members, status.in_air, situation.now_ms),
             "launch_clear": self._launch_clear(situation.now_ms),
             "land_clear": self._land_clear(situation, to_base_m),
             "frontier_available": self.planner.frontier_available,
@@ -598,11 +598,6 @@ class Companion:
             PLAN_ID: plan.plan_id if plan is not None else 0,
             REPOSITION_ID: self.planner.reposition_id,
         }
-
-    def _team_ready(self, now_ms: int) -> bool:
-        """Every teammate of the scenario is on the team link, or the wait is over (``team_start``)."""
-        teammates = [spec.id for spec in self.config.scenario.agents if spec.id != self.config.agent_id]
-        return self.team_start.ready(teammates, self.team.members, self.link.status.in_air, now_ms)
 
     def _launch_clear(self, now_ms: int) -> bool:
         """No teammate climbing near this UAV's column, nor this UAV below its layer near one

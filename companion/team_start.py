@@ -19,16 +19,16 @@ from dataclasses import dataclass
 
 @dataclass
 class TeamStart:
-    """``team_ready`` for one UAV, with the wait's bound (sim ms)."""
+    """``team_ready`` for one UAV: ``teammates`` are the scenario's other agent ids; bound in sim ms."""
 
+    teammates: frozenset[int]
     max_wait_ms: int = 60_000
     _first_ms: int | None = None
 
-    def ready(self, teammates: Iterable[int], members: Iterable[int], in_air: bool, now_ms: int) -> bool:
-        """May the UAV take off now? ``teammates``: the scenario's other agent ids; ``members``: the
-        agent ids on the team link now."""
+    def ready(self, members: Iterable[int], in_air: bool, now_ms: int) -> bool:
+        """May the UAV take off now? ``members``: the agent ids on the team link now."""
         if self._first_ms is None:
             self._first_ms = now_ms
         if in_air or now_ms - self._first_ms >= self.max_wait_ms:
             return True
-        return set(teammates) <= set(members)
+        return self.teammates <= set(members)
