@@ -6,15 +6,17 @@ and the first ones then hovered at their layers until the last climbed past them
 (``companion.launch_spacing``). So a UAV on the ground takes off only once every teammate of
 the scenario is on the team link (its liveliness token is there: its companion has connected to
 its vehicle and is about to run its mission), and the team climbs together. ``max_wait_ms``
-bounds the wait from the UAV's first check, so that a teammate that never comes up (a vehicle
-left in its box) does not keep the others on the ground. A UAV already in the air (a companion
-restarted in flight) never waits.
+bounds the wait (a ``BoundedWait``, as in the spacing rules), so that a teammate that never comes
+up (a vehicle left in its box) does not keep the others on the ground. A UAV already in the air
+(a companion restarted in flight) never waits.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+
+from companion.bounded_wait import BoundedWait
 
 
 @dataclass
@@ -23,12 +25,10 @@ class TeamStart:
 
     teammates: frozenset[int]
     max_wait_ms: int = 60_000
-    _first_ms: int | None = None
+
+    def __post_init__(self) -> None:
+        self._wait = BoundedWait(self.max_wait_ms)
 
     def ready(self, members: Iterable[int], in_air: bool, now_ms: int) -> bool:
         """May the UAV take off now? ``members``: the agent ids on the team link now."""
-        if self._first_ms is None:
-            self._first_ms = now_ms
-        if in_air or now_ms - self._first_ms >= self.max_wait_ms:
-            return True
-        return self.teammates <= set(members)
+        return self._wait.passes(not in_air and not self.teammates <= set(members), now_ms)
