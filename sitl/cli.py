@@ -101,7 +101,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run(config: SitlConfig) -> int:
     """Run until SIGINT/SIGTERM; returns the exit code."""
-    world = WorldProcess(config)
+    return serve(WorldProcess(config), config)
+
+
+def serve(world: WorldProcess, config: SitlConfig) -> int:
+    """Run a built world process until SIGINT/SIGTERM, then close it; returns the exit code."""
     previous = {}
 
     def on_signal(signum, frame) -> None:
@@ -145,10 +149,13 @@ def main(argv: list[str] | None = None) -> int:
             gcs_obstacle_distance=args.gcs_obstacle_distance,
             params=tuple(_sensor_params(args)) + tuple(args.param),
         )
-        return run(config)
+        world = WorldProcess(config)
     except (ValueError, WorldError, ParamError, OSError) as error:
+        # bad options, world or parameters, or a port taken: refused before the first step. A
+        # failure of the running loop is a bug, not bad input: it keeps its traceback.
         print(f"skyscout sitl: {error}", file=sys.stderr)
         return 2
+    return serve(world, config)
 
 
 if __name__ == "__main__":

@@ -48,3 +48,15 @@ def test_unknown_world_and_bad_speedup_are_usage_errors(capsys):
             cli.main(argv)
         assert exit_info.value.code == 2
     assert "speed-up must be > 0" in capsys.readouterr().err
+
+
+def test_a_failure_of_the_running_loop_keeps_its_traceback(monkeypatch):
+    """Only what is refused before the first step is bad input (exit 2, one line): a ValueError
+    from the running loop is a bug, and printed as bad input it hid where it came from."""
+
+    def fail(self) -> None:
+        raise ValueError("cannot convert float NaN to integer")
+
+    monkeypatch.setattr(cli.WorldProcess, "run", fail)
+    with pytest.raises(ValueError, match="NaN"):
+        cli.main(["--world", "small", "--companion-port-base", "24540", "--gcs-port", "24550"])
