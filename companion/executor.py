@@ -27,6 +27,8 @@ import numpy as np
 from companion.cxbr.commands import Command
 from companion.mapping_behaviours import Reposition
 from companion.mapping_planner import MappingPlanner, ReplanReason
+from companion.mavlink_convert import Pose
+from companion.mission_uploads import UploadTimes, passed_first_waypoint
 from companion.missions.mapping import (
     Arm,
     FlyToGoal,
@@ -104,6 +106,13 @@ class ExecutorState:
     executed: dict[str, int] = field(default_factory=dict)
 
 
+def world_xy_of(geo: GeoFrame, pose: Pose) -> tuple[float, float]:
+    """Where a reported pose is in the world frame [m]."""
+    north_m, east_m, _ = geo.ned_from_geodetic(pose.lat_deg, pose.lon_deg, pose.alt_amsl_m)
+    x_m, y_m, _ = world_xy_from_ned(north_m, east_m)
+    return float(x_m), float(y_m)
+
+
 def where_it_goes(decision: Decision, own_xy_m: tuple[float, float]) -> str:
     """A GO decision's goal, route length and expected gain for the log ('' otherwise).
 
@@ -133,6 +142,7 @@ class Executor:
         self.retry_period_ms = retry_period_ms
         self.max_tries = max_tries
         self.state = ExecutorState()
+        self.uploads = UploadTimes()
         self.governor = SpeedGovernor(SpeedLimits(cruise_m_s=flight.speed_m_s))
         self._governed_ms: int | None = None
         self._stopped_route: tuple[tuple[float, float], ...] | None = None  # the route the guard held
@@ -323,7 +333,9 @@ class Executor:
         plan = self.planner.plan
         if plan is None:
             return False
-        route = self.planner.route_ahead(situation.log_odds, situation.own_xy_m, plan.route_xy_m)
+        lead_m = self._ground_speed_m_s() * self.uploads.expected_s
+        route = self.planner.route_ahead(situation.log_odds, situation.own_xy_m, plan.route_xy_m,
+                                         lead_m=lead_m, heading_xy=self._heading_xy())
         if route is None:
             reach_m = self.governor.stopping_distance_m(self._ground_speed_m_s())
             route = self.planner.route_ahead(situation.log_odds, situation.own_xy_m, plan.route_xy_m, reach_m)
@@ -394,7 +406,17 @@ class Executor:
         the guard changed it)."""
         points = [self._waypoint(xy) for xy in waypoints_xy_m]
         speed_m_s = self.governor.speed_m_s
+        before = self.link.status.pose
         await self.link.fly_waypoints(points, speed_m_s, acceptance_m)
+        after = self.link.status.pose
+        if before is not None and after is not None:
+            here_xy_m = world_xy_of(self.flight.geo, after)
+            passed = passed_first_waypoint(from_xy_m, waypoints_xy_m[0], here_xy_m, acceptance_m)
+            self.uploads.add(after.time_ms - before.time_ms, passed)
+            if passed:
+                log.info("t=%.1f the upload took %.1f s sim: the vehicle, at (%.0f, %.0f) m, flew past the "
+                         "first waypoint (%.0f, %.0f) m", after.time_ms / 1000,
+                         (after.time_ms - before.time_ms) / 1000, *here_xy_m, *waypoints_xy_m[0])
         self.state.path_xy_m = tuple(waypoints_xy_m)
         self.state.route_xy_m = (from_xy_m, *waypoints_xy_m)
         if self.governor.speed_m_s != speed_m_s:

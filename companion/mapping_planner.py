@@ -248,12 +248,19 @@ class MappingPlanner:
         return self.route_ahead(log_odds, own_xy_m, route_xy_m, within_m) is not None
 
     def route_ahead(self, log_odds: np.ndarray, own_xy_m: tuple[float, float],
-                    route_xy_m: Route, within_m: float = math.inf) -> Route | None:
+                    route_xy_m: Route, within_m: float = math.inf, lead_m: float = 0.0,
+                    heading_xy: tuple[float, float] | None = None) -> Route | None:
         """The waypoints of ``route_xy_m`` still ahead of the vehicle, or None if that part is blocked.
 
         ``within_m``: judge only the first metres of it along the route (the vehicle's stopping
         distance: ``Executor.stop_short_of_a_blocked_route``, ``Executor._fly_to_goal``); a small
         window, cheap five times a sim second.
+
+        ``lead_m``: what the vehicle flies before the route is flown (a mission upload,
+        ``companion.mission_uploads``); waypoints within it are left out where the route runs
+        straight on along the vehicle's ``heading_xy``, so the new mission does not start behind
+        the vehicle. Only there: the vehicle flies through them anyway, and the leg to the first one
+        kept is the route itself, judged as before; at a bend or off the route nothing is left out.
 
         The vehicle is placed on the route: at the route's point nearest it. Within
         ``TRACKING_TOLERANCE_CELLS`` of the route, the part from that point on is judged, since
@@ -270,7 +277,11 @@ class MappingPlanner:
         ahead = tuple(route_xy_m[first_ahead:]) or tuple(route_xy_m[-1:])
         on_route = math.dist(nearest, here) <= TRACKING_TOLERANCE_CELLS * self.spec.resolution_m
         start = nearest if on_route else here
-        return ahead if self._route_clear(log_odds, _polyline_head([start, *ahead], within_m)) else None
+        if not self._route_clear(log_odds, _polyline_head([start, *ahead], within_m)):
+            return None
+        if on_route and lead_m > 0 and heading_xy is not None:
+            ahead = _beyond_lead(nearest, ahead, lead_m, heading_xy)
+        return ahead
 
     def mark_blocked(self) -> None:
         """The held plan's route cannot be flown from where the vehicle is: the next check re-plans it."""
@@ -408,6 +419,36 @@ def _nearest_on_polyline(points: Route, xy_m: tuple[float, float]) -> tuple[int,
         if distance < best[0]:
             best = (distance, i if t == 0.0 else i + 1, point)
     return best[1], best[2]
+
+
+STRAIGHT_COS = math.cos(math.radians(10.0))
+"""A route runs straight on where it turns by less than this (10°): lane runs are straight lines."""
+
+
+def _beyond_lead(start: tuple[float, float], ahead: Route, lead_m: float,
+                 heading_xy: tuple[float, float]) -> Route:
+    """``ahead`` without its leading waypoints within ``lead_m`` of ``start`` along it, as far as it
+    runs straight on from ``start`` along ``heading_xy``; the last waypoint is always kept."""
+    direction = heading_xy
+    travelled_m, previous, first_kept = 0.0, start, 0
+    for index, point in enumerate(ahead[:-1]):
+        step = (point[0] - previous[0], point[1] - previous[1])
+        step_m = math.hypot(*step)
+        travelled_m += step_m
+        if travelled_m >= lead_m or (step_m and _cos(direction, step) < STRAIGHT_COS):
+            break
+        nxt = ahead[index + 1]
+        if _cos(step if step_m else direction, (nxt[0] - point[0], nxt[1] - point[1])) < STRAIGHT_COS:
+            break
+        first_kept, previous = index + 1, point
+        if step_m:
+            direction = step
+    return ahead[first_kept:]
+
+
+def _cos(a: tuple[float, float], b: tuple[float, float]) -> float:
+    norm = math.hypot(*a) * math.hypot(*b)
+    return (a[0] * b[0] + a[1] * b[1]) / norm if norm else 1.0
 
 
 def _polyline_head(points: list[tuple[float, float]], length_m: float) -> list[tuple[float, float]]:

@@ -62,7 +62,7 @@ import zenoh
 
 from companion.cxbr.agent import Agent, AgentState
 from companion.cxbr.trace import EventKind, Trace, TraceEvent, log_sink
-from companion.executor import Executor, Flight, Situation
+from companion.executor import Executor, Flight, Situation, world_xy_of
 from companion.landing_spacing import LandingSpacing, Mover
 from companion.launch_spacing import Climber, LaunchSpacing
 from companion.mapping_behaviours import EXTRA_FACTS, PLAN_ID, REPOSITION_ID, load_live_mission
@@ -77,7 +77,7 @@ from companion.team import TeamLink, TeamLinkConfig
 from companion.team_start import TeamStart
 from companion.vehicle_link import VehicleLink
 from companion.zenoh_config import ZenohSettings
-from maps.geo import GeoFrame, world_xy_from_ned
+from maps.geo import GeoFrame
 from maps.grid import OccupancyGrid
 from maps.sensor_model import SensorModel, integrate_sweep, load_sweep_kernel
 from maps.team_mapping import load_decision_kernels
@@ -689,9 +689,7 @@ class Companion:
         return Situation(now_ms, self._xy(self.link.status.pose), self.team.merged.log_odds, claims)
 
     def _xy(self, pose: Pose) -> tuple[float, float]:
-        north_m, east_m, _ = self.geo.ned_from_geodetic(pose.lat_deg, pose.lon_deg, pose.alt_amsl_m)
-        x_m, y_m, _ = world_xy_from_ned(north_m, east_m)
-        return float(x_m), float(y_m)
+        return world_xy_of(self.geo, pose)
 
     def _now_s(self) -> float:
         now_ms = self.link.now_ms

@@ -72,12 +72,18 @@ def test_bad_limits_are_refused_by_name():
         SpeedLimits(cruise_m_s=10.0, buffer_m=-1.0)
 
 
+def pose_moving(velocity_ned_m_s, time_ms: int = 0) -> SimpleNamespace:
+    """A reported pose at the frame's origin (the executor measures uploads between two of them)."""
+    return SimpleNamespace(velocity_ned_m_s=velocity_ned_m_s, time_ms=time_ms, lat_deg=28.6, lon_deg=-81.2,
+                           alt_amsl_m=50.0)
+
+
 class RecordingLink:
     """The vehicle link's speed and mission calls, recorded; ``refuse`` makes the next ones fail."""
 
     def __init__(self, velocity_ned_m_s=None):
         self.speeds, self.missions, self.refuse = [], [], False
-        pose = None if velocity_ned_m_s is None else SimpleNamespace(velocity_ned_m_s=velocity_ned_m_s)
+        pose = None if velocity_ned_m_s is None else pose_moving(velocity_ned_m_s)
         self.status = SimpleNamespace(pose=pose)
 
     async def set_speed(self, speed_m_s):
@@ -216,13 +222,34 @@ def test_a_route_decided_further_back_is_flown_from_its_waypoint_nearest_the_veh
     assert executor.state.flown_plan_id == 7
 
 
+def test_a_route_on_a_lane_starts_past_what_the_vehicle_flies_during_the_last_uploads():
+    """An upload of 2 s sim at 10 m/s: the next route leaves out the lane's waypoints within 20 m,
+    which the vehicle flies past on its old mission while the new one is uploaded."""
+    link = HoldingLink()
+    link.status.pose = pose_moving((0.0, 10.0, 0.0))  # east, along the lane
+
+    async def upload_of_2_s(waypoints, speed_m_s, acceptance_m):
+        link.routes.append(len(waypoints))
+        link.status.pose = pose_moving((0.0, 10.0, 0.0), time_ms=link.status.pose.time_ms + 2_000)
+
+    link.fly_waypoints = upload_of_2_s
+    executor = governed(link)
+    lane = [(float(x), 20.5) for x in range(10, 60, 10)]
+    planned(executor, lane)
+    asyncio.run(executor._fly_to_goal(FlyToGoal(20.0, 10.0), Situation(0, (10.5, 20.5), OPEN, [])))
+    assert executor.state.path_xy_m == tuple(lane[1:]), "no upload measured yet: from the next waypoint"
+    assert executor.uploads.expected_s == 2.0
+    asyncio.run(executor._fly_to_goal(FlyToGoal(20.0, 10.0), Situation(2_000, (12.5, 20.5), OPEN, [])))
+    assert executor.state.path_xy_m == tuple(lane[3:]), "20 and 30 m are within the 20 m lead"
+
+
 @pytest.mark.parametrize(("speed_west_m_s", "flown"), [(10.0, False), (0.0, True)])
 def test_a_route_blocked_from_where_the_vehicle_is_now_is_flown_only_if_the_vehicle_can_stop_short(
         speed_west_m_s, flown):
     """Blocked 12 m on, a vehicle at 10 m/s (20 m to stop) holds; one hovering flies off and the
     next check re-plans the route (the map is newer than the decision's: it was seen meanwhile)."""
     link = HoldingLink()
-    link.status.pose = SimpleNamespace(velocity_ned_m_s=(0.0, -speed_west_m_s, 0.0))
+    link.status.pose = pose_moving((0.0, -speed_west_m_s, 0.0))
     executor = governed(link)
     planned(executor, [(15.5, 45.5), (15.5, 10.5)])
     walled = OPEN.copy()
@@ -281,7 +308,7 @@ def test_the_guard_holds_a_vehicle_whose_route_is_blocked_within_its_stopping_di
 
     def flying(speed_north_m_s: float) -> tuple[HoldingLink, Executor]:
         link = HoldingLink()
-        link.status.pose = SimpleNamespace(velocity_ned_m_s=(speed_north_m_s, 0.0, 0.0))
+        link.status.pose = pose_moving((speed_north_m_s, 0.0, 0.0))
         executor = governed(link)
         asyncio.run(executor._fly(lane, 1.0, (20.5, 55.5)))
         return link, executor
@@ -314,7 +341,7 @@ def test_a_hold_during_the_upload_of_a_newer_route_has_that_route_planned_again(
     walled = OPEN.copy()
     walled[20, 5:36] = 3.0  # a wall across the lane x = 20.5, 18 m north of the vehicle
     link = HoldingLink()
-    link.status.pose = SimpleNamespace(velocity_ned_m_s=(10.0, 0.0, 0.0))
+    link.status.pose = pose_moving((10.0, 0.0, 0.0))
     executor = governed(link)
     planned(executor, [(20.5, 5.5)])
     flying = Situation(1_000, (20.5, 38.5), OPEN, [])

@@ -1,0 +1,65 @@
+"""Mission uploads take sim time: measured, and a route's waypoints the vehicle flies past meanwhile
+left out where the route runs straight on (``companion.mission_uploads``, ``route_ahead``'s lead)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from companion.mapping_planner import MappingPlanner
+from companion.mission_uploads import UploadTimes, passed_first_waypoint
+from maps.grid import GridSpec
+from maps.team_mapping import MappingParams
+
+FREE_L = -2.0
+LANE = ((10.5, 22.5), (20.5, 22.5), (30.5, 22.5), (40.5, 22.5), (50.5, 22.5))
+EAST = (10.0, 0.0)
+
+
+def planner() -> MappingPlanner:
+    return MappingPlanner(GridSpec(60, 60, 1.0), own_id=1, params=MappingParams(sensor_range_m=8.0),
+                          replan_period_ms=5_000)
+
+
+def free_map() -> np.ndarray:
+    return np.full((60, 60), FREE_L, dtype=np.float32)
+
+
+def test_the_expected_upload_is_the_longest_recent_one():
+    uploads = UploadTimes()
+    assert uploads.expected_s == 0.0 and uploads.summary() == "no mission uploads"
+    for took_ms in (3_000, 500, 400, 300, 200):
+        uploads.add(took_ms, passed_first=False)
+    assert uploads.expected_s == 3.0
+    uploads.add(100, passed_first=True)
+    assert uploads.expected_s == 0.5, "the 3 s upload is six uploads back"
+    assert uploads.count == 6 and uploads.longest_ms == 3_000 and uploads.passed_first == 1
+    assert "6 mission uploads" in uploads.summary() and "longest 3.0 s" in uploads.summary()
+
+
+@pytest.mark.parametrize("now_xy, passed", [
+    ((35.0, 0.0), True),    # beyond the first waypoint at (30, 0), outside its 2 m radius
+    ((31.0, 0.0), False),   # beyond it but within the acceptance radius: reached
+    ((20.0, 0.0), False),   # short of it
+    ((30.0, 10.0), False),  # off to the side: 10 m from it, not beyond it along the leg
+])
+def test_a_first_waypoint_is_passed_only_beyond_it_along_the_leg_and_outside_its_radius(now_xy, passed):
+    assert passed_first_waypoint((0.0, 0.0), (30.0, 0.0), now_xy, acceptance_m=2.0) is passed
+
+
+def test_waypoints_within_the_lead_are_left_out_on_a_straight_lane_flown_along():
+    p = planner()
+    assert p.route_ahead(free_map(), (12.0, 22.5), LANE, lead_m=15.0, heading_xy=EAST) == LANE[2:]
+    assert p.route_ahead(free_map(), (12.0, 22.5), LANE, lead_m=0.0, heading_xy=EAST) == LANE[1:]
+    assert p.route_ahead(free_map(), (12.0, 22.5), LANE, lead_m=500.0, heading_xy=EAST) == LANE[-1:], \
+        "the goal is always kept"
+
+
+def test_nothing_is_left_out_at_a_bend_against_the_heading_or_without_one():
+    p = planner()
+    bend = ((10.5, 22.5), (20.5, 22.5), (20.5, 40.5))
+    assert p.route_ahead(free_map(), (12.0, 22.5), bend, lead_m=15.0, heading_xy=EAST) == bend[1:]
+    assert p.route_ahead(free_map(), (12.0, 22.5), LANE, lead_m=15.0, heading_xy=(0.0, 10.0)) == LANE[1:]
+    assert p.route_ahead(free_map(), (12.0, 22.5), LANE, lead_m=15.0) == LANE[1:]
+    assert p.route_ahead(free_map(), (12.0, 30.5), LANE, lead_m=15.0, heading_xy=EAST) == LANE[1:], \
+        "8 m off the route: its leg back to the route is flown as judged"
