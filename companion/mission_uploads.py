@@ -3,10 +3,12 @@
 A route is uploaded as a new mission (MISSION_COUNT, one MISSION_REQUEST_INT and MISSION_ITEM_INT
 per item, MISSION_ACK), and the vehicle flies on along the old one until the autopilot has it all.
 PX4 then starts the new mission at its first item, as the SITL does: a first waypoint the vehicle
-passed during the upload is flown back to, a loop of 10 s on a lane at 10 m/s. On a machine that
-runs six companions, a router and the SITL at ten times real time, one upload takes whole seconds
-of sim time, and the lanes' waypoints are 30 m apart: on valley with 6 agents, UAVs stood 10 s
-at one point of a straight lane, two or three times a run (the twenty-third stop).
+passed during the upload is flown back to. Against the SITL on UDP an upload takes 0.3 s sim on
+average and 0.8 s at the longest (valley, 6 agents at 12x on a loaded machine, 175-331 uploads per
+UAV: the vehicle was past the first waypoint once in 1,456), less than the lanes' 30 m between
+waypoints at 10 m/s. A telemetry radio is slower: a dozen items and their requests at 57,600 baud,
+with a radio's round trips, take about a second, and a companion driving a real PX4 over one
+would have its UAV turn back for a waypoint 10 m behind.
 
 So the executor measures each upload (``UploadTimes``) and the planner starts a route on a
 straight stretch past what the vehicle flies in the longest recent one
