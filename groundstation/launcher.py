@@ -273,7 +273,7 @@ def run(config: RunConfig, progress_stream: TextIO | None = None) -> Summary:
     try:
         with ProcessGroup(mission.out / "logs") as group, SitlWatch() as sitl:
             try:
-                summary, grid, tracks = _fly(config, mission, group, sitl, progress, wall_start_s)
+                summary, grid, records = _fly(config, mission, group, sitl, progress, wall_start_s)
             finally:
                 interrupt.armed = False  # a second Ctrl-C must not cut the stopping short
                 group.stop(STOP_GRACE_S)
@@ -281,8 +281,10 @@ def run(config: RunConfig, progress_stream: TextIO | None = None) -> Summary:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    files = write_run_files(mission.out, grid, tracks, summary)
-    progress.note(f"wrote {files.map_png}, {files.map_yaml}, {files.summary_json}")
+    tracks = {agent_id: record.track_xy_m for agent_id, record in records.items()}
+    timelines = {agent_id: record.timeline for agent_id, record in records.items()}
+    files = write_run_files(mission.out, grid, tracks, summary, timelines)
+    progress.note(f"wrote {files.map_png}, {files.map_yaml}, {files.summary_json}, {files.tracks_csv}")
     return summary
 
 
@@ -372,8 +374,8 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
         )
         ending = " - team done" if team.team_done else " - stopped before the team was done"
         progress.note(_progress_line(sitl, team, world) + ending)
-        tracks = {agent_id: list(record.track_xy_m) for agent_id, record in team.agents.items()}
-    return summary, grid, tracks
+        records = dict(team.agents)
+    return summary, grid, records
 
 
 def _check_children(group: ProcessGroup, team: TeamWatch, companions: dict[int, str], sim_ms: int,

@@ -1,4 +1,5 @@
-"""Scoring the team's merged map and writing a run's files: map.pgm, map.yaml, map.png, summary.json.
+"""Scoring the team's merged map and writing a run's files: map.pgm, map.yaml, map.png, summary.json,
+tracks.csv.
 
 The merged map lies on the scenario's grid; the referee scores on the world's pixel grid. With
 the scenario's cell size equal to the world's and its area on whole cells (what the launcher
@@ -9,12 +10,14 @@ would score the resampling as much as the team.
 
 from __future__ import annotations
 
+import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from groundstation.launcher_watch import TimedPoint
 from groundstation.summary import Summary
 from maps.export import Track, VehicleMark, render_map, write_png, write_ros_map
 from maps.grid import THESIS_THRESHOLDS, CellState, GridSpec, OccupancyGrid
@@ -32,6 +35,7 @@ class RunFiles:
     map_yaml: Path
     map_png: Path
     summary_json: Path
+    tracks_csv: Path
 
 
 def window_of(spec: GridSpec, world: World) -> tuple[int, int]:
@@ -65,8 +69,9 @@ def score_team_map(grid: OccupancyGrid, world: World) -> Score:
 
 
 def write_run_files(out_dir: Path, grid: OccupancyGrid, tracks: dict[int, list[tuple[float, float]]],
-                    summary: Summary) -> RunFiles:
-    """The merged map (ROS map_server, and a picture with every UAV's track and position) and the summary."""
+                    summary: Summary, timelines: dict[int, list[TimedPoint]]) -> RunFiles:
+    """The merged map (ROS map_server, and a picture with every UAV's track and position), the
+    summary, and every UAV's states in the air (``tracks.csv``: agent, sim s, x, y, speed, context)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     map_yaml = out_dir / "map.yaml"
     map_pgm = write_ros_map(grid, map_yaml)
@@ -77,7 +82,14 @@ def write_run_files(out_dir: Path, grid: OccupancyGrid, tracks: dict[int, list[t
     map_png = out_dir / "map.png"
     write_png(map_png, render_map(grid, tracks=flown, vehicles=vehicles))
     summary_json = summary.write(out_dir / "summary.json")
-    return RunFiles(map_pgm, map_yaml, map_png, summary_json)
+    tracks_csv = out_dir / "tracks.csv"
+    with tracks_csv.open("w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(("agent", "sim_time_s", "x_m", "y_m", "speed_m_s", "context"))
+        for agent_id, points in sorted(timelines.items()):
+            writer.writerows((agent_id, f"{p.sim_time_ms / 1000:.3f}", f"{p.x_m:.1f}", f"{p.y_m:.1f}",
+                              f"{p.speed_m_s:.1f}", p.context) for p in points)
+    return RunFiles(map_pgm, map_yaml, map_png, summary_json, tracks_csv)
 
 
 def _heading_deg(points: list[tuple[float, float]]) -> float:

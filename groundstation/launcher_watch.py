@@ -261,13 +261,30 @@ class SitlWatch:
                 self._crashes.setdefault(sysid, Crash(text, round(sim_s * 1000)))
 
 
+@dataclass(frozen=True)
+class TimedPoint:
+    """One state of a flying agent, for a run's ``tracks.csv``: when, where, how fast, doing what."""
+
+    sim_time_ms: int
+    x_m: float
+    y_m: float
+    speed_m_s: float
+    context: str
+
+
 @dataclass
 class AgentRecord:
-    """What the launcher keeps of one agent: its latest state, track and milestones (sim ms)."""
+    """What the launcher keeps of one agent: its latest state, track and milestones (sim ms).
+
+    ``track_xy_m`` thins the track for the picture; ``timeline`` keeps every state in the air
+    (2 Hz sim), where a review of a run finds what the companions' decision logs only sample:
+    a UAV that flew 10 m/s for 10 s and ended where it started.
+    """
 
     agent_id: int
     latest: AgentState | None = None
     track_xy_m: list[tuple[float, float]] = field(default_factory=list)
+    timeline: list[TimedPoint] = field(default_factory=list)
     takeoff_ms: int | None = None
     done_ms: int | None = None
     lost_ms: int | None = None  # its vehicle crashed then: a later "done" says nothing about the map
@@ -283,6 +300,9 @@ class AgentRecord:
             self.done_ms = state.sim_time_ms
         if state.in_air or state.takeoff_time_ms is not None:
             point = (state.x_m, state.y_m)
+            self.timeline.append(TimedPoint(state.sim_time_ms, state.x_m, state.y_m,
+                                            math.hypot(*state.vel_ned_m_s[:2]),
+                                            state.subcontext or state.context))
             if not self.track_xy_m or _distance_m(self.track_xy_m[-1], point) >= TRACK_MIN_STEP_M:
                 self.track_xy_m.append(point)
 

@@ -171,6 +171,7 @@ def test_team_watch_and_run_files_from_a_synthetic_team(tmp_path, tcp_port):
                 assert watch.team_bytes() > 1000
                 assert "0:Explore/Transit" in watch.contexts()
                 tracks = {i: r.track_xy_m for i, r in watch.agents.items()}
+                timelines = {i: r.timeline for i, r in watch.agents.items()}
                 assert all(len(points) == 6 for points in tracks.values())
                 grid = watch.link.merged.copy()
             finally:
@@ -181,12 +182,16 @@ def test_team_watch_and_run_files_from_a_synthetic_team(tmp_path, tcp_port):
     summary = Summary(world="small", agents=2, complete=True, mapping_time_s=59.0, coverage=score.coverage,
                       accuracy=score.accuracy, collisions=0, distance_m=(500.0, 500.0), team_bytes=1,
                       bound_s=30.0, wall_s=1.0, realtime_factor=10.0)
-    files = write_run_files(tmp_path, grid, tracks, summary)
+    files = write_run_files(tmp_path, grid, tracks, summary, timelines)
     ros = load_ros_map(files.map_yaml)
     assert np.array_equal(ros.states, states_on_world(grid, world))
     assert ros.spec == world.grid_spec
     assert files.map_png.stat().st_size > 1000
     assert read_summary(files.summary_json).as_dict() == summary.as_dict()
+    rows = files.tracks_csv.read_text().splitlines()
+    assert rows[0] == "agent,sim_time_s,x_m,y_m,speed_m_s,context"
+    assert len(rows) == 1 + sum(len(points) for points in timelines.values())
+    assert {row.split(",")[0] for row in rows[1:]} == {"0", "1"}
 
 
 def test_sitl_watch_reads_a_real_sitls_clock(tmp_path, port_block):
