@@ -27,12 +27,17 @@ Decisions:
   resting vehicle hops by millimetres at up to 0.36 m/s and loses weight-on-wheels every few
   steps); Euler rests still, and hover and tracking figures are unchanged.
 - In the air the F450 flies as well at a 60 Hz physics rate as at 120 Hz, but its gear
-  springs need at least 90 Hz (at 80 Hz the resting vehicle is thrown off the ground).
-  Below ``CONTACT_HEIGHT_M`` the FDM therefore sub-steps to ``CONTACT_HZ``, so that
-  ``physics_hz`` may be 60 (half the cost of every per-step task in the world process)
-  with physical ground contact; at the default 120 Hz there is nothing to sub-step.
-  Euler integration is what makes changing JSBSim's step size harmless (no multi-step
-  history).
+  springs need at least 90 Hz to rest (at 80 Hz the resting vehicle is thrown off the ground),
+  and 480 Hz to take an impact: at 120 Hz, dropped with its motors idle from 0.3 m (2.4 m/s, a
+  touchdown the collision rule lets pass), it bounced and was thrown 54 m up, and from 0.9 m
+  the integration diverged; at 480 Hz both come to rest. Below ``CONTACT_HEIGHT_M`` the FDM
+  therefore sub-steps to ``CONTACT_HZ``, so that ``physics_hz`` may be 60 (half the cost of
+  every per-step task in the world process) with physical ground contact, and only a take-off
+  or a landing pays the sub-steps. Euler integration is what makes changing JSBSim's step size
+  harmless (no multi-step history).
+- The world's heights are steps from cell to cell: the ground fed to JSBSim rises at most at
+  ``GROUND_RISE_M_S`` (it falls at once), and a state that is not finite or faster than
+  ``MAX_SANE_SPEED_M_S`` raises ``VehicleError`` (the world process ends that vehicle's flight).
 - The reported position is the centre of gravity; ``height_above_ground_m`` is that of the
   landing gear, so it reads 0 at rest.
 """
@@ -61,9 +66,20 @@ GEAR_HEIGHT_M = 0.1524  # the F450's contact points below its centre of gravity 
 RESTING_COMPRESSION_M = 0.0015  # its three 3000 N/m gear springs under 1.4 kg
 DEFAULT_PHYSICS_HZ = 120.0
 DEFAULT_CONTROL_HZ = 60.0
-CONTACT_HZ = 120.0  # the gear springs need at least this integration rate
+CONTACT_HZ = 480.0  # the gear springs need this integration rate to take an impact (above)
 CONTACT_HEIGHT_M = 1.0  # below this height the FDM sub-steps to CONTACT_HZ
 BATTERY_HZ = 10.0  # the pack changes slowly; draining it every control step would cost 2 µs a step
+GROUND_RISE_M_S = 2.0
+"""How fast the ground fed to JSBSim may rise under the vehicle: the world's heights are steps from
+cell to cell, and a step of 1 m put under the gear at once (a vehicle skimming the ground into a
+higher cell, inside the collision rule's 0.5 m margin) had the stiff gear springs, integrated at
+120 Hz, throw the vehicle 65 m up at 54 m/s, and its next GLOBAL_POSITION_INT overflowed the int16
+velocity field and ended the SITL. Ramped at this rate, the gear meets the step below the 3 m/s a
+touchdown takes. A falling ground is fed at once (nothing pushes back). The collision rule still
+judges the true heights."""
+MAX_SANE_SPEED_M_S = 150.0
+"""A quadrotor's state faster than this (or not finite) is a diverged integration, not a flight:
+``step`` raises, and the world process ends that vehicle's flight instead of its own loop."""
 
 
 class VehicleError(RuntimeError):
@@ -154,6 +170,7 @@ class SimVehicle:
         self._control_steps = 0
         self._energy_j = 0.0
         self._frozen = False
+        self._fed_ground_m = ground_height_m  # what JSBSim's terrain is (GROUND_RISE_M_S)
         self._ctrl = control.INITIAL_STATE
         self._motors: MotorCommands = control.MOTORS_OFF
         self.battery: BatteryState = energy.full(self.battery_params)
@@ -180,7 +197,8 @@ class SimVehicle:
             for set_esc, esc in zip(self._esc_setters, self._motors, strict=True):
                 set_esc(esc)
             self._drain_battery()
-        self._terrain_node.set_double_value((self._frame.alt0_m + ground_height_m) * FT_PER_M)
+        self._fed_ground_m = min(ground_height_m, self._fed_ground_m + GROUND_RISE_M_S * self.physics_dt_s)
+        self._terrain_node.set_double_value((self._frame.alt0_m + self._fed_ground_m) * FT_PER_M)
         substeps = self._contact_substeps if self.state.height_above_ground_m < CONTACT_HEIGHT_M else 1
         if substeps != self._substeps:
             self._fdm.set_dt(self.physics_dt_s / substeps)
@@ -189,7 +207,7 @@ class SimVehicle:
             if not self._fdm.run():
                 raise VehicleError(f"JSBSim run failed at sim time {self.state.time_s:.3f} s")
         self._steps += 1
-        self.state = self._read_state(ground_height_m)
+        self.state = _sane(self._read_state(ground_height_m))
         return self.state
 
     def _drain_battery(self) -> None:
@@ -228,6 +246,18 @@ class SimVehicle:
             on_ground=wow > 0.5,
             height_above_ground_m=height_m - ground_height_m - GEAR_HEIGHT_M,
         )
+
+
+def _sane(state: VehicleState) -> VehicleState:
+    """``state``, or VehicleError when the integration diverged (``MAX_SANE_SPEED_M_S``)."""
+    values = (*state.position_ned_m, *state.velocity_ned_m_s, *state.attitude_rpy_rad,
+              *state.angular_rate_frd_rad_s)
+    if not all(math.isfinite(value) for value in values):
+        raise VehicleError(f"physics diverged at sim time {state.time_s:.3f} s: a state is not finite")
+    speed_m_s = math.hypot(*state.velocity_ned_m_s)
+    if speed_m_s > MAX_SANE_SPEED_M_S:
+        raise VehicleError(f"physics diverged at sim time {state.time_s:.3f} s: {speed_m_s:.0f} m/s")
+    return state
 
 
 def _load_quiet(model: str) -> jsbsim.FGFDMExec:

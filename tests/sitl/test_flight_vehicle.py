@@ -2,6 +2,7 @@
 
 import math
 import random
+from dataclasses import replace
 
 import pytest
 
@@ -10,7 +11,7 @@ from sitl import jsbsim_props as props
 from sitl.control import ControlParams
 from sitl.flight_bench import BENCH_FRAME, fly, hold, new_vehicle
 from sitl.state import IDLE, Setpoint
-from sitl.vehicle import SimVehicle, _load_quiet
+from sitl.vehicle import GEAR_HEIGHT_M, GROUND_RISE_M_S, SimVehicle, VehicleError, _load_quiet, _sane
 
 LAND_SPEED_M_S = 0.7  # PX4 MPC_LAND_SPEED
 
@@ -100,6 +101,35 @@ def test_rests_on_raised_ground_and_feels_it_rise(physics_hz):
     fly(vehicle, hold((30.0, 30.0, -ground_m - 10.0)), 8.0, ground_height_m=ground_m)
     risen = fly(vehicle, hold((30.0, 30.0, -ground_m - 10.0)), 1.0, ground_height_m=ground_m + 6.0)
     assert abs(risen[-1].height_above_ground_m - (4.0 - 0.1524)) < 0.3
+
+
+@pytest.mark.parametrize("drop_m", [0.3, 0.9])
+def test_a_vehicle_dropped_with_idle_motors_comes_to_rest(drop_m):
+    """At 120 Hz of gear integration the drop from 0.3 m bounced it 54 m up and the one from 0.9 m
+    diverged; sub-stepped at CONTACT_HZ it lands and rests."""
+    vehicle = SimVehicle(BENCH_FRAME, (0.0, 0.0, -drop_m), 0.0, 0.0)
+    states = fly(vehicle, lambda _t: IDLE, 4.0)
+    assert max(-state.position_ned_m[2] for state in states) <= drop_m + GEAR_HEIGHT_M + 0.01
+    assert states[-1].on_ground and abs(states[-1].position_ned_m[2] + GEAR_HEIGHT_M) < 0.02
+
+
+def test_a_ledge_under_the_gear_lifts_the_vehicle_no_faster_than_the_ground_may_rise():
+    """A vehicle at rest whose cell's ground rises 1 m at once (it skimmed into a higher cell): put
+    under the gear in one step, the ground threw it 65 m up at 54 m/s."""
+    vehicle = SimVehicle(BENCH_FRAME, (0.0, 0.0, 0.0), 0.0, 0.0)
+    fly(vehicle, lambda _t: IDLE, 1.0)
+    states = fly(vehicle, lambda _t: IDLE, 2.0, ground_height_m=1.0)
+    assert max(math.hypot(*state.velocity_ned_m_s) for state in states) <= GROUND_RISE_M_S * 1.1
+    assert abs(states[-1].position_ned_m[2] + 1.0 + GEAR_HEIGHT_M) < 0.02
+
+
+def test_a_diverged_state_ends_the_vehicle_with_an_error_not_a_wild_state():
+    state = SimVehicle(BENCH_FRAME, (0.0, 0.0, 0.0), 0.0, 0.0).state
+    assert _sane(state) is state
+    with pytest.raises(VehicleError, match="not finite"):
+        _sane(replace(state, position_ned_m=(math.nan, 0.0, 0.0)))
+    with pytest.raises(VehicleError, match="1764 m/s"):
+        _sane(replace(state, velocity_ned_m_s=(0.0, 0.0, -1764.0)))
 
 
 def test_battery_drains_faster_when_climbing_than_hovering():
