@@ -253,10 +253,10 @@ def _sane(state: VehicleState) -> VehicleState:
     values = (*state.position_ned_m, *state.velocity_ned_m_s, *state.attitude_rpy_rad,
               *state.angular_rate_frd_rad_s)
     if not all(math.isfinite(value) for value in values):
-        raise VehicleError(f"physics diverged at sim time {state.time_s:.3f} s: a state is not finite")
+        raise VehicleError("diverged: state not finite")  # short: it becomes a STATUSTEXT
     speed_m_s = math.hypot(*state.velocity_ned_m_s)
     if speed_m_s > MAX_SANE_SPEED_M_S:
-        raise VehicleError(f"physics diverged at sim time {state.time_s:.3f} s: {speed_m_s:.0f} m/s")
+        raise VehicleError(f"diverged: {speed_m_s:.0f} m/s")
     return state
 
 

@@ -126,9 +126,9 @@ def test_a_ledge_under_the_gear_lifts_the_vehicle_no_faster_than_the_ground_may_
 def test_a_diverged_state_ends_the_vehicle_with_an_error_not_a_wild_state():
     state = SimVehicle(BENCH_FRAME, (0.0, 0.0, 0.0), 0.0, 0.0).state
     assert _sane(state) is state
-    with pytest.raises(VehicleError, match="not finite"):
+    with pytest.raises(VehicleError, match="diverged: state not finite"):
         _sane(replace(state, position_ned_m=(math.nan, 0.0, 0.0)))
-    with pytest.raises(VehicleError, match="1764 m/s"):
+    with pytest.raises(VehicleError, match="diverged: 1764 m/s"):
         _sane(replace(state, velocity_ned_m_s=(0.0, 0.0, -1764.0)))
 
 
