@@ -14,6 +14,7 @@ import pytest
 
 from maps.world import bundled_world
 from sitl.mav_enums import MavCmd
+from sitl.vehicle import VehicleError
 from sitl.world_process import SitlConfig, WorldProcess
 
 pytestmark = pytest.mark.sitl
@@ -69,3 +70,21 @@ def test_vehicles_start_in_a_west_to_east_row_in_id_order(port_block):
         process.close()
     assert np.allclose(np.diff(positions[:, 1]), 5.0), "5 m apart, vehicle 1 westernmost"
     assert np.ptp(positions[:, 0]) < 0.1, "one row"
+
+
+def test_a_vehicle_whose_physics_diverges_crashes_and_the_world_goes_on(port_block):
+    """``SimVehicle.step`` raises on a diverged state; the world ends that flight, not its loop."""
+    port_base = port_block(3)
+    config = SitlConfig(world=bundled_world("small"), vehicles=2, speedup=math.inf,
+                        companion_port_base=port_base, gcs_port=port_base + 2)
+    process = WorldProcess(config)
+    try:
+        def diverge(setpoint, ground_height_m):
+            raise VehicleError("diverged: 1764 m/s")
+
+        process.slots[0].vehicle.step = diverge
+        process.run_for(1.0)
+        assert [slot.crashed for slot in process.slots] == [True, False]
+        assert process.clock.now_s >= 1.0
+    finally:
+        process.close()
