@@ -67,6 +67,11 @@ Route = tuple[tuple[float, float], ...]
 TRACKING_TOLERANCE_CELLS = 1.5
 """How far off its route [cells] a vehicle is still taken to be on it (``MappingPlanner.route_ahead``)."""
 
+TURN_BACK_M = 30.0
+"""How far behind the vehicle a route's first waypoint may be left out (``MappingPlanner.route_ahead``):
+what a vehicle at cruise flies while a re-plan is decided and uploaded (about 1 s at 10 m/s) and
+brakes (17 m from 10 m/s at the SITL's MPC_ACC_HOR of 3 m/s²)."""
+
 
 class ReplanReason(Enum):
     """Why a held goal is given up and the decision run again."""
@@ -281,6 +286,30 @@ class MappingPlanner:
             return None
         if on_route and lead_m > 0 and heading_xy is not None:
             ahead = _beyond_lead(nearest, ahead, lead_m, heading_xy)
+        if heading_xy is not None:
+            ahead = self._without_turn_backs(log_odds, here, ahead, heading_xy)
+        return ahead
+
+    def _without_turn_backs(self, log_odds: np.ndarray, here: tuple[float, float], ahead: Route,
+                            heading_xy: tuple[float, float]) -> Route:
+        """``ahead`` without its leading waypoints that lie behind the vehicle (against ``heading_xy``)
+        within ``TURN_BACK_M``, as long as the leg from the vehicle to the next one is clear.
+
+        A route planned beside a wall starts with a step away from it (the cost falls off with the
+        distance), a few metres from where the vehicle was; by the time the mission is up, the
+        vehicle has flown past that step, and the autopilot braked, turned back 10–20 m for it and
+        turned again: 2–5 such loops per UAV and run, 6–8 s each (valley, 6 agents, the twenty-eighth
+        stop's tracks). The waypoint is a matter of cost, not of safety: the leg that skips it is
+        judged on the same forbidden cells as the route.
+        """
+        while len(ahead) > 1:
+            first = ahead[0]
+            behind = _cos(heading_xy, (first[0] - here[0], first[1] - here[1])) < 0.0
+            if not behind or math.dist(first, here) > TURN_BACK_M:
+                break
+            if not self._route_clear(log_odds, [here, ahead[1]]):
+                break
+            ahead = ahead[1:]
         return ahead
 
     def mark_blocked(self) -> None:

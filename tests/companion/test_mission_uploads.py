@@ -63,3 +63,29 @@ def test_nothing_is_left_out_at_a_bend_against_the_heading_or_without_one():
     assert p.route_ahead(free_map(), (12.0, 22.5), LANE, lead_m=15.0) == LANE[1:]
     assert p.route_ahead(free_map(), (12.0, 30.5), LANE, lead_m=15.0, heading_xy=EAST) == LANE[1:], \
         "8 m off the route: its leg back to the route is flown as judged"
+
+
+SIDESTEP = ((10.5, 22.5), (8.5, 30.5), (40.5, 30.5))
+"""A route planned at (10.5, 22.5) beside a wall: a step away from it, back and to the side, then on."""
+
+
+def test_waypoints_behind_the_vehicle_are_left_out_when_the_leg_past_them_is_clear():
+    p = planner()
+    flown_past = (16.0, 22.5)  # the vehicle flew on east while the route was decided and uploaded
+    assert p.route_ahead(free_map(), flown_past, SIDESTEP, heading_xy=EAST) == SIDESTEP[-1:]
+    assert p.route_ahead(free_map(), flown_past, SIDESTEP) == SIDESTEP, "hovering: flown as planned"
+    assert p.route_ahead(free_map(), flown_past, SIDESTEP, heading_xy=(-10.0, 0.0)) == SIDESTEP, \
+        "flying west, the route's start and its side step lie ahead"
+
+
+def test_a_waypoint_behind_is_kept_when_the_leg_past_it_is_blocked():
+    log_odds = free_map()
+    log_odds[25:28, 27:30] = 2.0  # a rock on the straight line from (16, 22.5) to (40.5, 30.5)
+    route = planner().route_ahead(log_odds, (16.0, 22.5), SIDESTEP, heading_xy=EAST)
+    assert route == SIDESTEP[1:], "the start is left out, the side step round the rock is flown"
+
+
+def test_a_waypoint_behind_but_far_is_kept():
+    far_back = ((10.5, 22.5), (10.5, 45.5), (55.5, 45.5))
+    route = planner().route_ahead(free_map(), (12.0, 10.0), far_back, heading_xy=(0.0, -10.0))
+    assert route == far_back[1:], "35 m behind: a detour, not a step the vehicle flew past"
