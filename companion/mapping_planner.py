@@ -68,9 +68,12 @@ TRACKING_TOLERANCE_CELLS = 1.5
 """How far off its route [cells] a vehicle is still taken to be on it (``MappingPlanner.route_ahead``)."""
 
 TURN_BACK_M = 30.0
-"""How far behind the vehicle a route's first waypoint may be left out (``MappingPlanner.route_ahead``):
-what a vehicle at cruise flies while a re-plan is decided and uploaded (about 1 s at 10 m/s) and
-brakes (17 m from 10 m/s at the SITL's MPC_ACC_HOR of 3 m/s²)."""
+"""How far from the vehicle a route's first waypoint may be left out for a sharp turn
+(``MappingPlanner.route_ahead``): what a vehicle at cruise flies while a re-plan is decided and
+uploaded (about 1 s at 10 m/s) and brakes (17 m from 10 m/s at the SITL's MPC_ACC_HOR of 3 m/s²)."""
+
+SHARP_TURN_COS = 0.5
+"""A turn sharper than 60° (the cosine of the angle under this) is one a vehicle at cruise brakes for."""
 
 
 class ReplanReason(Enum):
@@ -266,6 +269,8 @@ class MappingPlanner:
         straight on along the vehicle's ``heading_xy``, so the new mission does not start behind
         the vehicle. Only there: the vehicle flies through them anyway, and the leg to the first one
         kept is the route itself, judged as before; at a bend or off the route nothing is left out.
+        With ``heading_xy``, a first waypoint close by that the vehicle would turn sharply for (a step
+        away from a wall, planned where the vehicle was) is left out too (``_smoothed_start``).
 
         The vehicle is placed on the route: at the route's point nearest it. Within
         ``TRACKING_TOLERANCE_CELLS`` of the route, the part from that point on is judged, since
@@ -287,27 +292,31 @@ class MappingPlanner:
         if on_route and lead_m > 0 and heading_xy is not None:
             ahead = _beyond_lead(nearest, ahead, lead_m, heading_xy)
         if heading_xy is not None:
-            ahead = self._without_turn_backs(log_odds, here, ahead, heading_xy)
+            ahead = self._smoothed_start(log_odds, here, ahead, heading_xy)
         return ahead
 
-    def _without_turn_backs(self, log_odds: np.ndarray, here: tuple[float, float], ahead: Route,
-                            heading_xy: tuple[float, float]) -> Route:
-        """``ahead`` without its leading waypoints that lie behind the vehicle (against ``heading_xy``)
-        within ``TURN_BACK_M``, as long as the leg from the vehicle to the next one is clear.
+    def _smoothed_start(self, log_odds: np.ndarray, here: tuple[float, float], ahead: Route,
+                        heading_xy: tuple[float, float]) -> Route:
+        """``ahead`` without the leading waypoints within ``TURN_BACK_M`` that the moving vehicle would
+        turn sharply for (more than ``SHARP_TURN_COS``'s 60° off ``heading_xy``, and more than for the
+        next one), as long as the leg from the vehicle to the next one is clear.
 
         A route planned beside a wall starts with a step away from it (the cost falls off with the
-        distance), a few metres from where the vehicle was; by the time the mission is up, the
-        vehicle has flown past that step, and the autopilot braked, turned back 10–20 m for it and
-        turned again: 2–5 such loops per UAV and run, 6–8 s each (valley, 6 agents, the twenty-eighth
-        stop's tracks). The waypoint is a matter of cost, not of safety: the leg that skips it is
-        judged on the same forbidden cells as the route.
+        distance from the wall), a few metres from where the vehicle was; by the time the mission is
+        up, the vehicle has flown on, and the autopilot braked, turned across or back 10–20 m for the
+        step and turned again: 5–8 s each time, at the same places in every run (valley, 6 agents,
+        lane 7 at (852, 1,261) m, the twenty-eighth stop's tracks). The step is a matter of cost, not
+        of safety: the leg that skips it is judged on the same forbidden cells as the route. A lane's
+        corner lies ahead of the vehicle as it comes to it, so it is kept.
         """
         while len(ahead) > 1:
-            first = ahead[0]
-            behind = _cos(heading_xy, (first[0] - here[0], first[1] - here[1])) < 0.0
-            if not behind or math.dist(first, here) > TURN_BACK_M:
+            first, after = ahead[0], ahead[1]
+            towards_first = _cos(heading_xy, (first[0] - here[0], first[1] - here[1]))
+            if towards_first >= SHARP_TURN_COS or math.dist(first, here) > TURN_BACK_M:
                 break
-            if not self._route_clear(log_odds, [here, ahead[1]]):
+            if _cos(heading_xy, (after[0] - here[0], after[1] - here[1])) <= towards_first:
+                break
+            if not self._route_clear(log_odds, [here, after]):
                 break
             ahead = ahead[1:]
         return ahead

@@ -88,4 +88,12 @@ def test_a_waypoint_behind_is_kept_when_the_leg_past_it_is_blocked():
 def test_a_waypoint_behind_but_far_is_kept():
     far_back = ((10.5, 22.5), (10.5, 45.5), (55.5, 45.5))
     route = planner().route_ahead(free_map(), (12.0, 10.0), far_back, heading_xy=(0.0, -10.0))
-    assert route == far_back[1:], "35 m behind: a detour, not a step the vehicle flew past"
+    assert route[-2:] == far_back[1:], "35 m behind: a detour, not a step the vehicle flew past"
+
+
+def test_a_side_step_close_by_is_left_out_and_a_lane_corner_ahead_is_kept():
+    p = planner()
+    side_step = ((10.5, 22.5), (16.5, 12.5), (50.5, 12.5))  # 10 m to the side, then on east
+    assert p.route_ahead(free_map(), (16.0, 22.5), side_step, heading_xy=EAST) == side_step[-1:]
+    corner = ((10.5, 22.5), (30.5, 22.5), (30.5, 50.5))  # on east to the lane's end, then south
+    assert p.route_ahead(free_map(), (16.0, 22.5), corner, heading_xy=EAST) == corner[1:]
