@@ -67,7 +67,7 @@ Route = tuple[tuple[float, float], ...]
 TRACKING_TOLERANCE_CELLS = 1.5
 """How far off its route [cells] a vehicle is still taken to be on it (``MappingPlanner.route_ahead``)."""
 
-TURN_BACK_M = 30.0
+SHARP_TURN_REACH_M = 30.0
 """How far from the vehicle a route's first waypoint may be left out for a sharp turn
 (``MappingPlanner.route_ahead``): what a vehicle at cruise flies while a re-plan is decided and
 uploaded (about 1 s at 10 m/s) and brakes (17 m from 10 m/s at the SITL's MPC_ACC_HOR of 3 m/s²)."""
@@ -297,7 +297,7 @@ class MappingPlanner:
 
     def _smoothed_start(self, log_odds: np.ndarray, here: tuple[float, float], ahead: Route,
                         heading_xy: tuple[float, float]) -> Route:
-        """``ahead`` without the leading waypoints within ``TURN_BACK_M`` that the moving vehicle would
+        """``ahead`` without the leading waypoints within ``SHARP_TURN_REACH_M`` that the moving vehicle would
         turn sharply for (more than ``SHARP_TURN_COS``'s 60° off ``heading_xy``, and more than for the
         next one), as long as the leg from the vehicle to the next one is clear.
 
@@ -312,7 +312,7 @@ class MappingPlanner:
         while len(ahead) > 1:
             first, after = ahead[0], ahead[1]
             towards_first = _cos(heading_xy, (first[0] - here[0], first[1] - here[1]))
-            if towards_first >= SHARP_TURN_COS or math.dist(first, here) > TURN_BACK_M:
+            if towards_first >= SHARP_TURN_COS or math.dist(first, here) > SHARP_TURN_REACH_M:
                 break
             if _cos(heading_xy, (after[0] - here[0], after[1] - here[1])) <= towards_first:
                 break
