@@ -1,5 +1,6 @@
 """Mission uploads take sim time: measured, and a route's waypoints the vehicle flies past meanwhile
-left out where the route runs straight on (``companion.mission_uploads``, ``route_ahead``'s lead)."""
+left out where the route runs straight on (``companion.mission_uploads``, ``route_ahead``'s lead), as
+are first waypoints close by that the moving vehicle would turn sharply for (``_smoothed_start``)."""
 
 from __future__ import annotations
 
