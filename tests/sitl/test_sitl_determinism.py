@@ -20,17 +20,15 @@ from sitl.world_process import SitlConfig, WorldProcess
 pytestmark = pytest.mark.sitl
 
 
+def headless_world(world: str, vehicles: int, port_base: int, **config) -> WorldProcess:
+    """A world process stepped as fast as it can go, its ports in the block from ``port_base``."""
+    return WorldProcess(SitlConfig(world=bundled_world(world), vehicles=vehicles, speedup=math.inf,
+                                   companion_port_base=port_base, gcs_port=port_base + vehicles, **config))
+
+
 def fly(seed: int, port_base: int) -> tuple[np.ndarray, np.ndarray]:
-    config = SitlConfig(
-        world=bundled_world("small"),
-        vehicles=2,
-        speedup=math.inf,
-        seed=seed,
-        companion_port_base=port_base,
-        gcs_port=port_base + 2,
-        params=(("SIM_RANGE_NOISE", 0.5), ("MIS_TAKEOFF_ALT", 6.0)),
-    )
-    process = WorldProcess(config)
+    process = headless_world("small", 2, port_base, seed=seed,
+                             params=(("SIM_RANGE_NOISE", 0.5), ("MIS_TAKEOFF_ALT", 6.0)))
     try:
         nan = math.nan
         for slot in process.slots:
@@ -60,10 +58,7 @@ def test_same_seed_same_flight_and_sweeps(port_block):
 
 
 def test_vehicles_start_in_a_west_to_east_row_in_id_order(port_block):
-    port_base = port_block(8)
-    config = SitlConfig(world=bundled_world("valley"), vehicles=6, speedup=math.inf,
-                        companion_port_base=port_base, gcs_port=port_base + 6)
-    process = WorldProcess(config)
+    process = headless_world("valley", 6, port_block(8))
     try:
         positions = np.array([state.position_ned_m[:2] for state in process.truth()])
     finally:
@@ -74,10 +69,7 @@ def test_vehicles_start_in_a_west_to_east_row_in_id_order(port_block):
 
 def test_a_vehicle_whose_physics_diverges_crashes_and_the_world_goes_on(port_block):
     """``SimVehicle.step`` raises on a diverged state; the world ends that flight, not its loop."""
-    port_base = port_block(3)
-    config = SitlConfig(world=bundled_world("small"), vehicles=2, speedup=math.inf,
-                        companion_port_base=port_base, gcs_port=port_base + 2)
-    process = WorldProcess(config)
+    process = headless_world("small", 2, port_block(3))
     try:
         def diverge(setpoint, ground_height_m):
             raise VehicleError("diverged: 1764 m/s")
