@@ -20,9 +20,11 @@ against 0.5); callers that want a dead band pass their own thresholds.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from enum import IntEnum
 
+import numba
 import numpy as np
 
 
@@ -32,6 +34,12 @@ class CellState(IntEnum):
     UNKNOWN = 0
     FREE = 1
     OCCUPIED = 2
+
+
+# the states as the numba kernel reads them
+_UNKNOWN = np.uint8(CellState.UNKNOWN)
+_FREE = np.uint8(CellState.FREE)
+_OCCUPIED = np.uint8(CellState.OCCUPIED)
 
 
 @dataclass(frozen=True)
@@ -149,15 +157,36 @@ def probability_from_log_odds(log_odds):
 def classify(log_odds: np.ndarray, free_below: float = 0.5, occupied_above: float = 0.5) -> np.ndarray:
     """Any log-odds array -> a same-shaped uint8 array of ``CellState`` values (thresholds as probabilities).
 
-    Compared in log-odds, so no exponential per cell; the defaults are the thesis' rule.
+    Compared in log-odds, so no exponential per cell; the defaults are the thesis' rule. One
+    numba pass: a decision classifies the whole grid, and the NumPy form (a fill and two masked
+    writes) took 0.65 ms of a mapped 500 × 500 valley grid (4.2 ms of a noisy one) against
+    0.05 ms, and 23 µs of one of the companion's 17 × 17 windows (its speed checks, five a sim
+    second) against 4 µs.
     """
-    thresholds = Thresholds(free_below, occupied_above)
-    free_l = float(log_odds_from_probability(thresholds.free_below))
-    occupied_l = float(log_odds_from_probability(thresholds.occupied_above))
+    free_l, occupied_l = _log_odds_thresholds(free_below, occupied_above)
     log_odds = np.asarray(log_odds)
-    states = np.full(log_odds.shape, CellState.UNKNOWN, dtype=np.uint8)
-    states[log_odds < free_l] = CellState.FREE
-    states[log_odds > occupied_l] = CellState.OCCUPIED
+    if log_odds.dtype != np.float32:
+        log_odds = log_odds.astype(np.float64, copy=False)
+    # the thresholds in the array's own precision: NumPy compares a float32 array with a Python
+    # float in float32, so the kernel does too
+    flat = np.ascontiguousarray(log_odds).reshape(-1)
+    kind = flat.dtype.type
+    return _classify_flat(flat, kind(free_l), kind(occupied_l)).reshape(log_odds.shape)
+
+
+@functools.lru_cache(maxsize=16)
+def _log_odds_thresholds(free_below: float, occupied_above: float) -> tuple[float, float]:
+    thresholds = Thresholds(free_below, occupied_above)
+    return (float(log_odds_from_probability(thresholds.free_below)),
+            float(log_odds_from_probability(thresholds.occupied_above)))
+
+
+@numba.njit(cache=True, nogil=True)
+def _classify_flat(log_odds, free_l, occupied_l):
+    states = np.empty(log_odds.size, dtype=np.uint8)
+    for i in range(log_odds.size):
+        value = log_odds[i]  # NaN compares false both ways: UNKNOWN, as in the NumPy form
+        states[i] = _FREE if value < free_l else (_OCCUPIED if value > occupied_l else _UNKNOWN)
     return states
 
 

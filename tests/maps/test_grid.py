@@ -36,6 +36,34 @@ def test_thresholds_leave_a_dead_band():
     assert list(states) == [CellState.FREE] + [CellState.UNKNOWN] * 3 + [CellState.OCCUPIED]
 
 
+def _numpy_classify(log_odds, free_l, occupied_l):
+    """The rule as NumPy states it: what the numba kernel must give cell for cell."""
+    log_odds = np.asarray(log_odds)
+    states = np.full(log_odds.shape, CellState.UNKNOWN, dtype=np.uint8)
+    states[log_odds < free_l] = CellState.FREE
+    states[log_odds > occupied_l] = CellState.OCCUPIED
+    return states
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("thresholds", [(0.5, 0.5), (0.196, 0.65)])
+def test_classify_matches_the_numpy_rule_on_any_array(dtype, thresholds):
+    rng = np.random.default_rng(7)
+    log_odds = rng.normal(0.0, 2.0, (40, 50)).astype(dtype)
+    log_odds[::7, ::5] = 0.0
+    log_odds[3, :4] = [np.nan, np.inf, -np.inf, float(log_odds_from_probability(thresholds[0]))]
+    free_l, occupied_l = (float(log_odds_from_probability(p)) for p in thresholds)
+    for array in (log_odds, log_odds[5:22, 9:26], log_odds[::3, ::2], log_odds[0], log_odds[4, 4]):
+        states = classify(array, *thresholds)
+        assert states.shape == np.shape(array) and states.dtype == np.uint8
+        assert np.array_equal(states, _numpy_classify(array, free_l, occupied_l))
+
+
+def test_classify_takes_integer_arrays_and_lists():
+    assert list(classify([-1, 0, 2])) == [CellState.FREE, CellState.UNKNOWN, CellState.OCCUPIED]
+    assert classify(np.zeros((0, 3), dtype=np.int16)).shape == (0, 3)
+
+
 def test_crossed_thresholds_and_bad_clamps_are_refused():
     with pytest.raises(ValueError, match="free_below"):
         classify(np.zeros(3), free_below=0.7, occupied_above=0.6)
