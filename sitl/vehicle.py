@@ -250,13 +250,15 @@ class SimVehicle:
 
 def _sane(state: VehicleState) -> VehicleState:
     """``state``, or VehicleError when the integration diverged (``MAX_SANE_SPEED_M_S``)."""
-    values = (*state.position_ned_m, *state.velocity_ned_m_s, *state.attitude_rpy_rad,
-              *state.angular_rate_frd_rad_s)
-    if not all(math.isfinite(value) for value in values):
+    velocity = state.velocity_ned_m_s
+    # one sum: it is finite only when every term is (a sum that overflows is a divergence too);
+    # checked every physics step of every vehicle, where the per-value test cost 1.7 µs of 23
+    total = sum(state.position_ned_m) + sum(velocity) + sum(state.attitude_rpy_rad)
+    if not math.isfinite(total + sum(state.angular_rate_frd_rad_s)):
         raise VehicleError("diverged: state not finite")  # short: it becomes a STATUSTEXT
-    speed_m_s = math.hypot(*state.velocity_ned_m_s)
-    if speed_m_s > MAX_SANE_SPEED_M_S:
-        raise VehicleError(f"diverged: {speed_m_s:.0f} m/s")
+    speed_sq = velocity[0] * velocity[0] + velocity[1] * velocity[1] + velocity[2] * velocity[2]
+    if speed_sq > MAX_SANE_SPEED_M_S * MAX_SANE_SPEED_M_S:
+        raise VehicleError(f"diverged: {math.sqrt(speed_sq):.0f} m/s")
     return state
 
 

@@ -128,6 +128,9 @@ def test_a_diverged_state_ends_the_vehicle_with_an_error_not_a_wild_state():
     assert _sane(state) is state
     with pytest.raises(VehicleError, match="diverged: state not finite"):
         _sane(replace(state, position_ned_m=(math.nan, 0.0, 0.0)))
+    for wild in ((math.inf, 0.0, 0.0), (0.0, -math.inf, math.inf)):  # infinities, also ones that cancel
+        with pytest.raises(VehicleError, match="diverged: state not finite"):
+            _sane(replace(state, angular_rate_frd_rad_s=wild))
     with pytest.raises(VehicleError, match="diverged: 1764 m/s"):
         _sane(replace(state, velocity_ned_m_s=(0.0, 0.0, -1764.0)))
 
