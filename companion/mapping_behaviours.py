@@ -6,8 +6,9 @@ behaviours to act again *while* they stay active, so this module registers refin
 under the same behaviour names:
 
 * ``transit`` re-issues ``FlyToGoal`` whenever the planner replaced the plan (fact ``plan_id``),
-  so a re-plan (goal seen, route blocked, goal taken, plan stale) is flown without leaving and
-  re-entering the context — which would cost two agent ticks and a needless claim release;
+  so a re-plan (goal seen, route blocked, goal taken, plan stale, a teammate done) is flown
+  without leaving and re-entering the context — which would cost two agent ticks and a needless
+  claim release;
 * ``hold`` issues ``Reposition`` whenever the planner offers a new starvation route (fact
   ``reposition_id``): the AwaitFrontier policy of ``mapping_planner``.
 

@@ -12,8 +12,11 @@ milliseconds, so this module decides *when* to call it, and keeps its result bet
   ``seen_hold_ms`` old, because the nearest frontier lies at the sensor's edge and is seen
   almost at once: re-deciding then, every tick, tripled the decisions for the same heading), or
   the plan is older than ``replan_period_ms``
-  (a better frontier may have appeared). The rejected alternative, deciding every agent tick,
-  costs 5–10 % of a core per agent at speed-up 10 for nothing.
+  (a better frontier may have appeared), or a teammate has just said *done* (its map met the
+  coverage goal, and ours is much the same: at the end of a 6-agent valley run the last UAVs said
+  done 2–21 s after the first, most of them at their next stale re-plan). The rejected
+  alternative, deciding every agent tick, costs 5–10 % of a core per agent at speed-up 10 for
+  nothing.
 
 Starvation (4.3.1): when every useful frontier is claimed by teammates, the planner reports
 STARVED and offers a *reposition* route toward the best frontier as if nobody claimed it, without
@@ -83,6 +86,7 @@ class ReplanReason(Enum):
     BLOCKED = "blocked"
     TAKEN = "taken"
     STALE = "stale"
+    TEAMMATE_DONE = "teammate done"
 
 
 @dataclass(frozen=True)
@@ -230,8 +234,11 @@ class MappingPlanner:
         return self.last_ms is None or now_ms - self.last_ms >= self.await_period_ms
 
     def replan_reason(self, log_odds: np.ndarray, own_xy_m: tuple[float, float], claims: list[Allocation],
-                      now_ms: int) -> ReplanReason | None:
-        """Why the held plan should be decided again now, or None to keep flying it."""
+                      now_ms: int, teammate_done: bool = False) -> ReplanReason | None:
+        """Why the held plan should be decided again now, or None to keep flying it.
+
+        ``teammate_done``: a teammate said done since the last check (see the module docstring).
+        """
         plan = self.plan
         if plan is None:
             return None
@@ -242,6 +249,8 @@ class MappingPlanner:
             return ReplanReason.BLOCKED
         if self._taken(plan, claims, now_ms):
             return ReplanReason.TAKEN
+        if teammate_done:
+            return ReplanReason.TEAMMATE_DONE
         age_ms = now_ms - plan.made_ms
         goal_rc = cell_of_xy(plan.goal_xy_m, self.spec)
         if age_ms >= self.seen_hold_ms and _seen_around(log_odds, goal_rc):

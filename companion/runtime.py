@@ -55,6 +55,7 @@ import math
 import sys
 import time
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
@@ -228,6 +229,19 @@ class CheckGaps:
 
 
 @dataclass
+class TeammateDoneNews:
+    """The teammates whose latest state says done; news when one is new since the last look
+    (``MappingPlanner.replan_reason``'s ``teammate_done``)."""
+
+    done: frozenset[int] = frozenset()
+
+    def heard(self, states: Mapping[int, StateMessage]) -> bool:
+        done = frozenset(member for member, state in states.items() if state.status == MissionStatus.DONE)
+        news, self.done = bool(done - self.done), done
+        return news
+
+
+@dataclass
 class Odometry:
     """Distance flown and the first take-off, from consecutive in-air positions (world frame)."""
 
@@ -268,6 +282,7 @@ class Companion:
         self.sweeps_used = 0
         self.sweeps_skipped = 0
         self.team_done = False
+        self.done_news = TeammateDoneNews()
         self.status = MissionStatus.CONNECTING
         self.agent: Agent | None = None
         self.executor: Executor | None = None
@@ -529,9 +544,10 @@ class Companion:
         active, planner = self.agent.active, self.planner
         if self._vehicle_lost or not active:
             return
+        teammate_done = self.done_news.heard(self.team.states)
         if "Transit" in active and planner.plan is not None:
             reason = planner.replan_reason(situation.log_odds, situation.own_xy_m, situation.claims,
-                                           situation.now_ms)
+                                           situation.now_ms, teammate_done)
             if reason is not None:
                 await self.executor.replan(situation, reason)
                 self._note(situation.now_ms, f"re-plan ({reason.value})")

@@ -69,6 +69,34 @@ def test_a_wall_across_the_route_and_a_stronger_teammate_claim_trigger_re_plans(
     assert p.replan_reason(log_odds, START_XY, [], now_ms=5_000) is ReplanReason.STALE
 
 
+def test_a_teammate_done_triggers_a_re_plan_after_a_blocked_route_and_a_taken_goal():
+    p, log_odds = planner(), corridor_map()
+    p.select(log_odds, START_XY, [], now_ms=0)
+    news = {"now_ms": 1_000, "teammate_done": True}
+    assert p.replan_reason(log_odds, START_XY, [], **news) is ReplanReason.TEAMMATE_DONE
+    assert p.replan_reason(log_odds, START_XY, [], now_ms=1_000) is None
+    walled = log_odds.copy()
+    walled[:, 35:38] = OCC_L
+    assert p.replan_reason(walled, START_XY, [], **news) is ReplanReason.BLOCKED
+    cheaper = Allocation(0, p.plan.goal_xy_m, 8.0, lease_expiry_ms=60_000, path_cost_m=1.0)
+    assert p.replan_reason(log_odds, START_XY, [cheaper], **news) is ReplanReason.TAKEN
+
+
+def test_a_teammate_done_is_news_once_and_again_after_it_went_back_to_work():
+    from types import SimpleNamespace
+
+    from companion.runtime import TeammateDoneNews
+
+    news = TeammateDoneNews()
+    exploring, done = SimpleNamespace(status="exploring"), SimpleNamespace(status="done")
+    assert not news.heard({0: exploring, 2: exploring})
+    assert news.heard({0: done, 2: exploring})
+    assert not news.heard({0: done, 2: exploring}), "heard once"
+    assert news.heard({0: done, 2: done}), "a second teammate done is news too"
+    assert not news.heard({0: exploring, 2: done})
+    assert news.heard({0: done, 2: done}), "done again after new work"
+
+
 def test_an_unknown_goal_is_not_seen_a_lane_end_is_still_worth_the_flight():
     p, log_odds = planner(), corridor_map()
     p.select(log_odds, START_XY, [], now_ms=0)
