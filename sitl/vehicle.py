@@ -252,7 +252,7 @@ def _sane(state: VehicleState) -> VehicleState:
     """``state``, or VehicleError when the integration diverged (``MAX_SANE_SPEED_M_S``)."""
     velocity = state.velocity_ned_m_s
     # one sum: it is finite only when every term is (a sum that overflows is a divergence too);
-    # checked every physics step of every vehicle, where the per-value test cost 1.7 µs of 23
+    # checked every physics step of every vehicle: 1.0 µs, the per-value test 2.1 µs
     total = sum(state.position_ned_m) + sum(velocity) + sum(state.attitude_rpy_rad)
     if not math.isfinite(total + sum(state.angular_rate_frd_rad_s)):
         raise VehicleError("diverged: state not finite")  # short: it becomes a STATUSTEXT
