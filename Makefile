@@ -1,5 +1,11 @@
 # skyscout: the two commands of the README are `make demo` and `make test`.
-PYTHON ?= python3
+# The interpreter the venv is made from: the distribution's /usr/bin/python3 when it is 3.11 or newer
+# and can make a venv, else the first python3 on PATH; `make PYTHON=...` picks another. Debian's and
+# Ubuntu's builds are optimised (PGO, LTO); a default pyenv build is not, and ran a 6-agent stack with
+# 8-9 % more CPU per sim second on this machine (docs/results.md, the thirtieth stop).
+SYSTEM_PYTHON := $(shell /usr/bin/python3 -c 'import sys, venv, ensurepip; \
+	sys.exit(sys.version_info < (3, 11))' 2>/dev/null && echo /usr/bin/python3)
+PYTHON ?= $(or $(SYSTEM_PYTHON),python3)
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
