@@ -366,7 +366,7 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
             coverage=score.coverage,
             accuracy=score.accuracy,
             collisions=len(sitl.crashes),
-            distance_m=team.distances_m(),
+            distance_m=team.distances_m(end_ms),
             team_bytes=team.team_bytes(),
             bound_s=coverage_bound_s(world, agents, scenario.sensor_range_m, scenario.speed_m_s),
             wall_s=time.monotonic() - wall_start_s,

@@ -26,6 +26,7 @@ take-off and first ``done`` in sim time, which define ``mapping_time_s``.
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import math
 import selectors
@@ -285,6 +286,7 @@ class AgentRecord:
     latest: AgentState | None = None
     track_xy_m: list[tuple[float, float]] = field(default_factory=list)
     timeline: list[TimedPoint] = field(default_factory=list)
+    odometer: list[tuple[int, float]] = field(default_factory=list)  # (sim ms, distance_m) of each state
     takeoff_ms: int | None = None
     done_ms: int | None = None
     lost_ms: int | None = None  # its vehicle crashed then: a later "done" says nothing about the map
@@ -294,6 +296,7 @@ class AgentRecord:
         if self.latest is not None and state.sim_time_ms <= self.latest.sim_time_ms:
             return
         self.latest = state
+        self.odometer.append((state.sim_time_ms, state.distance_m))
         if state.takeoff_time_ms is not None and self.takeoff_ms is None:
             self.takeoff_ms = state.takeoff_time_ms
         if state.status == DONE_STATUS and self.done_ms is None and self.lost_ms is None:
@@ -305,6 +308,11 @@ class AgentRecord:
                                             state.subcontext or state.context))
             if not self.track_xy_m or _distance_m(self.track_xy_m[-1], point) >= TRACK_MIN_STEP_M:
                 self.track_xy_m.append(point)
+
+    def distance_at_m(self, sim_ms: int) -> float:
+        """The distance its latest state at or before ``sim_ms`` reported flown (0 before the first)."""
+        index = bisect.bisect_right(self.odometer, sim_ms, key=lambda entry: entry[0])
+        return self.odometer[index - 1][1] if index else 0.0
 
 
 def _out(record: AgentRecord) -> bool:
@@ -422,9 +430,16 @@ class TeamWatch:
         times = [r.latest.sim_time_ms for r in self.agents.values() if r.latest is not None]
         return max(times) if times else None
 
-    def distances_m(self) -> tuple[float, ...]:
-        """Distance flown per agent in id order (0 for one never heard from)."""
-        return tuple(r.latest.distance_m if r.latest else 0.0 for _, r in sorted(self.agents.items()))
+    def distances_m(self, until_ms: int | None = None) -> tuple[float, ...]:
+        """Distance flown per agent in id order, up to ``until_ms`` if given (0 for one never heard from).
+
+        A summary counts up to the end of the mapping: by the time the last tiles have arrived the
+        UAVs are on their way home, 15 s of sim time at 10× (150 m each) that the mapping did not fly.
+        """
+        records = [r for _, r in sorted(self.agents.items())]
+        if until_ms is None:
+            return tuple(r.latest.distance_m if r.latest else 0.0 for r in records)
+        return tuple(r.distance_at_m(until_ms) for r in records)
 
     def team_bytes(self) -> int:
         """Bytes of every team message the observer received (each publication once)."""

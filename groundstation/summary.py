@@ -32,10 +32,10 @@ class Summary:
     crash before it, and not all were lost. ``mapping_time_s``: sim seconds from the first
     take-off to the team's done (when the run is not ``complete``, to the moment it was stopped).
     ``coverage``/``accuracy`` in [0, 1] from the referee. ``collisions``: vehicles the SITL
-    reported crashed. ``distance_m``: flown per agent, index = agent id. ``team_bytes``: bytes the
-    team put on Zenoh (state, intent, map, msg) as an observer received them. ``bound_s``: the
-    physical lower bound on the mapping time. ``wall_s``: the launcher's whole run;
-    ``realtime_factor``: sim seconds per wall second while the SITL ran.
+    reported crashed. ``distance_m``: flown per agent (index = agent id) over the mapping time.
+    ``team_bytes``: bytes the team put on Zenoh (state, intent, map, msg) as an observer received
+    them. ``bound_s``: the physical lower bound on the mapping time. ``wall_s``: the launcher's
+    whole run; ``realtime_factor``: sim seconds per wall second while the SITL ran.
     """
 
     world: str

@@ -30,7 +30,7 @@ from groundstation.launcher import (
     prepare_mission,
 )
 from groundstation.launcher_outputs import GridMismatch, score_team_map, states_on_world, write_run_files
-from groundstation.launcher_watch import Crash, SitlWatch, TeamWatch, mavlink2_packets
+from groundstation.launcher_watch import AgentRecord, Crash, SitlWatch, TeamWatch, mavlink2_packets
 from groundstation.processes import ChildDied, ProcessGroup
 from groundstation.summary import Summary, read_summary
 from maps.export import load_ros_map
@@ -333,3 +333,15 @@ def test_the_watch_frames_each_packet_of_a_packed_datagram():
     assert [msg_id for msg_id, _ in packets] == [0, 2, 253]
     assert [packet for _, packet in packets] == [heartbeat, clock, text]
     assert mavlink.MAVLink(None).parse_buffer(packets[1][1])[0].time_boot_ms == 41_000
+
+
+def test_distances_stop_at_the_end_of_the_mapping():
+    """The summary's distances are the mapping's: the flight home after the team's done is not in them."""
+    record = AgentRecord(0)
+    for sim_ms, distance_m, status in ((1_000, 0.0, "exploring"), (2_000, 40.0, "exploring"),
+                                       (3_000, 90.0, "done"), (4_000, 240.0, "done")):
+        record.add(agent_state(0, sim_ms, (0.0, distance_m), status, distance_m))
+    assert record.distance_at_m(3_000) == 90.0
+    assert record.distance_at_m(3_999) == 90.0
+    assert record.distance_at_m(999) == 0.0
+    assert record.distance_at_m(10_000) == 240.0
