@@ -53,8 +53,9 @@ log = logging.getLogger("skyscout.companion.executor")
 
 CLEARANCE_ALT_M = 3.0
 """Take-off height before the climb to cruise: PX4 climbs a take-off at MPC_TKO_SPEED (1.5 m/s)
-but a mission leg at MPC_Z_VEL_MAX_UP (3 m/s), so lifting off and then flying a waypoint straight
-above the base reaches 60 m in 20 s of sim time instead of 38 (measured on the SITL)."""
+but a mission leg at MPC_Z_V_AUTO_UP (3 m/s, or the scenario's ``climb_speed_m_s``), so lifting off
+and then flying a waypoint straight above the base reaches 60 m in 20 s of sim time instead of 38
+(measured on the SITL)."""
 
 
 HOVER_M_S = 1.0

@@ -76,7 +76,7 @@ from companion.protocol import AgentState as StateMessage
 from companion.scenario import Scenario
 from companion.team import TeamLink, TeamLinkConfig
 from companion.team_start import TeamStart
-from companion.vehicle_link import VehicleLink
+from companion.vehicle_link import VehicleCommandError, VehicleLink
 from companion.zenoh_config import ZenohSettings
 from maps.geo import GeoFrame
 from maps.grid import OccupancyGrid
@@ -317,6 +317,7 @@ class Companion:
         try:
             home = await self._wait_for_home()
             self._prepare(home)
+            await self._set_climb_speed()
             # the decision's kernels now, not at the first decision as the team leaves; not before
             # the vehicle answered (a vehicle that never answers must fail at once), and in a worker
             # thread: on a cold numba cache the compile takes seconds, and on the event loop it held
@@ -337,6 +338,23 @@ class Companion:
                 raise CompanionError(f"{self.config.mavlink_url}: the autopilot sends no GLOBAL_POSITION_INT")
             await asyncio.sleep(0.05)
         return self.link.status.pose
+
+    async def _set_climb_speed(self) -> None:
+        """The scenario's climb speed on the autopilot, if it gives one; refused, the autopilot's own.
+
+        The climb to cruise is flown as a mission (``executor.CLEARANCE_ALT_M``): at PX4's 3 m/s
+        it took 19.5 s of valley's 57 m above home, at 6 m/s 10.7 s (the JSBSim F450 alone) — time
+        every UAV of the team loses before it maps anything. A refusal costs that time, not safety.
+        """
+        climb_m_s = self.config.scenario.climb_speed_m_s
+        if climb_m_s is None:
+            return
+        try:
+            await self.link.set_climb_speed(climb_m_s)
+        except VehicleCommandError as err:
+            log.warning("the autopilot keeps its own climb speed: %s", err)
+            return
+        log.info("agent %d: missions climb at %g m/s", self.config.agent_id, climb_m_s)
 
     def _prepare(self, home: Pose) -> None:
         """Base, cruise altitude above home, the agent and the executor, from the first position."""

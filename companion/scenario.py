@@ -34,6 +34,7 @@ from maps.world import float_or_inf, shown_value
 SCHEMA_VERSION = 1
 MAX_AGENT_ID = 254  # agent I flies MAVLink system id I + 1, at most 255
 ALTITUDE_LAYERS = 4  # agents cruise in at most this many layers below the flight altitude
+CLIMB_SPEED_RANGE_M_S = (0.5, 8.0)  # PX4's range of MPC_Z_V_AUTO_UP and MPC_Z_VEL_MAX_UP
 
 
 class ScenarioError(ValueError):
@@ -111,6 +112,7 @@ class Scenario:
     team: str = "team"
     world: str | None = None
     altitude_separation_m: float = 1.5
+    climb_speed_m_s: float | None = None  # None: the autopilot's own (PX4: 3 m/s)
 
     def grid_spec(self) -> GridSpec:
         """The team's grid over the area: whole cells, the top-left corner at the area's.
@@ -157,7 +159,7 @@ class Scenario:
 
 
 _TOP_KEYS = {"schema", "name", "world", "team", "area", "cell_size_m", "flight_altitude_m", "sensor_range_m",
-             "speed_m_s", "agents", "planner", "time_limit_s", "altitude_separation_m"}
+             "speed_m_s", "agents", "planner", "time_limit_s", "altitude_separation_m", "climb_speed_m_s"}
 _AREA_KEYS = {"origin", "bounds_m", "bounds_deg"}
 _BOUNDS_DEG_KEYS = {"lat_min", "lon_min", "lat_max", "lon_max"}
 _ORIGIN_KEYS = {"lat", "lon", "alt_m"}
@@ -215,6 +217,9 @@ def parse_scenario(data: Any, source: Path | None = None) -> Scenario:
         world=None if top.get("world") is None else check.string(top["world"], "world"),
         altitude_separation_m=check.number(
             top.get("altitude_separation_m", 1.5), "altitude_separation_m", 0.0, 50.0
+        ),
+        climb_speed_m_s=None if top.get("climb_speed_m_s") is None else check.number(
+            top["climb_speed_m_s"], "climb_speed_m_s", *CLIMB_SPEED_RANGE_M_S
         ),
     )
 

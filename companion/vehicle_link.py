@@ -52,10 +52,12 @@ from dataclasses import dataclass, field, replace
 from mavsdk.asyncio import Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.plugins.action import ActionError
 from mavsdk.plugins.mavlink_direct import MavlinkDirect
 from mavsdk.plugins.mission_raw import MissionItem, MissionRawError
+from mavsdk.plugins.param import ParamError
 from mavsdk.plugins.telemetry import TelemetryError as MavsdkTelemetryError
 
 from companion.callback_thread import keep_thread_state
@@ -246,6 +248,7 @@ class VehicleLink:
         self._action = ActionAsync(system)
         self._mission = MissionRawAsync(system)
         self._telemetry = TelemetryAsync(system)
+        self._param = ParamAsync(system)
         self.status = replace(self.status, connected=True)
         telemetry = self._telemetry
         streams = [
@@ -474,6 +477,32 @@ class VehicleLink:
             # would still read MISSION, and the new mission would never start
             await self._act("start_mission()", self._mission.start_mission())
             self._left_mission = False
+
+    async def set_climb_speed(self, climb_m_s: float) -> None:
+        """Climb at ``climb_m_s`` in missions, RTL and reposition.
+
+        PX4 (1.14 on) climbs in its auto modes at MPC_Z_V_AUTO_UP, capped by MPC_Z_VEL_MAX_UP, the
+        highest climb of any mode, so the cap is raised first when it is lower. An autopilot
+        without MPC_Z_V_AUTO_UP (PX4 before 1.14; the set times out, 3 s of wall time) climbs its
+        missions at the cap. Raises ``VehicleCommandError`` when the cap cannot be read or set.
+        The values stay set after the mission, as a ground station's would.
+        """
+        cap_m_s = await self._param_call("get_param_float(MPC_Z_VEL_MAX_UP)",
+                                         self._param.get_param_float("MPC_Z_VEL_MAX_UP"))
+        if cap_m_s < climb_m_s:
+            await self._param_call("set_param_float(MPC_Z_VEL_MAX_UP)",
+                                   self._param.set_param_float("MPC_Z_VEL_MAX_UP", float(climb_m_s)))
+        try:
+            await self._param.set_param_float("MPC_Z_V_AUTO_UP", float(climb_m_s))
+        except ParamError as err:
+            log.info("vehicle link: no MPC_Z_V_AUTO_UP (%s): missions climb at MPC_Z_VEL_MAX_UP",
+                     getattr(err.result, "name", err.result))
+
+    async def _param_call(self, call: str, awaitable):
+        try:
+            return await awaitable
+        except ParamError as err:
+            raise VehicleCommandError(call, getattr(err.result, "name", str(err.result))) from err
 
     async def _act(self, call: str, awaitable) -> None:
         try:

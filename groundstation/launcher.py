@@ -58,6 +58,7 @@ COMPANION_MISSION_FAILED = 3  # companion.cli.EXIT_FAILED (not imported: it woul
 DEFAULT_SPEEDUP = 10.0
 DEFAULT_SENSOR_RANGE_M = 60.0  # the SITL's SIM_RANGE_M default
 DEFAULT_SPEED_M_S = 10.0
+DEFAULT_CLIMB_SPEED_M_S = 6.0  # as the bundled scenarios: twice PX4's default, within what the F450 climbs
 ROUTER_READY_TEXT = "skyscout router listening"
 ROUTER_START_TIMEOUT_S = 30.0
 SITL_START_TIMEOUT_S = 60.0
@@ -144,6 +145,7 @@ def world_scenario(world: World, world_dir: Path, agents: int) -> dict:
         "flight_altitude_m": world.flight_altitude_m,
         "sensor_range_m": DEFAULT_SENSOR_RANGE_M,
         "speed_m_s": DEFAULT_SPEED_M_S,
+        "climb_speed_m_s": DEFAULT_CLIMB_SPEED_M_S,
         "agents": agents,
     }
 

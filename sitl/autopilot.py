@@ -772,9 +772,10 @@ class Autopilot:
         self, start: Vec3, end: Vec3, stop: bool, speed_xy_m_s: float | None = None, takeoff: bool = False
     ) -> Leg:
         params = self._params
-        up_m_s = params.get("MPC_Z_VEL_MAX_UP")
-        if takeoff:  # PX4 caps the takeoff climb rate at the highest climb rate (mc_pos_control)
-            up_m_s = min(params.get("MPC_TKO_SPEED"), up_m_s)
+        # PX4 (1.14 on) climbs at MPC_TKO_SPEED in a takeoff and at MPC_Z_V_AUTO_UP in the other auto
+        # modes, each capped at the highest climb rate (mc_pos_control)
+        climb = "MPC_TKO_SPEED" if takeoff else "MPC_Z_V_AUTO_UP"
+        up_m_s = min(params.get(climb), params.get("MPC_Z_VEL_MAX_UP"))
         speed = min(speed_xy_m_s or self.cruise_speed_m_s, params.get("MPC_XY_VEL_MAX"))
         accel = params.get("MPC_ACC_HOR") if stop else None
         return Leg.between(start, end, speed, up_m_s, params.get("MPC_Z_VEL_MAX_DN"), accel)

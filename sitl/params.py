@@ -64,6 +64,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "MPC_XY_VEL_MAX", 12.0, 0.5, 20.0, "m/s", "Highest horizontal speed any mode or command may ask for"
     ),
     _real("MPC_Z_VEL_MAX_UP", 3.0, 0.5, 8.0, "m/s", "Highest climb rate"),
+    _real(
+        "MPC_Z_V_AUTO_UP", 3.0, 0.5, 8.0, "m/s",
+        "Climb rate in missions, RTL and reposition (at most MPC_Z_VEL_MAX_UP)",
+    ),
     _real("MPC_Z_VEL_MAX_DN", 1.5, 0.5, 4.0, "m/s", "Highest descent rate"),
     _real("MPC_TKO_SPEED", 1.5, 0.6, 5.0, "m/s", "Climb rate during takeoff (at most MPC_Z_VEL_MAX_UP)"),
     _real(

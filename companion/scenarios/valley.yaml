@@ -12,6 +12,7 @@ cell_size_m: 5
 flight_altitude_m: 120
 sensor_range_m: 60      # the SITL's SIM_RANGE_M
 speed_m_s: 10
+climb_speed_m_s: 6      # the climb to cruise: PX4 MPC_Z_V_AUTO_UP (3 by default), set by each companion
 agents: 2
 planner:
   selection: utility

@@ -104,3 +104,11 @@ def test_agents_fly_stacked_layers_in_the_order_of_the_agent_list():
         parse_scenario({**GOOD, "altitude_separation_m": -1})
     with pytest.raises(ScenarioError, match="no agent with id 9"):
         scenario.cruise_altitude_m(9)
+
+
+def test_the_climb_speed_is_the_autopilots_unless_given_within_px4s_range():
+    assert parse_scenario(GOOD).climb_speed_m_s is None
+    assert parse_scenario({**GOOD, "climb_speed_m_s": 6}).climb_speed_m_s == 6.0
+    for bad, why in ((9, "must be <= 8.0"), (0.2, "must be >= 0.5"), ("fast", "must be a number")):
+        with pytest.raises(ScenarioError, match=f"climb_speed_m_s = .*{why}"):
+            parse_scenario({**GOOD, "climb_speed_m_s": bad})

@@ -2,8 +2,9 @@
 
 One flight covers what the companion relies on: discovery (vehicle 0, system id 1, which a
 link borrowing MAVSDK's companion id would never reach), telemetry on the autopilot's clock,
-sweeps paired with the pose at their timestamp, arm and take-off, a waypoint mission flown to
-its end, a speed change in flight, a replacement mission while one is active, hold, RTL and land.
+sweeps paired with the pose at their timestamp, arm and take-off, the climb speed set and flown
+as a mission to cruise altitude, a waypoint mission flown to its end, a speed change in flight,
+a replacement mission while one is active, hold, RTL and land.
 """
 
 from __future__ import annotations
@@ -21,7 +22,9 @@ from maps.geo import GeoFrame
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(90)]
 
 SPEEDUP = 20.0
-ALT_M = 15.0
+ALT_M = 25.0
+LIFT_OFF_M = 3.0  # as the companion's executor: lift off, then climb to cruise as a mission
+CLIMB_M_S = 6.0
 
 
 async def until(predicate, timeout_s: float, what: str) -> None:
@@ -46,9 +49,19 @@ async def fly(url: str) -> dict:
         clock_advance_ms = link.now_ms - first_ms
         home = link.status.pose
         await link.arm()
-        await link.takeoff(ALT_M)
-        await until(lambda: link.status.pose.relative_alt_m > ALT_M - 1.0 and link.status.in_air,
+        await link.takeoff(LIFT_OFF_M)
+        await until(lambda: link.status.pose.relative_alt_m > LIFT_OFF_M - 0.5 and link.status.in_air,
                     20, "take-off")
+        await link.set_climb_speed(CLIMB_M_S)
+        await link.fly_waypoints([Waypoint(home.lat_deg, home.lon_deg, ALT_M)], 8.0, 2.0)
+        climb_m_s = 0.0
+
+        def climbed() -> bool:
+            nonlocal climb_m_s
+            climb_m_s = max(climb_m_s, -link.status.pose.velocity_ned_m_s[2])
+            return link.mission_finished and link.status.pose.relative_alt_m > ALT_M - 1.0
+
+        await until(climbed, 20, "the climb to cruise")
         frame = GeoFrame(home.lat_deg, home.lon_deg, home.alt_amsl_m)
         far = frame.geodetic_from_ned(40.0, 30.0)
         await link.fly_waypoints([Waypoint(far[0], far[1], ALT_M)], 8.0, 2.0)
@@ -74,7 +87,7 @@ async def fly(url: str) -> dict:
         await until(lambda: not link.status.in_air, 30, "landing")
         return {"clock_advance_ms": clock_advance_ms, "end_ne_m": (north_m, east_m), "sweeps": sweeps,
                 "rejected": link.counters.rejected, "slowed_with_m_left": left_m,
-                "stopped_streams": link.stopped_streams}
+                "stopped_streams": link.stopped_streams, "climb_m_s": climb_m_s}
 
 
 def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_block, sitl_on_small):
@@ -94,5 +107,6 @@ def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_bloc
         assert sweep.distances_m.shape == (72,) and sweep.max_m > 0
         readings = sweep.distances_m[~np.isnan(sweep.distances_m)]
         assert ((readings >= sweep.min_m) & ((readings <= sweep.max_m) | np.isinf(readings))).all()
+    assert result["climb_m_s"] == pytest.approx(CLIMB_M_S, abs=0.5), "the mission climbed at the speed set"
     assert result["rejected"] == 0
     assert result["stopped_streams"] == UNUSED_STREAMS, "the autopilot stopped the streams nothing reads"

@@ -63,6 +63,8 @@ def test_the_run_files_say_what_the_summary_says(small_runs):
     correct = ros.states[world.mappable] == truth[world.mappable]
     assert correct.mean() >= 0.97  # coverage × accuracy, read back from the map file
     assert (out / "map.png").stat().st_size > 10_000
+    for log in sorted((out / "logs").glob("companion-*.log")):
+        assert "missions climb at 6 m/s" in log.read_text(), f"{log.name}: the climb speed was not set"
 
 
 def test_a_fresh_random_world_is_mapped_by_two_agents(tmp_path):

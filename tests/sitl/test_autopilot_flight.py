@@ -508,6 +508,25 @@ def test_takeoff_climbs_at_mpc_tko_speed_capped_at_the_highest_climb_rate():
     assert climb_rate_m_s(capped) == pytest.approx(3.0, abs=0.1)
 
 
+def mission_climb_rate_m_s(params: dict) -> float:
+    """The fastest climb [m/s] of a mission waypoint straight above a vehicle lifted off to 3 m."""
+    flight = Flight({"MIS_TAKEOFF_ALT": 3.0, **params})
+    flight.take_off()
+    here = flight.position
+    flight.track.clear()
+    flight.autopilot.set_mission([waypoint(0, here[0], here[1], 40.0)])
+    flight.command(MavCmd.MISSION_START, 0, 0)
+    flight.run_until(lambda: flight.autopilot.mission_state is MissionState.COMPLETE, 60.0)
+    return max(-velocity[2] for _, _, velocity in flight.track)
+
+
+def test_a_mission_climbs_at_mpc_z_v_auto_up_capped_at_the_highest_climb_rate():
+    assert mission_climb_rate_m_s({}) == pytest.approx(3.0, abs=0.1)  # PX4's default MPC_Z_V_AUTO_UP
+    raised = {"MPC_Z_V_AUTO_UP": 6.0, "MPC_Z_VEL_MAX_UP": 8.0}
+    assert mission_climb_rate_m_s(raised) == pytest.approx(6.0, abs=0.1)
+    assert mission_climb_rate_m_s({"MPC_Z_V_AUTO_UP": 6.0}) == pytest.approx(3.0, abs=0.1)  # MPC_Z_VEL_MAX_UP
+
+
 def test_land_speed_is_capped_at_the_highest_descent_rate():
     flight = Flight({"MPC_LAND_SPEED": 2.0, "MPC_Z_VEL_MAX_DN": 1.0, "MIS_TAKEOFF_ALT": 10.0})
     flight.take_off()
