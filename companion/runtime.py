@@ -563,6 +563,8 @@ class Companion:
         if self._vehicle_lost or not active:
             return
         teammate_done = self.done_news.heard(self.team.states)
+        if len(self.done_news.done) != planner.params.teammates_done:  # what a trip costs the team
+            planner.params = replace(planner.params, teammates_done=len(self.done_news.done))
         if "Transit" in active and planner.plan is not None:
             reason = planner.replan_reason(situation.log_odds, situation.own_xy_m, situation.claims,
                                            situation.now_ms, teammate_done)

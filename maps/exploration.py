@@ -196,7 +196,9 @@ def explore(world: World, params: MappingParams, config: ExploreConfig,
             blocked = blocked_cells(cost_map(states, None, spec, params), states)
             for agent in agents:
                 if _replan_due(agent, states, blocked, world, claims, now_ms, config, escape_reach):
-                    _decide(agent, states, world, claims, params, now_ms)
+                    done = sum(other is not agent and other.last is not None
+                               and other.last.status is Status.DONE for other in agents)
+                    _decide(agent, states, world, claims, replace(params, teammates_done=done), now_ms)
                     decisions += 1
             if all(agent.last is not None and agent.last.status is Status.DONE for agent in agents):
                 finished_ms = now_ms

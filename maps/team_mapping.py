@@ -85,7 +85,9 @@ class MappingParams:
 
     ``utility_lambda_m2_per_m``: map area [m²] one metre of path cost is worth (utility selection).
     ``min_gain_cells``: a frontier whose sweep would see fewer unknown cells is not worth a flight;
-    nor is one whose gain [m²] is under ``min_gain_m2_per_m`` times its path cost [m] (0: any way).
+    nor is one whose gain [m²] is under ``min_gain_m2_per_m`` times its path cost [m] (0: any way),
+    times ``1 + teammates_done``: a teammate that said done waits for the team's done, so a trip
+    flown then costs its time too (see ``decide``).
     ``gain_discount``: share of a cell's worth removed when a teammate's claim covers it (ours).
     ``estimation_factor``: the thesis' over/under-estimation of the claim radius (thesis filter).
     ``piece_width_m``: frontier piece width, ``None`` = the sensor range; ``whole_regions`` keeps
@@ -142,11 +144,13 @@ class MappingParams:
     cleanup_min_gain_cells: float = 3.0
     home_xy_m: tuple[float, float] | None = None
     coverage_goal: float = 1.0
+    teammates_done: int = 0
 
     def __post_init__(self) -> None:
         for name, value, ok in (("sensor_range_m", self.sensor_range_m, self.sensor_range_m > 0),
                                 ("coverage_goal", self.coverage_goal, 0.0 < self.coverage_goal <= 1.0),
                                 ("lease_ms", self.lease_ms, self.lease_ms > 0),
+                                ("teammates_done", self.teammates_done, self.teammates_done >= 0),
                                 ("gain_discount", self.gain_discount, 0.0 <= self.gain_discount <= 1.0)):
             if not ok:
                 raise ValueError(f"MappingParams: {name} = {value!r} is out of range")
@@ -281,8 +285,14 @@ def decide(
         states, spec, cost_field, params.sensor_range_m, piece_width_m, weight, params.line_of_sight_gain
     )
     cell_area_m2 = spec.resolution_m * spec.resolution_m
+    # A trip's worth is counted in team time: the team's done waits for every UAV, so once
+    # teammates have said done, each metre flown keeps them waiting too. Judged per UAV alone, a
+    # pocket nearby was worth the trip to the one UAV still counting it and to none of the others,
+    # whose maps had met the coverage goal: the team waited 20-40 s for 100-200 cells (valley, 6
+    # agents at 12x; one UAV of four flew 973 m for 86 cells while three waited).
+    min_gain_m2_per_m = params.min_gain_m2_per_m * (1 + params.teammates_done)
     useful = [f for f in frontiers if f.gain_cells >= params.min_gain_cells
-              and f.gain_cells * cell_area_m2 >= params.min_gain_m2_per_m * f.path_cost_m]
+              and f.gain_cells * cell_area_m2 >= min_gain_m2_per_m * f.path_cost_m]
     if not useful and lane_decision is None:
         if not (states == CellState.FREE).any():
             # a frontier borders known free space: without any, no frontier means no map, not done

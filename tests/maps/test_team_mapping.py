@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -118,6 +119,23 @@ def test_done_when_no_reachable_frontier_remains():
     states[5:10, 25:30] = CellState.UNKNOWN  # beyond a wall: not reachable
     decision = decide(states, None, GridSpec(30, 30, 1.0), (5.5, 5.5), 0, [], PARAMS, 0)
     assert decision.status is Status.DONE and decision.waypoints_xy_m == ()
+
+
+def test_a_trip_worth_it_alone_is_not_worth_keeping_done_teammates_waiting():
+    """The team's done waits for every UAV: with teammates done, a trip costs their time too."""
+    states = np.full((60, 60), CellState.FREE, dtype=np.uint8)
+    states[50:53, 50:53] = CellState.UNKNOWN  # a pocket of 9 cells, ~60 m of path away
+    params = MappingParams(strategy=Strategy.FRONTIER, sensor_range_m=8.0, min_gain_m2_per_m=0.1)
+    alone = decide(states, None, SPEC, (5.5, 5.5), 0, [], params, 0)
+    assert alone.status is Status.GO and alone.frontier.gain_cells >= 9
+    gain_per_m = alone.frontier.gain_cells / alone.frontier.path_cost_m
+    assert 0.1 < gain_per_m < 0.2, "the test needs a trip worth it alone, not with one teammate waiting"
+    waited_for = decide(states, None, SPEC, (5.5, 5.5), 0, [], replace(params, teammates_done=1), 0)
+    assert waited_for.status is Status.DONE and waited_for.waypoints_xy_m == ()
+    near = decide(states, None, SPEC, (45.5, 45.5), 0, [], replace(params, teammates_done=5), 0)
+    assert near.status is Status.GO, "a pocket close by is worth it whoever waits"
+    with pytest.raises(ValueError, match="teammates_done"):
+        replace(params, teammates_done=-1)
 
 
 def test_a_map_with_nothing_known_free_is_never_done():
