@@ -50,6 +50,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import faulthandler
+import gc
 import logging
 import math
 import sys
@@ -115,6 +116,21 @@ def report_a_hung_shutdown(timeout_s: float) -> None:
     ``asyncio.wait_for`` (see ``vehicle_link._Wake``).
     """
     faulthandler.dump_traceback_later(timeout_s, repeat=False, file=sys.stderr)
+
+
+def freeze_start_up_objects() -> int:
+    """Move every object alive now out of the cyclic garbage collector's reach; returns their count.
+
+    A full collection traverses every tracked object, and after start-up a companion holds ~125,000
+    (modules, numba kernels, MAVSDK and Zenoh bindings): 50 ms on an idle core, 90-130 ms of the
+    event loop's time on a loaded one, once or twice a run. At speed-up 10 that stopped the speed
+    guard for 1.7-2.1 s of sim time mid-mission in each of six companions (valley, 6 agents), a
+    21 m flight unwatched and 10 s of a slower governor after it. Frozen, the same collection
+    scans what the mission made since: 0.3 ms. The start-up objects live as long as the process.
+    """
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
 
 
 def _flown_route_blocked(executor: Executor, planner: MappingPlanner, situation: Situation,
@@ -324,6 +340,8 @@ class Companion:
             # the position reports back until the link read as lost
             await asyncio.to_thread(load_decision_kernels, self.planner.params)
             self.team.open()
+            frozen = freeze_start_up_objects()
+            log.debug("%d start-up objects frozen out of the garbage collector", frozen)
             try:
                 return await self._loop()
             finally:

@@ -283,6 +283,20 @@ def test_the_reaction_time_is_the_longest_gap_between_checks_of_the_last_ten_sec
     assert (gaps.longest_ms, gaps.over_1s) == (2_400, 1)
 
 
+def test_the_start_up_objects_are_frozen_out_of_the_full_collections_that_stopped_the_guard():
+    import gc
+
+    from companion.runtime import freeze_start_up_objects
+
+    tracked = len(gc.get_objects())
+    try:
+        frozen = freeze_start_up_objects()  # collects first: what was garbage is not kept
+        assert frozen == gc.get_freeze_count() > 0.5 * tracked
+        assert len(gc.get_objects()) < 0.01 * tracked, "a full collection has little left to traverse"
+    finally:
+        gc.unfreeze()
+
+
 @pytest.mark.parametrize(("report_hz", "checks_every"), [(5.0, 1), (10.0, 2)])
 def test_the_guard_checks_at_its_rate_though_reports_jitter_by_a_physics_step(report_hz, checks_every):
     from companion.runtime import next_wake_ms
