@@ -9,6 +9,7 @@ middle of a JSBSim step or a send was the rejected alternative).
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import math
 import signal
@@ -100,8 +101,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def run(config: SitlConfig) -> int:
-    """Run until SIGINT/SIGTERM; returns the exit code."""
-    return serve(WorldProcess(config), config)
+    """Run until SIGINT/SIGTERM; returns the exit code.
+
+    The world built, its ~120,000 objects are frozen out of the cyclic garbage collector: a full
+    collection of them paused the world process for 41 ms (six vehicles), 0.4 s of sim time at
+    10× that the clock then caught up in a burst the companions had to keep up with.
+    """
+    world = WorldProcess(config)
+    gc.collect()
+    gc.freeze()
+    return serve(world, config)
 
 
 def serve(world: WorldProcess, config: SitlConfig) -> int:
