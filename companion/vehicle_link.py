@@ -487,27 +487,22 @@ class VehicleLink:
         missions at the cap. Raises ``VehicleCommandError`` when the cap cannot be read or set.
         The values stay set after the mission, as a ground station's would.
         """
-        cap_m_s = await self._param_call("get_param_float(MPC_Z_VEL_MAX_UP)",
-                                         self._param.get_param_float("MPC_Z_VEL_MAX_UP"))
+        cap_m_s = await self._act("get_param_float(MPC_Z_VEL_MAX_UP)",
+                                  self._param.get_param_float("MPC_Z_VEL_MAX_UP"))
         if cap_m_s < climb_m_s:
-            await self._param_call("set_param_float(MPC_Z_VEL_MAX_UP)",
-                                   self._param.set_param_float("MPC_Z_VEL_MAX_UP", float(climb_m_s)))
+            await self._act("set_param_float(MPC_Z_VEL_MAX_UP)",
+                            self._param.set_param_float("MPC_Z_VEL_MAX_UP", float(climb_m_s)))
         try:
             await self._param.set_param_float("MPC_Z_V_AUTO_UP", float(climb_m_s))
         except ParamError as err:
             log.info("vehicle link: no MPC_Z_V_AUTO_UP (%s): missions climb at MPC_Z_VEL_MAX_UP",
                      getattr(err.result, "name", err.result))
 
-    async def _param_call(self, call: str, awaitable):
+    async def _act(self, call: str, awaitable):
+        """``awaitable``'s result; a refusal or timeout of the autopilot as ``VehicleCommandError``."""
         try:
             return await awaitable
-        except ParamError as err:
-            raise VehicleCommandError(call, getattr(err.result, "name", str(err.result))) from err
-
-    async def _act(self, call: str, awaitable) -> None:
-        try:
-            await awaitable
-        except (ActionError, MissionRawError) as err:
+        except (ActionError, MissionRawError, ParamError) as err:
             raise VehicleCommandError(call, getattr(err.result, "name", str(err.result))) from err
 
 

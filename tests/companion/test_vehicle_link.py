@@ -7,12 +7,14 @@ from dataclasses import replace
 from types import SimpleNamespace
 
 import pytest
+from mavsdk.plugins.param import ParamError, ParamResult
 
 from companion.mavlink_convert import Pose
 from companion.vehicle_link import (
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_NAV_WAYPOINT,
     NoAutopilotError,
+    VehicleCommandError,
     VehicleLink,
     Waypoint,
     _Wake,
@@ -95,3 +97,31 @@ def test_a_wait_cancelled_as_its_report_arrives_ends_cancelled(timeout_s):
         assert waiter.cancelled()
 
     asyncio.run(race())
+
+
+class _Params:
+    """MAVSDK's param plugin as an autopilot with ``values`` answers it; a set in ``refused`` times out."""
+
+    def __init__(self, values: dict, refused: frozenset = frozenset()) -> None:
+        self.values, self.refused = dict(values), refused
+
+    async def get_param_float(self, name):
+        return self.values[name]
+
+    async def set_param_float(self, name, value):
+        if name in self.refused or name not in self.values:
+            raise ParamError(ParamResult.TIMEOUT, "set_param_float()", name, value)
+        self.values[name] = value
+
+
+def test_the_climb_speed_raises_the_climb_cap_first_and_flies_without_mpc_z_v_auto_up():
+    link = VehicleLink("udpin://0.0.0.0:1")
+    link._param = _Params({"MPC_Z_VEL_MAX_UP": 3.0, "MPC_Z_V_AUTO_UP": 3.0})
+    asyncio.run(link.set_climb_speed(6.0))
+    assert link._param.values == {"MPC_Z_VEL_MAX_UP": 6.0, "MPC_Z_V_AUTO_UP": 6.0}
+    link._param = _Params({"MPC_Z_VEL_MAX_UP": 8.0})  # PX4 before 1.14: missions climb at the cap
+    asyncio.run(link.set_climb_speed(6.0))
+    assert link._param.values == {"MPC_Z_VEL_MAX_UP": 8.0}, "a higher cap is left as it is"
+    link._param = _Params({"MPC_Z_VEL_MAX_UP": 3.0}, refused=frozenset({"MPC_Z_VEL_MAX_UP"}))
+    with pytest.raises(VehicleCommandError, match=r"set_param_float\(MPC_Z_VEL_MAX_UP\).*TIMEOUT"):
+        asyncio.run(link.set_climb_speed(6.0))
