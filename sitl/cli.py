@@ -105,7 +105,9 @@ def run(config: SitlConfig) -> int:
 
     The world built, its ~120,000 objects are frozen out of the cyclic garbage collector: a full
     collection of them paused the world process for 41 ms (six vehicles), 0.4 s of sim time at
-    10× that the clock then caught up in a burst the companions had to keep up with.
+    10× that the clock then caught up in a burst the companions had to keep up with. (The
+    companion does the same, ``companion.runtime.freeze_start_up_objects``; the SITL imports none
+    of the companion.)
     """
     world = WorldProcess(config)
     gc.collect()
