@@ -329,6 +329,8 @@ class Companion:
 
     async def run(self) -> AgentState:
         """Connect, fly the mission until it ends or :meth:`stop`; returns the agent's final state."""
+        log.info("agent %d: waiting for the autopilot on %s (up to %g s)", self.config.agent_id,
+                 self.config.mavlink_url, self.config.connect_timeout_s)  # `skyscout run` waits for this line
         await self.link.open()
         try:
             home = await self._wait_for_home()

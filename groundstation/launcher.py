@@ -2,10 +2,11 @@
 
 The launcher starts every program of the stack as its own process, exactly as a user would by
 hand (``groundstation.processes``), so what is tested is what is deployed: a Zenoh router on a
-free loopback port, the SITL with N vehicles, one companion per vehicle with the scenario file,
-and, on a terminal, the ground station. It then watches without taking part: the SITL's
-ground-station port for the sim clock and crash reports, and the team's Zenoh keys as an observer
-for states, tracks and the merged map (``groundstation.launcher_watch``). The run ends when every
+free loopback port, one companion per vehicle with the scenario file, the SITL with N vehicles
+once the companions wait for them, and, on a terminal, the ground station. It then watches
+without taking part: the SITL's ground-station port for the sim clock and crash reports, and the
+team's Zenoh keys as an observer for states, tracks and the merged map
+(``groundstation.launcher_watch``). The run ends when every
 agent has said ``done``, at the sim-time limit, or when no vehicle is left mapping (each crashed, or
 its companion ended the mission before done, e.g. landed on its battery reserve); the merged map
 is scored by the referee against the world's ground truth, which only the launcher and the SITL
@@ -62,6 +63,9 @@ DEFAULT_CLIMB_SPEED_M_S = 6.0  # as the bundled scenarios: twice PX4's default, 
 ROUTER_READY_TEXT = "skyscout router listening"
 ROUTER_START_TIMEOUT_S = 30.0
 SITL_START_TIMEOUT_S = 60.0
+COMPANION_WAITING_TEXT = "waiting for the autopilot"  # companion.runtime logs it before connecting
+COMPANION_START_TIMEOUT_S = 60.0
+COMPANION_CONNECT_TIMEOUT_S = SITL_START_TIMEOUT_S + 30.0  # the SITL starts after the companions wait
 CLOCK_STALL_TIMEOUT_S = 30.0  # wall seconds without a SYSTEM_TIME before the SITL counts as hung
 DRAIN_WALL_S = 1.5  # after done: time for the last tiles to arrive
 POLL_WALL_S = 0.1
@@ -307,25 +311,9 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
     _wait_for_text(group, "router", ROUTER_READY_TEXT, ROUTER_START_TIMEOUT_S)
 
     port_base = free_port_block(agents)
-    group.start("sitl", _module_argv(
-        config, "sitl", "--world", mission.world_dir, "--vehicles", agents, "--speedup", config.speedup,
-        "--seed", config.seed, "--companion-port-base", port_base, "--gcs-port", sitl.port))
-    _write_pids(mission.out, group)
-    deadline = time.monotonic() + SITL_START_TIMEOUT_S
-    while sitl.sim_s is None:
-        group.poll()
-        if time.monotonic() > deadline:
-            raise LaunchError(f"the SITL sent no SYSTEM_TIME within {SITL_START_TIMEOUT_S:g} s wall")
-        time.sleep(0.05)
-
     with TeamWatch(scenario, zenoh_config.client(endpoint)) as team:
-        companions = {}
-        for spec in scenario.agents:
-            name = f"companion-{spec.id}"
-            companions[spec.id] = name
-            group.start(name, _module_argv(
-                config, "companion", "--id", spec.id, "--mavlink", f"udpin://127.0.0.1:{port_base + spec.id}",
-                "--zenoh", endpoint, "--scenario", mission.scenario_path.resolve()), expected_exit=True)
+        companions = _start_companions(config, mission, group, port_base, endpoint)
+        _start_sitl(config, mission, group, sitl, port_base)
         gcs_attached = _start_gcs(config, mission, group, sitl, endpoint, progress.stream)
         if not gcs_attached:
             sitl.quiet_streams()
@@ -378,6 +366,46 @@ def _fly(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWat
         progress.note(_progress_line(sitl, team, world) + ending)
         records = dict(team.agents)
     return summary, grid, records
+
+
+def _start_companions(config: RunConfig, mission: Mission, group: ProcessGroup, port_base: int,
+                      endpoint: str) -> dict[int, str]:
+    """One companion per agent, each listening on its vehicle's port; returns agent id -> process name.
+
+    Returns once every companion waits for its autopilot, so that their start-up (imports, the
+    sweep kernel: 0.6-1 s of CPU each) is over before the SITL's clock runs. Started after the
+    SITL, six of them held a 10x clock at 6x for two wall seconds while the vehicles stood on the
+    ground, and the run's real-time factor read 9.9 for a stack that held 10 from then on.
+    """
+    companions = {}
+    for spec in mission.scenario.agents:
+        name = f"companion-{spec.id}"
+        companions[spec.id] = name
+        group.start(name, _module_argv(
+            config, "companion", "--id", spec.id, "--mavlink", f"udpin://127.0.0.1:{port_base + spec.id}",
+            "--zenoh", endpoint, "--scenario", mission.scenario_path.resolve(),
+            "--connect-timeout", COMPANION_CONNECT_TIMEOUT_S), expected_exit=True)
+    _write_pids(mission.out, group)
+    deadline_s = time.monotonic() + COMPANION_START_TIMEOUT_S
+    for name in companions.values():
+        _wait_for_text(group, name, COMPANION_WAITING_TEXT, max(deadline_s - time.monotonic(), 0.0))
+    return companions
+
+
+def _start_sitl(config: RunConfig, mission: Mission, group: ProcessGroup, sitl: SitlWatch,
+                port_base: int) -> None:
+    """The SITL, a vehicle per agent, companion links from ``port_base``; returns once its clock runs."""
+    group.start("sitl", _module_argv(
+        config, "sitl", "--world", mission.world_dir, "--vehicles", len(mission.scenario.agents),
+        "--speedup", config.speedup, "--seed", config.seed, "--companion-port-base", port_base,
+        "--gcs-port", sitl.port))
+    _write_pids(mission.out, group)
+    deadline = time.monotonic() + SITL_START_TIMEOUT_S
+    while sitl.sim_s is None:
+        group.poll()
+        if time.monotonic() > deadline:
+            raise LaunchError(f"the SITL sent no SYSTEM_TIME within {SITL_START_TIMEOUT_S:g} s wall")
+        time.sleep(0.05)
 
 
 def _check_children(group: ProcessGroup, team: TeamWatch, companions: dict[int, str], sim_ms: int,

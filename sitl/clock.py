@@ -34,6 +34,7 @@ class PaceReport:
     wall_s: float
     real_factor: float
     behind: bool  # True when the requested speed-up was not reached
+    dropped_wall_s: float = 0.0  # lag given up in the window (re-anchored), never made up
 
 
 class SimClock:
@@ -59,6 +60,8 @@ class SimClock:
         self._anchor_sim_s = 0.0
         self._window_wall_s = self._anchor_wall_s
         self._window_sim_s = 0.0
+        self._window_dropped_s = 0.0
+        self.dropped_wall_s = 0.0  # all lag given up since start: sim time the run lost for good
 
     @property
     def now_s(self) -> float:
@@ -93,6 +96,8 @@ class SimClock:
         if ahead_s >= MIN_SLEEP_S:
             self._sleep(ahead_s)
         elif ahead_s < -MAX_LAG_S:
+            self._window_dropped_s -= ahead_s
+            self.dropped_wall_s -= ahead_s
             self._anchor_wall_s = self.wall_s()
             self._anchor_sim_s = self.now_s
 
@@ -105,5 +110,6 @@ class SimClock:
         elapsed_sim_s = self.now_s - self._window_sim_s
         factor = elapsed_sim_s / elapsed_wall_s
         behind = self.paced and factor < BEHIND_FRACTION * self.speedup
+        dropped_s, self._window_dropped_s = self._window_dropped_s, 0.0
         self._window_wall_s, self._window_sim_s = wall_now_s, self.now_s
-        return PaceReport(elapsed_sim_s, elapsed_wall_s, factor, behind)
+        return PaceReport(elapsed_sim_s, elapsed_wall_s, factor, behind, dropped_s)

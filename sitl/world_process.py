@@ -401,6 +401,9 @@ class WorldProcess:
         if report is None:
             return
         self.real_factor = report.real_factor
+        if report.dropped_wall_s > 0:
+            log.info("SITL %.2f s wall behind at %.1f s sim: not made up (a burst would outrun the clients)",
+                     report.dropped_wall_s, self.clock.now_s)
         if not report.behind:
             if self._slow and report.real_factor >= BACK_FRACTION * self.config.speedup:
                 self._slow = False
@@ -437,6 +440,8 @@ class WorldProcess:
 
     def close(self) -> None:
         """Close the sockets; log what each vehicle received and dropped (``InputCounters``)."""
+        log.info("SITL clock: %.1f s sim, %.2f s wall of lag not made up", self.clock.now_s,
+                 self.clock.dropped_wall_s)
         self._selector.close()
         for slot in self.slots:
             counters = asdict(slot.endpoint.counters)

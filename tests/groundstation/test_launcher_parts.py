@@ -22,10 +22,12 @@ from companion.scenario import ScenarioError
 from companion.team import TeamLink, TeamLinkConfig
 from groundstation.launcher import (
     COMPANION_MISSION_FAILED,
+    COMPANION_WAITING_TEXT,
     ExitCode,
     Progress,
     RunConfig,
     _check_children,
+    _start_companions,
     main,
     prepare_mission,
 )
@@ -285,6 +287,44 @@ def test_a_companion_that_landed_before_done_retires_but_one_that_died_stops_the
             _check_children(group, watch, companions, 600_000, Progress(notes))
     watch.lose(1, 600_000)
     assert watch.nobody_mapping and not watch.team_done
+
+
+def fake_python(tmp_path, body: str) -> str:
+    """An executable standing in for the interpreter the launcher starts its children with."""
+    path = tmp_path / "fake-python"
+    path.write_text(f"#!/bin/sh\n{body}\n")
+    path.chmod(0o755)
+    return str(path)
+
+
+def test_the_companions_are_waiting_for_their_autopilots_before_the_sitl_starts(tmp_path):
+    """Their start-up must be over before the SITL's clock runs (it held a 10x clock at 6x)."""
+    body = f'echo "$@" > "$0.$$.argv"; sleep 1; echo "agent: {COMPANION_WAITING_TEXT} on udpin"; sleep 30'
+    config = RunConfig(world=bundled_world("small"), agents=2, out=tmp_path,
+                       python=fake_python(tmp_path, body))
+    mission = prepare_mission(config)
+    with ProcessGroup(tmp_path / "logs") as group:
+        started_s = time.monotonic()
+        companions = _start_companions(config, mission, group, 40_000, "tcp/127.0.0.1:9")
+        assert time.monotonic() - started_s >= 1.0  # it waited for the line, not for the processes
+        assert companions == {0: "companion-0", 1: "companion-1"}
+        assert all(COMPANION_WAITING_TEXT in (tmp_path / "logs" / f"{name}.log").read_text()
+                   for name in companions.values())
+        argvs = sorted(path.read_text() for path in tmp_path.glob("fake-python.*.argv"))
+    assert [argv.split()[3:7] for argv in argvs] == [["--id", "0", "--mavlink", "udpin://127.0.0.1:40000"],
+                                                     ["--id", "1", "--mavlink", "udpin://127.0.0.1:40001"]]
+    assert all("--connect-timeout 90.0" in argv for argv in argvs)  # covers the SITL's own start-up
+
+
+def test_a_companion_that_fails_to_start_stops_the_launch_at_once(tmp_path):
+    config = RunConfig(world=bundled_world("small"), agents=2, out=tmp_path,
+                       python=fake_python(tmp_path, 'echo "skyscout companion: no such scenario"; exit 2'))
+    mission = prepare_mission(config)
+    with ProcessGroup(tmp_path / "logs") as group:
+        started_s = time.monotonic()
+        with pytest.raises(ChildDied, match="companion-0 exited with code 2"):
+            _start_companions(config, mission, group, 40_000, "tcp/127.0.0.1:9")
+        assert time.monotonic() - started_s < 10.0
 
 
 def test_a_watch_without_a_ground_station_stops_the_streams_it_does_not_read(tmp_path, port_block):

@@ -53,6 +53,10 @@ def test_clock_sleeps_to_hold_the_speedup_and_reanchors_when_behind():
     assert sum(wall.slept_s) - slept_before < MAX_LAG_S  # no burst to catch up, pacing resumed
     report = clock.report()
     assert report is not None and report.behind and report.real_factor < 10.0
+    assert report.dropped_wall_s == pytest.approx(5.0 - 0.001, abs=0.002)  # the stall less the step's 1 ms
+    assert clock.dropped_wall_s == report.dropped_wall_s
+    wall.now_s += 2.0  # a quiet window after it drops nothing
+    assert clock.report().dropped_wall_s == 0.0
 
 
 def test_clock_paces_from_its_anchor_not_from_its_construction():
