@@ -62,6 +62,7 @@ from enum import StrEnum
 
 import zenoh
 
+from companion.background import in_daemon_thread
 from companion.cxbr.agent import Agent, AgentState
 from companion.cxbr.trace import EventKind, Trace, TraceEvent, log_sink
 from companion.executor import Executor, Flight, Situation, world_xy_of
@@ -329,6 +330,13 @@ class Companion:
 
     async def run(self) -> AgentState:
         """Connect, fly the mission until it ends or :meth:`stop`; returns the agent's final state."""
+        # the decision's kernels now, not at the first decision as the team leaves, and while the
+        # link waits for the autopilot: `skyscout run` starts the SITL once every companion waits,
+        # so their clock then runs with this work (0.1 s of CPU from numba's cache) done. Off the
+        # event loop (on a cold cache the compile takes seconds, and on the loop it held the
+        # position reports back until the link read as lost), in a daemon thread (a vehicle that
+        # never answers must fail at its connect timeout, not after a compile)
+        kernels = in_daemon_thread(load_decision_kernels, self.planner.params, name="decision-kernels")
         log.info("agent %d: waiting for the autopilot on %s (up to %g s)", self.config.agent_id,
                  self.config.mavlink_url, self.config.connect_timeout_s)  # `skyscout run` waits for this line
         await self.link.open()
@@ -336,11 +344,7 @@ class Companion:
             home = await self._wait_for_home()
             self._prepare(home)
             await self._set_climb_speed()
-            # the decision's kernels now, not at the first decision as the team leaves; not before
-            # the vehicle answered (a vehicle that never answers must fail at once), and in a worker
-            # thread: on a cold numba cache the compile takes seconds, and on the event loop it held
-            # the position reports back until the link read as lost
-            await asyncio.to_thread(load_decision_kernels, self.planner.params)
+            await kernels
             self.team.open()
             frozen = freeze_start_up_objects()
             log.debug("%d start-up objects frozen out of the garbage collector", frozen)
