@@ -6,11 +6,11 @@ free loopback port, one companion per vehicle with the scenario file, the SITL w
 once the companions wait for them, and, on a terminal, the ground station. It then watches
 without taking part: the SITL's ground-station port for the sim clock and crash reports, and the
 team's Zenoh keys as an observer for states, tracks and the merged map
-(``groundstation.launcher_watch``). The run ends when every
-agent has said ``done``, at the sim-time limit, or when no vehicle is left mapping (each crashed, or
-its companion ended the mission before done, e.g. landed on its battery reserve); the merged map
-is scored by the referee against the world's ground truth, which only the launcher and the SITL
-read, and written with the summary (``groundstation.launcher_outputs``). Whatever happens — the
+(``groundstation.launcher_watch``). The run ends when every agent has said ``done``, at the
+sim-time limit, or when no vehicle is left mapping (each crashed, or its companion ended the
+mission before done, e.g. landed on its battery reserve); the merged map is scored by the
+referee against the world's ground truth, which only the launcher and the SITL read, and
+written with the summary (``groundstation.launcher_outputs``). Whatever happens — the
 end, Ctrl-C, SIGTERM, a child that dies — every started process is stopped before ``run`` returns
 or raises.
 

@@ -61,7 +61,7 @@ class SimClock:
         self._window_wall_s = self._anchor_wall_s
         self._window_sim_s = 0.0
         self._window_dropped_s = 0.0
-        self.dropped_wall_s = 0.0  # all lag given up since start: sim time the run lost for good
+        self.dropped_wall_s = 0.0  # all lag given up since start: wall time the run's factor lost for good
 
     @property
     def now_s(self) -> float:
