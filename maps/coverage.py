@@ -29,6 +29,7 @@ import cv2
 import numpy as np
 
 from maps.grid import CellState, GridSpec
+from maps.paths import line_of_sight
 
 
 @dataclass(frozen=True)
@@ -150,6 +151,35 @@ def segment_goal(cost_m: np.ndarray, layout: LaneLayout, lane: int, segment: int
         return None
     row, col = np.unravel_index(int(np.argmin(patch)), patch.shape)
     return int(row + rows.start), int(col + cols.start)
+
+
+def run_cell(blocked: np.ndarray, layout: LaneLayout, lane: int, segment: int, from_rc: tuple[int, int],
+             states: np.ndarray | None = None) -> tuple[int, int] | None:
+    """Where a lane run from ``from_rc`` passes a segment: its centre, or else the cell nearest it
+    on the line across the lane; None when no cell of that line is clear. Clear: not ``blocked``
+    and in sight from ``from_rc`` across cells that are not.
+
+    A wall's margin that covers a lane's centre ended the run there: the route then stopped at the
+    segment before, and the UAV braked for its goal and waited for the next decision (valley, 6
+    agents at 10×: 5–31 decisions per UAV with no run, one looked at 1.3 s below cruise, down to
+    3.7 m/s, for a wall beside lane 6). Nearest the centre, not cheapest:
+    the run stays on its lane, passing the wall at the margin's edge. With ``states``, a blocked
+    centre in a rectangle with known walls is passed by a known free cell, as ``segment_goal``
+    looks from one.
+    """
+    centre = layout.centre_rc(lane, segment)
+    if not blocked[centre]:
+        return centre if line_of_sight(blocked, from_rc, centre) else None
+    rows, cols = layout.rectangle(lane, segment)
+    walls = states is not None and bool((states[rows, cols] == CellState.OCCUPIED).any())
+    across = range(cols.start, cols.stop) if layout.vertical else range(rows.start, rows.stop)
+    middle = centre[1] if layout.vertical else centre[0]
+    for position in sorted(across, key=lambda p: (abs(p - middle), p)):
+        cell = (centre[0], position) if layout.vertical else (position, centre[1])
+        if (not blocked[cell] and (not walls or states[cell] == CellState.FREE)
+                and line_of_sight(blocked, from_rc, cell)):
+            return cell
+    return None
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,7 @@ from maps.costs import (
 )
 from maps.frontiers import Frontier, detect_frontiers, expected_gain, frontier_mask, reach_window
 from maps.grid import CellState, GridSpec
-from maps.paths import blocked_cells, cell_centres_xy_m, cell_of_xy, line_of_sight, simplify_path
+from maps.paths import blocked_cells, cell_centres_xy_m, cell_of_xy, simplify_path
 from maps.search import CostField, cost_to_all
 
 
@@ -471,7 +471,8 @@ def _coverage_decision(
                    frontier=pocket)
     if ahead is not None:
         (lane, segment), goal_rc = ahead
-        run = _lane_run(lanes, lane, segment, order.step_of_lane[lane], goal_rc, blocked, spec, params)
+        run = _lane_run(lanes, lane, segment, order.step_of_lane[lane], goal_rc, blocked, states, spec,
+                        params)
         return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
                    f"coverage: lane {lane} segment {segment}, run of {len(run)}", target=(lane, segment))
     helped = _tail_of_busiest_block(states, spec, field, lanes, own_id, teammates, params)
@@ -482,10 +483,10 @@ def _coverage_decision(
                                  params.steal_clearance_m)
     if leftover is not None:
         (lane, segment), goal_rc, step = leftover
-        run = _lane_run(lanes, lane, segment, step, goal_rc, blocked, spec, params)
+        run = _lane_run(lanes, lane, segment, step, goal_rc, blocked, states, spec, params)
         return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
                    f"coverage: leftover in lane {lane} segment {segment}, run of {len(run)}")
-    run = _lane_run(lanes, lane, segment, step, goal_rc, blocked, spec, params, teammates)
+    run = _lane_run(lanes, lane, segment, step, goal_rc, blocked, states, spec, params, teammates)
     return _go(goal_rc, run, field, cost, states, spec, own_id, params, now_ms,
                f"coverage: helping in lane {lane} segment {segment}, run of {len(run)}",
                target=(lane, segment))
@@ -814,7 +815,7 @@ def _workers_in_block(lanes: _Lanes, block_index: int, teammates: list[Allocatio
 
 
 def _lane_run(lanes: _Lanes, lane: int, segment: int, step: int, goal_rc: tuple[int, int],
-              blocked: np.ndarray, spec: GridSpec, params: MappingParams,
+              blocked: np.ndarray, states: np.ndarray, spec: GridSpec, params: MappingParams,
               avoid: list[Allocation] = ()) -> list[tuple[int, int]]:
     """Cells to fly on from the chosen segment along its lane (direction ``step``), while pending and clear.
 
@@ -830,8 +831,8 @@ def _lane_run(lanes: _Lanes, lane: int, segment: int, step: int, goal_rc: tuple[
     most = max(0, int(params.lane_run_m / segment_m))
     run, here, k = [], goal_rc, segment + step
     while 0 <= k < layout.segments and lanes.pending[lane, k] and len(run) < most:
-        nxt = layout.centre_rc(lane, k)
-        if blocked[nxt] or not line_of_sight(blocked, here, nxt):
+        nxt = coverage.run_cell(blocked, layout, lane, k, here, states)
+        if nxt is None:
             break
         if avoid and any(math.dist(spec.xy_of_cell(*nxt), claim.goal_xy_m) < params.steal_clearance_m
                          for claim in avoid):

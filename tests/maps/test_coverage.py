@@ -13,6 +13,7 @@ from maps.allocation import Allocation
 from maps.coverage import (
     lane_blocks,
     lane_layout,
+    run_cell,
     segment_cells,
     segment_goal,
     segment_of_cell,
@@ -20,7 +21,7 @@ from maps.coverage import (
     unknown_per_segment,
 )
 from maps.grid import CellState, GridSpec
-from maps.paths import blocked_cells, polyline_clear
+from maps.paths import blocked_cells, line_of_sight, polyline_clear
 from maps.search import cost_to_all
 from maps.team_mapping import MappingParams, Status, Strategy, cost_map, decide
 
@@ -408,3 +409,34 @@ def test_what_a_sweep_left_in_a_block_its_owner_has_left_goes_to_the_nearest_tea
     decision = decide(states, None, SPEC, in_lane_2, 1, [sweeping, back_in_its_block,
                                                         _claim_at(in_lane_2, agent=1)], params, 0)
     assert decision.reason.startswith("coverage: helping in lane 4"), decision.reason
+
+
+def test_a_lane_run_passes_a_wall_that_covers_the_lanes_centre():
+    """Valley at 10x: a run ended where a wall's margin covered the lane's centre, and the UAV braked
+    for the route's end at the segment before, 1-4 s below cruise each time."""
+    layout = lane_layout(SPEC, RANGE_M, PARAMS.lane_spacing_factor)
+    params = replace(PARAMS, home_xy_m=spec_xy((SPEC.rows - 1, 0)))  # lane 0 first, flown north
+    states = np.full(SPEC.shape, CellState.UNKNOWN, dtype=np.uint8)
+    states[100:, :] = CellState.FREE
+    wall_rc = layout.centre_rc(0, 14)
+    row, col = wall_rc
+    states[row - 1:row + 2, col - 4:col + 5] = CellState.OCCUPIED  # a building on the lane's centre line
+    line = states[row, :layout.lane_edges[1]]  # the line across the lane at the wall is seen free
+    line[line != CellState.OCCUPIED] = CellState.FREE
+    blocked = blocked_cells(cost_map(states, None, SPEC, params), states)
+    assert blocked[wall_rc]
+    start_xy = spec_xy((109, col))
+    decision = decide(states, None, SPEC, start_xy, 0, [], params, 0)
+    assert decision.status is Status.GO and decision.reason.startswith("coverage: lane 0"), decision.reason
+    assert polyline_clear(blocked, SPEC, [start_xy, *decision.waypoints_xy_m])
+    north_end_row = min(SPEC.cell_of_xy(*point)[0] for point in decision.waypoints_xy_m)
+    assert north_end_row < row - 6, "the run goes on past the wall's segment"
+    before = layout.centre_rc(0, 15)
+    passing = run_cell(blocked, layout, 0, 14, before, states)
+    assert passing is not None and passing[0] == row and not blocked[passing]
+    assert states[passing] == CellState.FREE  # beside a known wall: through a cell seen free
+    assert line_of_sight(blocked, before, passing)
+    assert run_cell(blocked, layout, 0, 15, (row + 12, col), states) == layout.centre_rc(0, 15)  # clear
+    states[row, :layout.lane_edges[1]] = CellState.OCCUPIED  # the wall across the whole lane
+    across = blocked_cells(cost_map(states, None, SPEC, params), states)
+    assert run_cell(across, layout, 0, 14, before, states) is None
