@@ -91,18 +91,23 @@ def test_fuzzed_payloads_on_every_key_are_dropped_and_counted_and_the_link_keeps
             for payload in (bytes(garbage), rng.randbytes(rng.randint(0, 200)), truncated):
                 raw.put(key, payload)
                 sent += 1
+    def put_counted(key: str, payload: bytes) -> None:
+        """A sample the assertions count on: blocking, so the burst above cannot crowd it out of the
+        sender's queue (Zenoh's default drops under congestion; a loaded CI host lost the oversized one)."""
+        raw.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+
     spoofed = {p.state_key(TEAM, 3): state_of(2).encode(), p.tile_key(TEAM, 3, 1, 1): encode_tile(tile),
                p.msg_key(TEAM, 1): valid[p.msg_key(TEAM, None)]}
     for key, payload in spoofed.items():
-        raw.put(key, payload)
+        put_counted(key, payload)
     wrong_version = json.loads(valid[p.state_key(TEAM, 2)])
     wrong_version["schema"] = 99
-    raw.put(p.state_key(TEAM, 2), json.dumps(wrong_version).encode())
-    raw.put(p.msg_key(TEAM, None), b"{" * 20_000)
-    raw.put(f"skyscout/{TEAM}/agent/x/state", valid[p.state_key(TEAM, 2)])
+    put_counted(p.state_key(TEAM, 2), json.dumps(wrong_version).encode())
+    put_counted(p.msg_key(TEAM, None), b"{" * 20_000)
+    put_counted(f"skyscout/{TEAM}/agent/x/state", valid[p.state_key(TEAM, 2)])
     bogus_token = raw.liveliness().declare_token(f"skyscout/{TEAM}/alive/uav9")
     for key, payload in valid.items():
-        raw.put(key, payload)
+        put_counted(key, payload)
     def settled() -> bool:
         """Wait on what is asserted, not on a proxy: the spoofed samples may arrive last."""
         drops = link.drops()
