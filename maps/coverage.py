@@ -140,9 +140,7 @@ def segment_goal(cost_m: np.ndarray, layout: LaneLayout, lane: int, segment: int
     stop: valley, 4 agents, a 2 km ride back for such a goal at the end of the sweep).
     """
     rows, cols = layout.rectangle(lane, segment)
-    free = None
-    if states is not None and (states[rows, cols] == CellState.OCCUPIED).any():
-        free = states[rows, cols] == CellState.FREE
+    free = states[rows, cols] == CellState.FREE if _holds_walls(states, rows, cols) else None
     centre = layout.centre_rc(lane, segment)
     if np.isfinite(cost_m[centre]) and (free is None or free[centre[0] - rows.start, centre[1] - cols.start]):
         return centre
@@ -151,6 +149,11 @@ def segment_goal(cost_m: np.ndarray, layout: LaneLayout, lane: int, segment: int
         return None
     row, col = np.unravel_index(int(np.argmin(patch)), patch.shape)
     return int(row + rows.start), int(col + cols.start)
+
+
+def _holds_walls(states: np.ndarray | None, rows: slice, cols: slice) -> bool:
+    """A segment's rectangle holds known walls (never, without ``states``)."""
+    return states is not None and bool((states[rows, cols] == CellState.OCCUPIED).any())
 
 
 def run_cell(blocked: np.ndarray, layout: LaneLayout, lane: int, segment: int, from_rc: tuple[int, int],
@@ -162,16 +165,15 @@ def run_cell(blocked: np.ndarray, layout: LaneLayout, lane: int, segment: int, f
     A wall's margin that covers a lane's centre ended the run there: the route then stopped at the
     segment before, and the UAV braked for its goal and waited for the next decision (valley, 6
     agents at 10×: 5–31 decisions per UAV with no run, one looked at 1.3 s below cruise, down to
-    3.7 m/s, for a wall beside lane 6). Nearest the centre, not cheapest:
-    the run stays on its lane, passing the wall at the margin's edge. With ``states``, a blocked
-    centre in a rectangle with known walls is passed by a known free cell, as ``segment_goal``
-    looks from one.
+    3.7 m/s, for a wall beside lane 6). Nearest the centre, not cheapest: the run stays on its
+    lane, passing the wall at the margin's edge. With ``states``, a blocked centre in a rectangle
+    with known walls is passed by a known free cell, as ``segment_goal`` looks from one.
     """
     centre = layout.centre_rc(lane, segment)
     if not blocked[centre]:
         return centre if line_of_sight(blocked, from_rc, centre) else None
     rows, cols = layout.rectangle(lane, segment)
-    walls = states is not None and bool((states[rows, cols] == CellState.OCCUPIED).any())
+    walls = _holds_walls(states, rows, cols)
     across = range(cols.start, cols.stop) if layout.vertical else range(rows.start, rows.stop)
     middle = centre[1] if layout.vertical else centre[0]
     for position in sorted(across, key=lambda p: (abs(p - middle), p)):

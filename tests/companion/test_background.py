@@ -14,15 +14,22 @@ from companion.background import in_daemon_thread
 
 
 def test_the_result_and_the_error_reach_the_awaiting_task():
+    workers = []
+
+    def add(a: int, b: int) -> int:
+        workers.append(threading.current_thread())
+        return a + b
+
+    def broken() -> None:
+        raise ValueError("bad kernel")
+
     async def main():
-        worker = []
-        ok = in_daemon_thread(lambda a, b: (worker.append(threading.current_thread()), a + b)[1], 2, 3)
-        assert await ok == 5
-        assert worker[0] is not threading.main_thread() and worker[0].daemon
+        assert await in_daemon_thread(add, 2, 3) == 5
         with pytest.raises(ValueError, match="bad kernel"):
-            await in_daemon_thread(lambda: (_ for _ in ()).throw(ValueError("bad kernel")))
+            await in_daemon_thread(broken)
 
     asyncio.run(main())
+    assert workers[0] is not threading.main_thread() and workers[0].daemon
 
 
 def test_a_process_that_gives_up_exits_without_waiting_for_the_work():
