@@ -7,6 +7,13 @@ directly. Exit codes: 0 the mission ended done (or the companion was stopped by 
 1 the vehicle or the team link could not be reached, 2 bad arguments or a bad scenario, 3 the
 mission failed or cannot be flown from where the vehicle stands (vehicle link lost, flight
 altitude not above home). Every failure prints one line naming what is wrong.
+
+``main`` shortens the process's GIL switch interval to ``GIL_SWITCH_INTERVAL_S``. A decision runs
+in a worker thread while the event loop serves the links, and each side lets the GIL go many
+times a second (a numba kernel, a Zenoh ``put``, a wait for a datagram); taking it back waits up
+to the interval whenever the other side is busy in Python. At CPython's 5 ms a Zenoh ``put``
+beside a thread busy in Python took 5.2 ms of wall time (0.75 ms at 0.5 ms), and a decision of
+15 ms of CPU took 79 ms of wall time in a 6-agent valley run at 7.9×, 0.6 s of sim time.
 """
 
 from __future__ import annotations
@@ -30,6 +37,9 @@ from companion.vehicle_link import VehicleLinkError
 
 COMPANION_PORT_BASE = 14540
 EXIT_OK, EXIT_LINK, EXIT_USAGE, EXIT_FAILED = 0, 1, 2, 3
+GIL_SWITCH_INTERVAL_S = 0.0005
+"""How long a thread that wants the GIL waits before it asks the holder to let go (CPython's
+default: 5 ms; see the module docstring)."""
 
 log = logging.getLogger("skyscout.companion")
 
@@ -123,6 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     # `kill -USR1 PID` writes every thread's stack to the log: what a hung companion is doing
     faulthandler.register(signal.SIGUSR1, file=sys.stderr, all_threads=True)
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)  # process-wide, as the handler above: set by main only
     config = CompanionConfig(
         agent_id=args.agent_id,
         mavlink_url=args.mavlink or default_mavlink_url(args.agent_id),

@@ -114,6 +114,14 @@ def world_xy_of(geo: GeoFrame, pose: Pose) -> tuple[float, float]:
     return float(x_m), float(y_m)
 
 
+def _timed(call: Callable, *args, **kwargs) -> tuple:
+    """``call``'s result and the CPU time [ms] its thread spent on it: a decision's wall time at
+    speed-up 10 is mostly waiting for a core that five teammates and the SITL share."""
+    started_s = time.thread_time()
+    result = call(*args, **kwargs)
+    return result, 1000 * (time.thread_time() - started_s)
+
+
 def where_it_goes(decision: Decision, own_xy_m: tuple[float, float]) -> str:
     """A GO decision's goal, route length and expected gain for the log ('' otherwise).
 
@@ -258,15 +266,15 @@ class Executor:
         clearance_m = self.planner.clearance_m(situation.log_odds, situation.own_xy_m)
         speed_m_s = self._ground_speed_m_s()
         started_s = time.perf_counter()
-        decision = await asyncio.to_thread(self.planner.select, situation.map_snapshot(), situation.own_xy_m,
-                                           situation.claims, situation.now_ms,
-                                           keep_route=reason is not ReplanReason.BLOCKED)
+        decision, cpu_ms = await asyncio.to_thread(_timed, self.planner.select, situation.map_snapshot(),
+                                                   situation.own_xy_m, situation.claims, situation.now_ms,
+                                                   keep_route=reason is not ReplanReason.BLOCKED)
         decided_ms = 1000 * (time.perf_counter() - started_s)
         x_m, y_m = situation.own_xy_m
         log.info("t=%.1f re-plan (%s) at (%.0f, %.0f) m, %.1f m/s, %.0f m from a wall -> %s: %s%s "
-                 "(%.0f ms wall)", situation.now_ms / 1000, reason.value, x_m, y_m, speed_m_s, clearance_m,
-                 decision.status.value, decision.reason, where_it_goes(decision, situation.own_xy_m),
-                 decided_ms)
+                 "(%.0f ms wall, %.0f ms CPU)", situation.now_ms / 1000, reason.value, x_m, y_m, speed_m_s,
+                 clearance_m, decision.status.value, decision.reason,
+                 where_it_goes(decision, situation.own_xy_m), decided_ms, cpu_ms)
         if decision.status is Status.GO:
             self._announce_claim(situation.now_ms)
         else:
