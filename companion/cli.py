@@ -11,9 +11,10 @@ altitude not above home). Every failure prints one line naming what is wrong.
 ``main`` shortens the process's GIL switch interval to ``GIL_SWITCH_INTERVAL_S``. A decision runs
 in a worker thread while the event loop serves the links, and each side lets the GIL go many
 times a second (a numba kernel, a Zenoh ``put``, a wait for a datagram); taking it back waits up
-to the interval whenever the other side is busy in Python. At CPython's 5 ms a Zenoh ``put``
-beside a thread busy in Python took 5.2 ms of wall time (0.75 ms at 0.5 ms), and a decision of
-15 ms of CPU took 79 ms of wall time in a 6-agent valley run at 7.9×, 0.6 s of sim time.
+to the interval whenever the other side is busy in Python. At CPython's 5 ms, waking from a wait
+and putting a state beside a thread busy in Python took 5.5 ms of wall time (0.8 ms at 0.5 ms;
+``skyscout bench team``), and a decision of 15 ms of CPU took 79 ms of wall time in a 6-agent
+valley run at 7.9×, 0.6 s of sim time.
 """
 
 from __future__ import annotations

@@ -6,7 +6,8 @@ echo process (agent 2, this module with ``--echo``). Both agents use the real
 ``poll()`` and the evidence merge, not just Zenoh.
 
 - ``roundtrip_ms``: median time from agent 1 publishing an intent to it applying agent 2's
-  state that answers it (agent 2 re-publishes its state stamped with the intent's sim time).
+  state that answers it (agent 2 re-publishes its state stamped with the intent's sim time);
+  both ends poll every 0.1 ms.
 - ``tiles_per_s`` / ``tiles_lost``: agent 1 puts ``--tiles`` tiles of ``--tile-bytes`` of
   incompressible content (so the codec writes them raw at that size), agent 2 applies them;
   throughput is tiles ÷ (last applied − first put), on the shared monotonic clock of the
@@ -14,6 +15,14 @@ echo process (agent 2, this module with ``--echo``). Both agents use the real
   none before the tile phase, so the count needs no hand-over between the phases. Tiles go
   reliable with ``CongestionControl.BLOCK``: the publisher waits for room in its queue instead
   of dropping, so none may be lost.
+
+- ``put_after_wait_ms``: what the companion's event loop does many times a second, timed: wake
+  from a 1 ms wait and put a state; the median wall time less the 1 ms. Alone
+  (``alone``), and while a second thread of this process runs pure Python, at CPython's default
+  GIL switch interval (``busy_thread_5ms``) and at the companion's (``busy_thread_0.5ms``,
+  ``companion.cli.GIL_SWITCH_INTERVAL_S``): the waking thread must take the GIL back from the
+  busy one, which lets it go only when the interval has passed. In a companion the decision
+  thread and the event loop are that pair, each side in turn.
 
 Prints one JSON object. Figures on a loaded machine are pessimistic.
 """
@@ -27,11 +36,13 @@ import socket
 import statistics
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
 
 from companion import protocol, zenoh_config
+from companion.cli import GIL_SWITCH_INTERVAL_S
 from companion.team import TeamLink, TeamLinkConfig
 from maps.grid import GridSpec, OccupancyGrid
 from maps.tiles import Publication, Tile, encode_tile
@@ -44,6 +55,10 @@ SENDER, ECHO = 1, 2
 LONG_LEASE_MS = 10**12
 ECHO_TIMEOUT_S = 5.0  # longest wait for one round trip
 ECHO_IDLE_S = 3.0  # the echo reports once no tile arrived for this long
+BUSY_PUTS = 200  # waits and puts timed per case
+CPYTHON_SWITCH_INTERVAL_S = 0.005
+WAIT_S = 0.001
+ROUNDTRIP_POLL_S = 0.0001  # wall: how often both ends poll in the round-trip phase
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -83,7 +98,7 @@ def run_echo(endpoint: str, tile_cells: int, expect_tiles: int) -> None:
         answered = -1
         print(json.dumps({"ready": True}), flush=True)
         while True:
-            link.poll(0, timeout_s=0.5)
+            _poll_soon(link)
             allocation = link.allocations.get(SENDER)
             if allocation is not None and allocation.sim_time_ms != answered:
                 answered = allocation.sim_time_ms
@@ -96,6 +111,45 @@ def run_echo(endpoint: str, tile_cells: int, expect_tiles: int) -> None:
                 last_at = idle_since = time.monotonic()
         received = _tiles_received(link)
         print(json.dumps({"received": received, "last_at": last_at, "drops": link.drops()}), flush=True)
+
+
+def put_after_wait_ms(link: TeamLink, puts: int, switch_interval_s: float | None) -> float:
+    """Median wall time [ms] of a 1 ms wait and a state put, less the wait; with
+    ``switch_interval_s``, while a second thread spins in pure Python at that GIL switch interval
+    (the process's own interval is restored)."""
+    stop = threading.Event()
+
+    def spin() -> None:
+        count = 0
+        while not stop.is_set():
+            count += 1
+
+    previous_s = sys.getswitchinterval()
+    spinner = threading.Thread(target=spin, daemon=True)
+    if switch_interval_s is not None:
+        sys.setswitchinterval(switch_interval_s)
+        spinner.start()
+    try:
+        samples_ms = []
+        for seq in range(puts):
+            start = time.perf_counter()
+            time.sleep(WAIT_S)
+            link.publish_state(_state(SENDER, seq))
+            samples_ms.append((time.perf_counter() - start - WAIT_S) * 1000.0)
+    finally:
+        stop.set()
+        if spinner.is_alive():
+            spinner.join()
+        sys.setswitchinterval(previous_s)
+    return round(statistics.median(samples_ms), 3)
+
+
+def _poll_soon(link: TeamLink) -> None:
+    """Poll without waiting, then sleep ``ROUNDTRIP_POLL_S``: the round trip times the transport
+    and the link's handling, not a blocking poll's look-again period (``team.CHANNEL_WAIT_S``,
+    5 ms), which a companion never waits on: it polls on its cycles."""
+    link.poll(0)
+    time.sleep(ROUNDTRIP_POLL_S)
 
 
 def _tiles_received(link: TeamLink) -> int:
@@ -136,7 +190,7 @@ def run_bench(roundtrips: int, tiles: int, tile_bytes: int) -> dict[str, object]
                 while link.states[ECHO].sim_time_ms != seq:
                     if time.perf_counter() - start > ECHO_TIMEOUT_S:
                         raise TimeoutError(f"echo did not answer round trip {seq} in {ECHO_TIMEOUT_S} s")
-                    link.poll(0, timeout_s=0.1)
+                    _poll_soon(link)
                 samples_ms.append((time.perf_counter() - start) * 1000.0)
             link.publish_intent(
                 protocol.Intent(SENDER, roundtrips + 1, (0.0, 0.0), 10.0, LONG_LEASE_MS, 100.0)
@@ -146,6 +200,10 @@ def run_bench(roundtrips: int, tiles: int, tile_bytes: int) -> dict[str, object]
             put_s = time.monotonic() - first_at
             result = json.loads(echo.stdout.readline())
             tile_traffic = link.traffic()["map"]
+            after_wait_ms = {"alone": put_after_wait_ms(link, BUSY_PUTS, None)}
+            after_wait_ms.update({f"busy_thread_{1000 * interval_s:g}ms":
+                                  put_after_wait_ms(link, BUSY_PUTS, interval_s)
+                                  for interval_s in (CPYTHON_SWITCH_INTERVAL_S, GIL_SWITCH_INTERVAL_S)})
         span_s = max(result["last_at"] - first_at, 1e-9)
         return {
             "roundtrip_ms": round(statistics.median(samples_ms), 3),
@@ -158,6 +216,7 @@ def run_bench(roundtrips: int, tiles: int, tile_bytes: int) -> dict[str, object]
             "tiles_put_s": round(put_s, 3),
             "tiles_sent_msgs": tile_traffic["tx_msgs"],
             "receiver_drops": sum(result["drops"].values()),
+            "put_after_wait_ms": after_wait_ms,
             "qos": "reliable; tiles and intents CongestionControl.BLOCK, state DROP+express",
         }
     finally:

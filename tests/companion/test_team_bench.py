@@ -15,6 +15,9 @@ def test_bench_prints_one_json_object_with_round_trip_and_lossless_tile_throughp
     assert 0.0 < result["roundtrip_ms"] < 100.0
     assert result["tiles_lost"] == 0 and result["receiver_drops"] == 0 and result["tiles_per_s"] > 0
     assert 1024 < result["tile_message_bytes"] < 1100  # 1 KiB raw body + the codec's header
+    after_wait = result["put_after_wait_ms"]
+    assert set(after_wait) == {"alone", "busy_thread_5ms", "busy_thread_0.5ms"}
+    assert all(0 < ms < 1000 for ms in after_wait.values())
 
 
 def test_bench_refuses_a_tile_size_that_is_not_a_square():
