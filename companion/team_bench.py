@@ -55,9 +55,9 @@ SENDER, ECHO = 1, 2
 LONG_LEASE_MS = 10**12
 ECHO_TIMEOUT_S = 5.0  # longest wait for one round trip
 ECHO_IDLE_S = 3.0  # the echo reports once no tile arrived for this long
-BUSY_PUTS = 200  # waits and puts timed per case
+PUTS_AFTER_WAIT = 200  # put_after_wait_ms: waits and puts timed per case
 CPYTHON_SWITCH_INTERVAL_S = 0.005
-WAIT_S = 0.001
+WAIT_BEFORE_PUT_S = 0.001  # put_after_wait_ms: the wait before each put
 ROUNDTRIP_POLL_S = 0.0001  # wall: how often both ends poll in the round-trip phase
 
 
@@ -125,20 +125,21 @@ def put_after_wait_ms(link: TeamLink, puts: int, switch_interval_s: float | None
             count += 1
 
     previous_s = sys.getswitchinterval()
-    spinner = threading.Thread(target=spin, daemon=True)
+    spinner = None
     if switch_interval_s is not None:
         sys.setswitchinterval(switch_interval_s)
+        spinner = threading.Thread(target=spin, daemon=True)
         spinner.start()
     try:
         samples_ms = []
         for seq in range(puts):
             start = time.perf_counter()
-            time.sleep(WAIT_S)
+            time.sleep(WAIT_BEFORE_PUT_S)
             link.publish_state(_state(SENDER, seq))
-            samples_ms.append((time.perf_counter() - start - WAIT_S) * 1000.0)
+            samples_ms.append((time.perf_counter() - start - WAIT_BEFORE_PUT_S) * 1000.0)
     finally:
         stop.set()
-        if spinner.is_alive():
+        if spinner is not None:
             spinner.join()
         sys.setswitchinterval(previous_s)
     return round(statistics.median(samples_ms), 3)
@@ -200,9 +201,9 @@ def run_bench(roundtrips: int, tiles: int, tile_bytes: int) -> dict[str, object]
             put_s = time.monotonic() - first_at
             result = json.loads(echo.stdout.readline())
             tile_traffic = link.traffic()["map"]
-            after_wait_ms = {"alone": put_after_wait_ms(link, BUSY_PUTS, None)}
+            after_wait_ms = {"alone": put_after_wait_ms(link, PUTS_AFTER_WAIT, None)}
             after_wait_ms.update({f"busy_thread_{1000 * interval_s:g}ms":
-                                  put_after_wait_ms(link, BUSY_PUTS, interval_s)
+                                  put_after_wait_ms(link, PUTS_AFTER_WAIT, interval_s)
                                   for interval_s in (CPYTHON_SWITCH_INTERVAL_S, GIL_SWITCH_INTERVAL_S)})
         span_s = max(result["last_at"] - first_at, 1e-9)
         return {
