@@ -107,11 +107,13 @@ def run(config: CompanionConfig) -> int:
     steady = companion.steady_cpu_ms_per_sim_s
     log.info("companion %d ends: agent %s, status %s, %d sweeps mapped (%d off the flight level), "
              "%d decisions, %.1f s sim (%.1f s below cruise speed near walls), CPU %.1f s in all, "
-             "%s ms per sim s while mapping, longest gap between speed checks %.1f s sim (%d over 1 s), %s",
+             "%s ms per sim s while mapping, longest gap between speed checks %.1f s sim (%d over 1 s), "
+             "longest link lag %.1f s sim (%d TIMESYNC answers), %s",
              config.agent_id, final.value, companion.status.value,
              companion.sweeps_used, companion.sweeps_skipped, companion.planner.decisions, sim_s,
              companion.executor.state.slowed_ms / 1000, cpu_s, "?" if steady is None else f"{steady:.1f}",
              companion.guard_gaps.longest_ms / 1000, companion.guard_gaps.over_1s,
+             companion.link.lag.longest_ms / 1000, companion.link.lag.answered,
              companion.executor.uploads.summary())
     return EXIT_OK
 

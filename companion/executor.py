@@ -153,6 +153,9 @@ class Executor:
         self.state = ExecutorState()
         self.uploads = UploadTimes()
         self.governor = SpeedGovernor(SpeedLimits(cruise_m_s=flight.speed_m_s))
+        # the companion's measured reaction time [s sim], set by its guard (``Companion._guard``):
+        # the longest recent gap between its checks plus the link's lag (``companion.link_lag``)
+        self.reaction_s = 0.0
         self._governed_ms: int | None = None
         self._stopped_route: tuple[tuple[float, float], ...] | None = None  # the route the guard held
         self._retry: tuple[Command, int, int] | None = None  # command, tries so far, due at sim ms
@@ -221,11 +224,10 @@ class Executor:
             self._announce_claim(situation.now_ms)
         return False
 
-    async def govern_speed(self, situation: Situation, reaction_s: float = 0.0) -> None:
-        """Command the speed the nearest known wall allows (``companion.speed_governor``), when it changes.
-
-        ``reaction_s``: the companion's measured latency (``SpeedGovernor.allowed_m_s``). A refused
-        command is tried again on the next call: the governor keeps the speed flown.
+    async def govern_speed(self, situation: Situation) -> None:
+        """Command the speed the nearest known wall allows (``companion.speed_governor``) with the
+        measured ``reaction_s``, when it changes. A refused command is tried again on the next call:
+        the governor keeps the speed flown.
         """
         before_m_s = self.governor.speed_m_s
         if self._governed_ms is not None and before_m_s < self.flight.speed_m_s:
@@ -233,7 +235,7 @@ class Executor:
         self._governed_ms = situation.now_ms
         clearance_m = self.planner.clearance_m(situation.log_odds, situation.own_xy_m,
                                                heading_xy=self._heading_xy())
-        speed_m_s = self.governor.update(clearance_m, reaction_s)
+        speed_m_s = self.governor.update(clearance_m, self.reaction_s)
         if speed_m_s is None:
             return
         try:
@@ -280,7 +282,7 @@ class Executor:
         else:
             self.announce(Intent(self.own_id, situation.now_ms, None, 0.0, situation.now_ms, 0.0))
 
-    async def stop_short_of_a_blocked_route(self, situation: Situation, reaction_s: float = 0.0) -> None:
+    async def stop_short_of_a_blocked_route(self, situation: Situation) -> None:
         """Hold the vehicle when the route it flies is blocked within its stopping distance.
 
         The cycles' route check re-plans a blocked route, but the cycles wait for each decision,
@@ -288,7 +290,7 @@ class Executor:
         flies on. The guard checks meanwhile, on a map its own sweeps keep current: a UAV at
         11 m/s flew 4.5 s sim on a map without the ridge ahead during a re-plan at 25× (valley, one
         agent). The block counts when it is nearer along the route than the vehicle needs to stop
-        (``SpeedGovernor.stopping_distance_m`` with the guard's ``reaction_s``): a route blocked far
+        (``SpeedGovernor.stopping_distance_m`` with the measured ``reaction_s``): a route blocked far
         ahead is re-planned at cruise. Held once per flown route; the next one is uploaded by the
         re-plan the hold asks for (``stopped_short``). The rejected rule before it, a hold once the
         re-plan of a blocked route ran 1 s sim, came 1.3 s and 0.1 s before two crashes into a ridge.
@@ -297,7 +299,7 @@ class Executor:
         if not route or route is self._stopped_route:
             return
         speed_m_s = self._ground_speed_m_s()
-        reach_m = self.governor.stopping_distance_m(speed_m_s, reaction_s)
+        reach_m = self.governor.stopping_distance_m(speed_m_s, self.reaction_s)
         if self.planner.route_ahead_clear(situation.log_odds, situation.own_xy_m, route, within_m=reach_m):
             return
         self._stopped_route = route
@@ -346,7 +348,7 @@ class Executor:
         route = self.planner.route_ahead(situation.log_odds, situation.own_xy_m, plan.route_xy_m,
                                          lead_m=lead_m, heading_xy=self._heading_xy())
         if route is None:
-            reach_m = self.governor.stopping_distance_m(self._ground_speed_m_s())
+            reach_m = self.governor.stopping_distance_m(self._ground_speed_m_s(), self.reaction_s)
             route = self.planner.route_ahead(situation.log_odds, situation.own_xy_m, plan.route_xy_m, reach_m)
             self.planner.mark_blocked()
             if route is None:

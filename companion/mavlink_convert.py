@@ -126,6 +126,15 @@ def sweep_from_obstacle_distance(fields: dict) -> Sweep:
     )
 
 
+def timesync_from_fields(fields: dict) -> tuple[int, int]:
+    """TIMESYNC -> (``tc1``, ``ts1``) [ns], as whole numbers: a float would round the low digits that
+    tell requests apart (``companion.link_lag``)."""
+    values = tuple(fields.get(key) for key in ("tc1", "ts1"))
+    if not all(type(value) is int for value in values):
+        raise TelemetryError(f"TIMESYNC: tc1 and ts1 must be integers, got {values!r:.60}")
+    return values
+
+
 def _number(fields: dict, key: str, name: str) -> float:
     """A finite number field as a float (a bool is not a number here; its type is not int)."""
     value = fields.get(key)

@@ -27,7 +27,8 @@ and a second task, the guard, integrates the sweeps, governs the speed from the 
 and holds the vehicle short of a blocked route every ``1 / guard_hz`` sim s of position reports
 meanwhile (``Companion._guard``): a decision takes tens to hundreds of milliseconds of wall time,
 several seconds of flight at speed-up 10 to 25. The cycles wait for the decision.
-``CheckGaps`` measures the longest unwatched flight.
+``CheckGaps`` measures the longest unwatched flight, ``companion.link_lag`` how far the vehicle
+runs ahead of the poses in hand; their sum is the reaction time the guard assumes.
 
 Decide() is never run on a timer of its own: only through the planner's triggers (module
 ``mapping_planner``), which keeps the companion cheap enough for six of them, a router and the
@@ -55,7 +56,6 @@ import logging
 import math
 import sys
 import time
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
@@ -68,6 +68,7 @@ from companion.cxbr.trace import EventKind, Trace, TraceEvent, log_sink
 from companion.executor import Executor, Flight, Situation, world_xy_of
 from companion.landing_spacing import LandingSpacing, Mover
 from companion.launch_spacing import Climber, LaunchSpacing
+from companion.link_lag import RecentLongest
 from companion.mapping_behaviours import EXTRA_FACTS, PLAN_ID, REPOSITION_ID, load_live_mission
 from companion.mapping_planner import MappingPlanner, mapping_params
 from companion.mavlink_convert import Pose, Sweep
@@ -226,23 +227,21 @@ class CheckGaps:
     """Sim time between two consecutive speed checks (``Companion._guard``): how long the vehicle
     flew unwatched. Normally one check period (0.2 s sim); longer when the companion cannot keep
     up with its vehicle's clock (a loaded machine at a high speed-up). The longest gap of the last
-    ``window_ms`` is the reaction time the speed governor assumes."""
+    ten seconds, with the link's lag (``companion.link_lag``), is the reaction time the speed
+    governor assumes."""
 
-    window_ms: int = 10_000
     longest_ms: int = 0
     over_1s: int = 0
-    _recent: deque[tuple[int, int]] = field(default_factory=deque)  # (sim ms, gap ms)
+    recent: RecentLongest = field(default_factory=RecentLongest)
 
     def record(self, gap_ms: int, now_ms: int) -> None:
         self.longest_ms = max(self.longest_ms, gap_ms)
         self.over_1s += gap_ms > 1_000
-        self._recent.append((now_ms, gap_ms))
-        while self._recent and self._recent[0][0] < now_ms - self.window_ms:
-            self._recent.popleft()
+        self.recent.record(gap_ms, now_ms)
 
     @property
     def recent_longest_s(self) -> float:
-        return max((gap for _, gap in self._recent), default=0) / 1000.0
+        return self.recent.longest_s
 
 
 @dataclass
@@ -425,8 +424,10 @@ class Companion:
         4 agents). So the guard integrates the sweeps that came since the last check (the cycles
         wait for the decision, which plans on a copy of the map), governs the speed on that map
         with the newest position, and holds the vehicle when the route it flies is blocked within
-        its stopping distance (``Executor.stop_short_of_a_blocked_route``). Where the guard itself
-        falls behind (``CheckGaps``), both assume that longer reaction time.
+        its stopping distance (``Executor.stop_short_of_a_blocked_route``). Both assume the
+        reaction time measured: the longest recent gap between the guard's checks (``CheckGaps``)
+        plus how far the vehicle runs ahead of the poses in hand (``companion.link_lag``; the guard
+        sends the TIMESYNC requests).
         """
         rates, next_ms, last_ms = self.config.rates, 0, None
         while True:
@@ -445,9 +446,11 @@ class Companion:
                 self._record_gap(now_ms - last_ms, now_ms)
             last_ms, next_ms = now_ms, next_wake_ms(now_ms, rates.guard_hz)
             self._integrate(self.link.drain_sweeps())
-            situation, reaction_s = self._situation(now_ms), self.guard_gaps.recent_longest_s
-            await self.executor.govern_speed(situation, reaction_s)
-            await self.executor.stop_short_of_a_blocked_route(situation, reaction_s)
+            self.link.probe_lag()
+            self.executor.reaction_s = self.guard_gaps.recent_longest_s + self.link.lag.recent_longest_s
+            situation = self._situation(now_ms)
+            await self.executor.govern_speed(situation)
+            await self.executor.stop_short_of_a_blocked_route(situation)
 
     async def _cycles(self) -> AgentState:
         rates, agent = self.config.rates, self.agent

@@ -42,6 +42,7 @@ from __future__ import annotations
 import asyncio
 import bisect
 import contextlib
+import json
 import logging
 import math
 import time
@@ -55,12 +56,13 @@ from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.plugins.action import ActionError
-from mavsdk.plugins.mavlink_direct import MavlinkDirect
+from mavsdk.plugins.mavlink_direct import MavlinkDirect, MavlinkDirectError, MavlinkMessage
 from mavsdk.plugins.mission_raw import MissionItem, MissionRawError
 from mavsdk.plugins.param import ParamError
 from mavsdk.plugins.telemetry import TelemetryError as MavsdkTelemetryError
 
 from companion.callback_thread import keep_thread_state
+from companion.link_lag import LagProbes
 from companion.mavlink_convert import (
     Pose,
     Sweep,
@@ -68,6 +70,7 @@ from companion.mavlink_convert import (
     parse_fields,
     pose_from_global_position_int,
     sweep_from_obstacle_distance,
+    timesync_from_fields,
 )
 
 log = logging.getLogger(__name__)
@@ -218,6 +221,7 @@ class VehicleLink:
         self._direct: MavlinkDirect | None = None
         self._direct_handles: list = []
         self._handoff = _Handoff(self._on_direct)
+        self.lag = LagProbes()
         self._last_pose_wall_s = -math.inf
         self._uploaded_items = 0
         self._left_mission = False  # a mode command (hold, RTL, land) took the vehicle off its mission
@@ -266,7 +270,7 @@ class VehicleLink:
         self._handoff.start(asyncio.get_running_loop())
         self._direct = MavlinkDirect(system._system)  # what MavlinkDirectAsync wraps
         self._direct_handles = [self._direct.subscribe_message(name, self._handoff.put)
-                                for name in ("GLOBAL_POSITION_INT", "OBSTACLE_DISTANCE")]
+                                for name in ("GLOBAL_POSITION_INT", "OBSTACLE_DISTANCE", "TIMESYNC")]
         await self._stop_unused_streams()
 
     async def _stop_unused_streams(self) -> None:
@@ -359,7 +363,8 @@ class VehicleLink:
             self._handle(handler, item)
 
     def _on_direct(self, message) -> None:
-        on_message = self._on_position if message.message_name == "GLOBAL_POSITION_INT" else self._on_sweep
+        on_message = {"GLOBAL_POSITION_INT": self._on_position, "OBSTACLE_DISTANCE": self._on_sweep,
+                      "TIMESYNC": self._on_timesync}[message.message_name]
         self._handle(on_message, message)
 
     def _handle(self, handler, item) -> None:
@@ -393,6 +398,23 @@ class VehicleLink:
                 self._release_waiting(force=True)
             return
         self._queue_sweep(sweep)
+
+    def _on_timesync(self, message) -> None:
+        self.lag.answer(*timesync_from_fields(parse_fields(message.fields_json, "TIMESYNC")))
+
+    def probe_lag(self) -> None:
+        """Send a TIMESYNC request when one is due (``companion.link_lag``); ``lag.recent_longest_s``
+        reads the answers. A request that cannot be sent is a measurement missed, logged at debug."""
+        now_ms = self.now_ms
+        ts1_ns = None if now_ms is None or self._direct is None else self.lag.request(now_ms)
+        if ts1_ns is None:
+            return
+        fields = json.dumps({"tc1": 0, "ts1": ts1_ns, "target_system": 0, "target_component": 0})
+        try:
+            self._direct.send_message(MavlinkMessage("TIMESYNC", self.system_id, MAV_COMP_ID_ONBOARD_COMPUTER,
+                                                     0, 0, fields))
+        except MavlinkDirectError as err:
+            log.debug("vehicle link: TIMESYNC request not sent: %s", err)
 
     def _release_waiting(self, force: bool = False) -> None:
         """Pair the sweeps that waited for a pose at or after their time (all of them with ``force``)."""

@@ -344,7 +344,8 @@ def test_the_guard_holds_a_vehicle_whose_route_is_blocked_within_its_stopping_di
     link, executor = flying(2.0)
     asyncio.run(executor.stop_short_of_a_blocked_route(near))
     assert link.holds == 0, "at 2 m/s the vehicle stops in 4 m"
-    asyncio.run(executor.stop_short_of_a_blocked_route(near, reaction_s=8.0))
+    executor.reaction_s = 8.0
+    asyncio.run(executor.stop_short_of_a_blocked_route(near))
     assert link.holds == 1, "a companion 8 s behind its vehicle must stop now"
 
 
@@ -423,11 +424,18 @@ def test_the_guard_integrates_the_sweeps_before_each_check():
         def drain_sweeps(self):
             return [f"sweep at {self.now_ms}"]
 
+        lag = SimpleNamespace(recent_longest_s=0.5, probes=0)
+
+        def probe_lag(self):
+            self.lag.probes += 1
+
     class Guarded:
-        async def govern_speed(self, situation, reaction_s):
+        reaction_s = 0.0
+
+        async def govern_speed(self, situation):
             events.append(("speed", situation))
 
-        async def stop_short_of_a_blocked_route(self, situation, reaction_s):
+        async def stop_short_of_a_blocked_route(self, situation):
             events.append(("route", situation))
             if len(events) >= 9:
                 raise asyncio.CancelledError
@@ -440,5 +448,7 @@ def test_the_guard_integrates_the_sweeps_before_each_check():
     with pytest.raises(asyncio.CancelledError):
         asyncio.run(Companion._guard(companion))
     assert [kind for kind, _ in events] == ["map", "speed", "route"] * 3
+    assert companion.link.lag.probes == 3, "the guard sends the TIMESYNC requests (the link paces them)"
+    assert companion.executor.reaction_s == 0.5, "the link's lag is in the reaction time"
     first_sweep, first_situation = events[0][1], events[1][1]
     assert first_sweep == ["sweep at 100"] and first_situation == "map at 100"

@@ -4,7 +4,7 @@ One flight covers what the companion relies on: discovery (vehicle 0, system id 
 link borrowing MAVSDK's companion id would never reach), telemetry on the autopilot's clock,
 sweeps paired with the pose at their timestamp, arm and take-off, the climb speed set and flown
 as a mission to cruise altitude, a waypoint mission flown to its end, a speed change in flight,
-a replacement mission while one is active, hold, RTL and land.
+a replacement mission while one is active, TIMESYNC probes of the link's lag, hold, RTL and land.
 """
 
 from __future__ import annotations
@@ -62,6 +62,9 @@ async def fly(url: str) -> dict:
             return link.mission_finished and link.status.pose.relative_alt_m > ALT_M - 1.0
 
         await until(climbed, 20, "the climb to cruise")
+        for _ in range(20):  # 1 s wall, about 20 s of the autopilot's clock: a request a second of it
+            link.probe_lag()
+            await asyncio.sleep(0.05)
         frame = GeoFrame(home.lat_deg, home.lon_deg, home.alt_amsl_m)
         far = frame.geodetic_from_ned(40.0, 30.0)
         await link.fly_waypoints([Waypoint(far[0], far[1], ALT_M)], 8.0, 2.0)
@@ -87,7 +90,8 @@ async def fly(url: str) -> dict:
         await until(lambda: not link.status.in_air, 30, "landing")
         return {"clock_advance_ms": clock_advance_ms, "end_ne_m": (north_m, east_m), "sweeps": sweeps,
                 "rejected": link.counters.rejected, "slowed_with_m_left": left_m,
-                "stopped_streams": link.stopped_streams, "climb_m_s": climb_m_s}
+                "stopped_streams": link.stopped_streams, "climb_m_s": climb_m_s,
+                "lag_answers": link.lag.answered, "longest_lag_ms": link.lag.longest_ms}
 
 
 def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_block, sitl_on_small):
@@ -108,5 +112,7 @@ def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_bloc
         readings = sweep.distances_m[~np.isnan(sweep.distances_m)]
         assert ((readings >= sweep.min_m) & ((readings <= sweep.max_m) | np.isinf(readings))).all()
     assert result["climb_m_s"] == pytest.approx(CLIMB_M_S, abs=0.5), "the mission climbed at the speed set"
-    assert result["rejected"] == 0
+    assert result["rejected"] == 0, "MAVSDK's own TIMESYNC answers are not ours, and not bad either"
+    assert result["lag_answers"] >= 10, "the autopilot answered the TIMESYNC requests"
+    assert 0 <= result["longest_lag_ms"] < 5_000, "the lag is the autopilot's clock against the pose in hand"
     assert result["stopped_streams"] == UNUSED_STREAMS, "the autopilot stopped the streams nothing reads"
