@@ -333,9 +333,11 @@ class Executor:
         A decision takes sim time (seconds at speed-up 10 on a loaded machine), so the vehicle is
         no longer where the route starts: the autopilot would fly a straight, unchecked leg from
         here to the first waypoint. So the route is flown from its waypoint nearest the vehicle,
-        unless it is blocked from here within the vehicle's stopping distance: then the vehicle
-        holds and the next tick's check re-plans. Flown as planned, a route decided 40 m back took
-        a UAV into a cliff (a 4-agent valley run). The map here is newer than the decision's (the
+        unless it is blocked from here within the vehicle's stopping distance (with the guard's
+        measured ``reaction_s``): then the vehicle holds and the next tick's check re-plans. Flown
+        as planned, a route decided 40 m back took a UAV into a cliff (a 4-agent valley run); checked
+        with the governor's 0.6 s, a route blocked 23 m ahead at 9.1 m/s went up, and the guard's
+        hold right after it came too late (6 agents at 12x, 1.2 s of check gaps). The map here is newer than the decision's (the
         guard integrated the sweeps of its sim time): a route blocked only farther on is flown and
         marked for the next check's re-plan, as the guard leaves it
         (``stop_short_of_a_blocked_route``). Holding for those too stopped UAVs that followed a
