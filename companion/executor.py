@@ -153,8 +153,8 @@ class Executor:
         self.state = ExecutorState()
         self.uploads = UploadTimes()
         self.governor = SpeedGovernor(SpeedLimits(cruise_m_s=flight.speed_m_s))
-        # the companion's measured reaction time [s sim], set by its guard (``Companion._guard``):
-        # the longest recent gap between its checks plus the link's lag (``companion.link_lag``)
+        # the companion's measured reaction time [s sim], set by its guard (``runtime.CheckGaps``):
+        # the longest recent gap between its checks, each with the link's lag (``companion.link_lag``)
         self.reaction_s = 0.0
         self._governed_ms: int | None = None
         self._stopped_route: tuple[tuple[float, float], ...] | None = None  # the route the guard held
@@ -337,10 +337,10 @@ class Executor:
         measured ``reaction_s``): then the vehicle holds and the next tick's check re-plans. Flown
         as planned, a route decided 40 m back took a UAV into a cliff (a 4-agent valley run); checked
         with the governor's 0.6 s, a route blocked 23 m ahead at 9.1 m/s went up, and the guard's
-        hold right after it came too late (6 agents at 12x, 1.2 s of check gaps). The map here is newer than the decision's (the
-        guard integrated the sweeps of its sim time): a route blocked only farther on is flown and
-        marked for the next check's re-plan, as the guard leaves it
-        (``stop_short_of_a_blocked_route``). Holding for those too stopped UAVs that followed a
+        hold right after it came too late (6 agents at 12x, 1.2 s of check gaps). The map here is
+        newer than the decision's (the guard integrated the sweeps of its sim time): a route
+        blocked only farther on is flown and marked for the next check's re-plan, as the guard
+        leaves it (``stop_short_of_a_blocked_route``). Holding for those too stopped UAVs that followed a
         ridge's edge 4–32 times each in the first 620 s (valley, 6 agents).
         """
         plan = self.planner.plan

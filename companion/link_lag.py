@@ -20,36 +20,20 @@ measurement, not a lost link (that is ``VehicleLink.link_lost``).
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass, field
 
 NS_PER_MS = 1_000_000
 
 
 @dataclass
-class RecentLongest:
-    """The longest of the values recorded over the last ``window_ms`` of sim time."""
-
-    window_ms: int = 10_000
-    _recent: deque[tuple[int, int]] = field(default_factory=deque)  # (sim ms, value ms)
-
-    def record(self, value_ms: int, now_ms: int) -> None:
-        self._recent.append((now_ms, value_ms))
-        while self._recent and self._recent[0][0] < now_ms - self.window_ms:
-            self._recent.popleft()
-
-    @property
-    def longest_s(self) -> float:
-        return max((value for _, value in self._recent), default=0) / 1000.0
-
-
-@dataclass
 class LagProbes:
-    """TIMESYNC requests every ``period_ms`` of the companion's view, and the lag their answers show."""
+    """TIMESYNC requests every ``period_ms`` of the companion's view, and the lag their answers show
+    (``latest_ms``: the guard adds it to each gap between its checks, ``runtime.CheckGaps``)."""
 
     period_ms: int = 1_000
-    recent: RecentLongest = field(default_factory=RecentLongest)
+    answer_window_ms: int = 10_000  # a request unanswered this long is taken as lost
     answered: int = 0
+    latest_ms: int = 0  # the lag of the latest answer
     longest_ms: int = 0
     _sent: dict[int, int] = field(default_factory=dict)  # ts1 [ns] -> view ms it was sent at
     _next_ms: int = 0
@@ -63,7 +47,7 @@ class LagProbes:
             return None
         self._next_ms = view_ms + self.period_ms
         for ts1, sent_ms in list(self._sent.items()):
-            if sent_ms < view_ms - self.recent.window_ms or sent_ms > view_ms:
+            if sent_ms < view_ms - self.answer_window_ms or sent_ms > view_ms:
                 del self._sent[ts1]  # unanswered (lost), or from before a reboot
         self._seq = (self._seq + 1) % NS_PER_MS  # the view is whole ms: the ns below tell requests apart
         ts1 = view_ms * NS_PER_MS + self._seq
@@ -77,11 +61,6 @@ class LagProbes:
             return None
         lag_ms = max(tc1_ns // NS_PER_MS - sent_ms, 0)
         self.answered += 1
+        self.latest_ms = lag_ms
         self.longest_ms = max(self.longest_ms, lag_ms)
-        self.recent.record(lag_ms, sent_ms)
         return lag_ms
-
-    @property
-    def recent_longest_s(self) -> float:
-        """The longest lag of the last ten seconds of sim time: what a reaction time must allow."""
-        return self.recent.longest_s

@@ -28,7 +28,8 @@ and holds the vehicle short of a blocked route every ``1 / guard_hz`` sim s of p
 meanwhile (``Companion._guard``): a decision takes tens to hundreds of milliseconds of wall time,
 several seconds of flight at speed-up 10 to 25. The cycles wait for the decision.
 ``CheckGaps`` measures the longest unwatched flight, ``companion.link_lag`` how far the vehicle
-runs ahead of the poses in hand; their sum is the reaction time the guard assumes.
+runs ahead of the poses in hand; a check's gap and the latest lag make the reaction time the
+guard assumes.
 
 Decide() is never run on a timer of its own: only through the planner's triggers (module
 ``mapping_planner``), which keeps the companion cheap enough for six of them, a router and the
@@ -56,6 +57,7 @@ import logging
 import math
 import sys
 import time
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
@@ -68,7 +70,6 @@ from companion.cxbr.trace import EventKind, Trace, TraceEvent, log_sink
 from companion.executor import Executor, Flight, Situation, world_xy_of
 from companion.landing_spacing import LandingSpacing, Mover
 from companion.launch_spacing import Climber, LaunchSpacing
-from companion.link_lag import RecentLongest
 from companion.mapping_behaviours import EXTRA_FACTS, PLAN_ID, REPOSITION_ID, load_live_mission
 from companion.mapping_planner import MappingPlanner, mapping_params
 from companion.mavlink_convert import Pose, Sweep
@@ -226,22 +227,31 @@ def next_due_ms(due_ms: int, now_ms: int, rate_hz: float) -> int:
 class CheckGaps:
     """Sim time between two consecutive speed checks (``Companion._guard``): how long the vehicle
     flew unwatched. Normally one check period (0.2 s sim); longer when the companion cannot keep
-    up with its vehicle's clock (a loaded machine at a high speed-up). The longest gap of the last
-    ten seconds, with the link's lag (``companion.link_lag``), is the reaction time the speed
-    governor assumes."""
+    up with its vehicle's clock (a loaded machine at a high speed-up).
 
+    A check's reaction time is its gap plus the link's latest lag (``companion.link_lag``): a wall
+    in a sweep just after the last check is acted on at this one, and the command reaches the
+    vehicle that much later again. The longest of the last ten seconds is the reaction time the
+    speed governor and the holds assume. Summing the two windows' longest instead was rejected:
+    a stall of the loop makes a long gap and then a short lag (the queue drained at once), and
+    the sum of the two maxima slowed six UAVs near walls for 30-60 s more a valley run at 12x.
+    """
+
+    window_ms: int = 10_000
     longest_ms: int = 0
     over_1s: int = 0
-    recent: RecentLongest = field(default_factory=RecentLongest)
+    _reactions: deque[tuple[int, int]] = field(default_factory=deque)  # (sim ms, gap + lag ms)
 
-    def record(self, gap_ms: int, now_ms: int) -> None:
+    def record(self, gap_ms: int, now_ms: int, lag_ms: int = 0) -> None:
         self.longest_ms = max(self.longest_ms, gap_ms)
         self.over_1s += gap_ms > 1_000
-        self.recent.record(gap_ms, now_ms)
+        self._reactions.append((now_ms, gap_ms + lag_ms))
+        while self._reactions and self._reactions[0][0] < now_ms - self.window_ms:
+            self._reactions.popleft()
 
     @property
-    def recent_longest_s(self) -> float:
-        return self.recent.longest_s
+    def reaction_s(self) -> float:
+        return max((reaction for _, reaction in self._reactions), default=0) / 1000.0
 
 
 @dataclass
@@ -425,9 +435,9 @@ class Companion:
         wait for the decision, which plans on a copy of the map), governs the speed on that map
         with the newest position, and holds the vehicle when the route it flies is blocked within
         its stopping distance (``Executor.stop_short_of_a_blocked_route``). Both assume the
-        reaction time measured: the longest recent gap between the guard's checks (``CheckGaps``)
-        plus how far the vehicle runs ahead of the poses in hand (``companion.link_lag``; the guard
-        sends the TIMESYNC requests).
+        reaction time measured (``CheckGaps``): a gap between the guard's checks plus how far the
+        vehicle ran ahead of the poses in hand (``companion.link_lag``; the guard sends the
+        TIMESYNC requests).
         """
         rates, next_ms, last_ms = self.config.rates, 0, None
         while True:
@@ -442,12 +452,12 @@ class Companion:
                 next_ms = 0  # the autopilot rebooted
             if now_ms < next_ms:
                 continue
+            self.link.probe_lag()
             if last_ms is not None:
                 self._record_gap(now_ms - last_ms, now_ms)
             last_ms, next_ms = now_ms, next_wake_ms(now_ms, rates.guard_hz)
             self._integrate(self.link.drain_sweeps())
-            self.link.probe_lag()
-            self.executor.reaction_s = self.guard_gaps.recent_longest_s + self.link.lag.recent_longest_s
+            self.executor.reaction_s = self.guard_gaps.reaction_s
             situation = self._situation(now_ms)
             await self.executor.govern_speed(situation)
             await self.executor.stop_short_of_a_blocked_route(situation)
@@ -502,7 +512,7 @@ class Companion:
             self.sweeps_used += 1
 
     def _record_gap(self, gap_ms: int, now_ms: int) -> None:
-        self.guard_gaps.record(gap_ms, now_ms)
+        self.guard_gaps.record(gap_ms, now_ms, self.link.lag.latest_ms)
         if gap_ms > LONG_GAP_MS:
             log.warning("t=%.1f %.1f s sim since the last speed check: the companion fell behind its vehicle",
                         now_ms / 1000, gap_ms / 1000)

@@ -403,8 +403,8 @@ class VehicleLink:
         self.lag.answer(*timesync_from_fields(parse_fields(message.fields_json, "TIMESYNC")))
 
     def probe_lag(self) -> None:
-        """Send a TIMESYNC request when one is due (``companion.link_lag``); ``lag.recent_longest_s``
-        reads the answers. A request that cannot be sent is a measurement missed, logged at debug."""
+        """Send a TIMESYNC request when one is due (``companion.link_lag``); ``lag.latest_ms`` reads
+        the answers. A request that cannot be sent is a measurement missed, logged at debug."""
         now_ms = self.now_ms
         ts1_ns = None if now_ms is None or self._direct is None else self.lag.request(now_ms)
         if ts1_ns is None:

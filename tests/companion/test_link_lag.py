@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from companion.link_lag import NS_PER_MS, LagProbes, RecentLongest
+from companion.link_lag import NS_PER_MS, LagProbes
 from companion.mavlink_convert import TelemetryError, timesync_from_fields
 
 
@@ -14,7 +14,7 @@ def test_a_request_goes_out_once_a_period_of_the_view_and_its_answer_gives_the_l
     assert ts1 is not None and ts1 // NS_PER_MS == 5_000, "ts1 is the view's clock in ns"
     assert probes.request(5_400) is None, "not due yet"
     assert probes.answer(tc1_ns=5_750 * NS_PER_MS + 3, ts1_ns=ts1) == 750
-    assert probes.recent_longest_s == 0.75
+    assert probes.latest_ms == 750
     assert probes.answer(tc1_ns=5_750 * NS_PER_MS, ts1_ns=ts1) is None, "one answer per request"
 
 
@@ -23,7 +23,7 @@ def test_answers_to_others_and_requests_are_not_measurements():
     ts1 = probes.request(1_000)
     assert probes.answer(tc1_ns=2_000 * NS_PER_MS, ts1_ns=123_456_789) is None, "MAVSDK's own exchange"
     assert probes.answer(tc1_ns=0, ts1_ns=ts1) is None, "a request from the far end, not an answer"
-    assert probes.answered == 0 and probes.recent_longest_s == 0.0
+    assert probes.answered == 0 and probes.latest_ms == 0
 
 
 def test_requests_in_the_same_ms_are_told_apart():
@@ -34,14 +34,13 @@ def test_requests_in_the_same_ms_are_told_apart():
     assert probes.answer(1_100 * NS_PER_MS, first) == 100
 
 
-def test_a_long_lag_is_remembered_for_ten_seconds_of_sim_time():
+def test_the_latest_answer_is_the_lag_and_the_longest_is_kept_for_the_log():
     probes = LagProbes(period_ms=1_000)
     for view_ms, lag_ms in ((1_000, 100), (2_000, 2_400), (3_000, 100)):
         probes.answer((view_ms + lag_ms) * NS_PER_MS, probes.request(view_ms))
-    assert probes.recent_longest_s == 2.4
-    probes.answer(13_100 * NS_PER_MS, probes.request(13_000))
-    assert probes.recent_longest_s == 0.1, "ten seconds on, the long lag is forgotten"
-    assert probes.longest_ms == 2_400
+    assert (probes.latest_ms, probes.longest_ms, probes.answered) == (100, 2_400, 3)
+    late = probes.request(4_000)
+    assert probes.answer(4_000 * NS_PER_MS - 5, late) == 0, "a clock a hair behind the view is no lag"
 
 
 def test_an_unanswered_request_is_dropped_and_a_reboot_restarts_the_period():
@@ -50,15 +49,6 @@ def test_an_unanswered_request_is_dropped_and_a_reboot_restarts_the_period():
     probes.request(20_000)
     assert probes.answer(21_000 * NS_PER_MS, lost) is None, "too old: a lost answer is a lost measurement"
     assert probes.request(300) is not None, "the autopilot's clock restarted"
-
-
-def test_the_window_keeps_the_longest_recent_value():
-    window = RecentLongest(window_ms=1_000)
-    window.record(500, 0)
-    window.record(100, 900)
-    assert window.longest_s == 0.5
-    window.record(100, 1_200)
-    assert window.longest_s == 0.1
 
 
 def test_timesync_fields_must_be_whole_numbers():

@@ -270,16 +270,16 @@ def test_a_companion_that_reacts_late_flies_slower_near_walls():
     assert late * 2.0 + late**2 / (2 * 4.5) <= 20.0 - 2.5, "it still stops short of the wall"
 
 
-def test_the_reaction_time_is_the_longest_gap_between_checks_of_the_last_ten_seconds():
+def test_the_reaction_time_is_the_longest_gap_and_lag_of_a_check_in_the_last_ten_seconds():
     from companion.runtime import CheckGaps
 
     gaps = CheckGaps()
     gaps.record(200, 1_000)
     gaps.record(2_400, 3_400)
-    gaps.record(200, 3_600)
-    assert gaps.recent_longest_s == 2.4
-    gaps.record(200, 13_500)
-    assert gaps.recent_longest_s == 0.2, "ten seconds on, the late check is forgotten"
+    gaps.record(200, 3_600, lag_ms=300)
+    assert gaps.reaction_s == 2.4
+    gaps.record(200, 13_500, lag_ms=300)
+    assert gaps.reaction_s == 0.5, "ten seconds on, the late check is forgotten; a lag adds to its check"
     assert (gaps.longest_ms, gaps.over_1s) == (2_400, 1)
 
 
@@ -424,7 +424,7 @@ def test_the_guard_integrates_the_sweeps_before_each_check():
         def drain_sweeps(self):
             return [f"sweep at {self.now_ms}"]
 
-        lag = SimpleNamespace(recent_longest_s=0.5, probes=0)
+        lag = SimpleNamespace(probes=0, latest_ms=500)
 
         def probe_lag(self):
             self.lag.probes += 1
@@ -443,12 +443,14 @@ def test_the_guard_integrates_the_sweeps_before_each_check():
     companion = SimpleNamespace(
         config=SimpleNamespace(rates=Rates()), link=Link(), _vehicle_lost=False,
         operator=SimpleNamespace(in_control=False), guard_gaps=CheckGaps(), executor=Guarded(),
-        _record_gap=lambda gap_ms, now_ms: None, _integrate=lambda sweeps: events.append(("map", sweeps)),
+        _record_gap=lambda gap_ms, now_ms: Companion._record_gap(companion, gap_ms, now_ms),
+        _integrate=lambda sweeps: events.append(("map", sweeps)),
         _situation=lambda now_ms: f"map at {now_ms}")
     with pytest.raises(asyncio.CancelledError):
         asyncio.run(Companion._guard(companion))
     assert [kind for kind, _ in events] == ["map", "speed", "route"] * 3
     assert companion.link.lag.probes == 3, "the guard sends the TIMESYNC requests (the link paces them)"
-    assert companion.executor.reaction_s == 0.5, "the link's lag is in the reaction time"
+    gap_s = companion.guard_gaps.longest_ms / 1000
+    assert gap_s > 0 and companion.executor.reaction_s == pytest.approx(gap_s + 0.5), "a gap and the lag"
     first_sweep, first_situation = events[0][1], events[1][1]
     assert first_sweep == ["sweep at 100"] and first_situation == "map at 100"
