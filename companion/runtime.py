@@ -233,8 +233,8 @@ class CheckGaps:
     in a sweep just after the last check is acted on at this one, and the command reaches the
     vehicle that much later again. The longest of the last ten seconds is the reaction time the
     speed governor and the holds assume. Summing the two windows' longest instead was rejected:
-    a stall of the loop makes a long gap and then a short lag (the queue drained at once), and
-    the sum of the two maxima slowed six UAVs near walls for 30-60 s more a valley run at 12x.
+    a stall of the loop makes a long gap and then a short lag (the queue drained at once), which
+    the sum counts twice (docs/results.md, thirty-fourth stop).
     """
 
     window_ms: int = 10_000
