@@ -82,9 +82,10 @@ class SpeedGovernor:
     def allowed_m_s(self, clearance_m: float, reaction_s: float = 0.0) -> float:
         """The speed allowed at ``clearance_m`` [m] from the nearest known wall, in whole steps.
 
-        ``reaction_s``: the companion's own latency as measured (sim s between its checks), when
-        it is longer than the limits' reaction time: a companion that falls behind its vehicle (a
-        loaded machine at a high speed-up) must fly slower near walls, not into them.
+        ``reaction_s``: the companion's own latency as measured (a check's gap plus the link's lag,
+        ``runtime.CheckGaps``), when it is longer than the limits' reaction time: a companion that
+        falls behind its vehicle (a loaded machine at a high speed-up) must fly slower near walls,
+        not into them.
         """
         limits = self.limits
         reaction_s = max(limits.reaction_s, reaction_s)
