@@ -349,6 +349,22 @@ def test_the_guard_holds_a_vehicle_whose_route_is_blocked_within_its_stopping_di
     assert link.holds == 1, "a companion 8 s behind its vehicle must stop now"
 
 
+@pytest.mark.parametrize(("reaction_s", "flown"), [(0.0, True), (1.2, False)])
+def test_a_new_route_is_held_back_by_the_reaction_time_the_guard_measured(reaction_s, flown):
+    """A route blocked 20 m on at 9 m/s: beyond the 17 m the governor's 0.6 s needs, within the 22 m
+    of the 1.2 s the guard measured. Checked with 0.6 s, such a route went up and its UAV hit a
+    ridge (6 agents at 12x): the guard's hold right after the upload came too late."""
+    walled = OPEN.copy()
+    walled[25, 5:36] = 3.0  # a wall across the lane x = 20.5, 20 m north of the vehicle
+    link = HoldingLink()
+    link.status.pose = pose_moving((9.0, 0.0, 0.0))
+    executor = governed(link)
+    executor.reaction_s = reaction_s
+    planned(executor, [(20.5, 5.5)])
+    asyncio.run(executor._fly_to_goal(FlyToGoal(20.0, 10.0), Situation(1_000, (20.5, 45.5), walled, [])))
+    assert (link.routes, link.holds) == (([1], 0) if flown else ([], 1))
+
+
 def test_a_hold_during_the_upload_of_a_newer_route_has_that_route_planned_again():
     """The guard held the vehicle for the route it flew while the next plan's upload was under way:
     the hold may reach the vehicle after the new mission, so the new plan is re-planned (and flown
