@@ -5,9 +5,9 @@ to 0.1 s sim old, and on a loaded machine at a high speed-up reports wait in MAV
 event loop's queues for seconds of sim time. A command sent then reaches a vehicle that has
 flown on for that long. The guard's reaction time (the speed governor, the hold short of a
 blocked route) counted only its own checks' gaps, and two UAVs hit a building and a ridge that
-way (valley, 6 agents at 12x, a run whose decisions took twice their usual CPU: a hold sent
-24 m short of the wall at 10 m/s, the stopping distance for the measured 1.0 s, took hold at
-5.5 m/s a second later).
+way (valley, 6 agents at 12x, a run whose decisions took twice their usual CPU): a hold sent
+24 m short of the building at 10 m/s, the stopping distance for the 1.0 s of gaps measured, took
+effect about a second late.
 
 MAVLink's TIMESYNC measures the lag. A request (``tc1`` = 0, ``ts1`` = the companion's view of
 the autopilot's clock [ns]) is answered at once with the autopilot's own clock in ``tc1`` and
@@ -15,7 +15,7 @@ the autopilot's clock [ns]) is answered at once with the autopilot's own clock i
 GLOBAL_POSITION_INT's ``time_boot_ms``. So ``tc1 − ts1`` is how far the vehicle was ahead of the
 companion's view when a command sent with the request arrived. MAVSDK runs a TIMESYNC exchange
 of its own; its answers carry its ``ts1`` and are told from ours by it. A lost answer is a lost
-measurement, not a lost link (that is ``VehicleLink.link_lost``).
+measurement, not a lost link (that is ``VehicleLink.link_ok``).
 """
 
 from __future__ import annotations

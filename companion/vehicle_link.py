@@ -12,6 +12,8 @@ the vehicle depend on the companion's loop rate and on a fast sim clock.
 
 Time: "now" is the autopilot's clock (GLOBAL_POSITION_INT.time_boot_ms), never the
 companion's; MAVSDK's own retries and timeouts are wall time, which is what a real link needs.
+How far the autopilot's clock runs ahead of the newest position in hand is measured with TIMESYNC
+requests (``probe_lag``, ``companion.link_lag``).
 
 Identity: the link speaks as its own MAVLink system (``COMPANION_SYSTEM_ID``, component
 ONBOARD_COMPUTER) instead of MAVSDK's companion default, which borrows system id 1. A PX4
