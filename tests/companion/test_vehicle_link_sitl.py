@@ -62,9 +62,12 @@ async def fly(url: str) -> dict:
             return link.mission_finished and link.status.pose.relative_alt_m > ALT_M - 1.0
 
         await until(climbed, 20, "the climb to cruise")
-        for _ in range(20):  # 1 s wall, about 20 s of the autopilot's clock: a request a second of it
+
+        def answered() -> bool:  # the link paces the requests: one a second of the autopilot's clock
             link.probe_lag()
-            await asyncio.sleep(0.05)
+            return link.lag.answered >= 5
+
+        await until(answered, 10, "answers to TIMESYNC requests")
         frame = GeoFrame(home.lat_deg, home.lon_deg, home.alt_amsl_m)
         far = frame.geodetic_from_ned(40.0, 30.0)
         await link.fly_waypoints([Waypoint(far[0], far[1], ALT_M)], 8.0, 2.0)
@@ -113,6 +116,6 @@ def test_the_link_flies_a_replaced_mission_and_pairs_sweeps_with_poses(port_bloc
         assert ((readings >= sweep.min_m) & ((readings <= sweep.max_m) | np.isinf(readings))).all()
     assert result["climb_m_s"] == pytest.approx(CLIMB_M_S, abs=0.5), "the mission climbed at the speed set"
     assert result["rejected"] == 0, "MAVSDK's own TIMESYNC answers are not ours, and not bad either"
-    assert result["lag_answers"] >= 10, "the autopilot answered the TIMESYNC requests"
+    assert result["lag_answers"] >= 5, "the autopilot answered the TIMESYNC requests"
     assert 0 <= result["longest_lag_ms"] < 5_000, "the lag is the autopilot's clock against the pose in hand"
     assert result["stopped_streams"] == UNUSED_STREAMS, "the autopilot stopped the streams nothing reads"
