@@ -223,6 +223,8 @@ class VehicleLink:
         self._direct: MavlinkDirect | None = None
         self._direct_handles: list = []
         self._handoff = _Handoff(self._on_direct)
+        self._direct_handlers = {"GLOBAL_POSITION_INT": self._on_position,  # the messages read directly
+                                 "OBSTACLE_DISTANCE": self._on_sweep, "TIMESYNC": self._on_timesync}
         self.lag = LagProbes()
         self._last_pose_wall_s = -math.inf
         self._uploaded_items = 0
@@ -272,7 +274,7 @@ class VehicleLink:
         self._handoff.start(asyncio.get_running_loop())
         self._direct = MavlinkDirect(system._system)  # what MavlinkDirectAsync wraps
         self._direct_handles = [self._direct.subscribe_message(name, self._handoff.put)
-                                for name in ("GLOBAL_POSITION_INT", "OBSTACLE_DISTANCE", "TIMESYNC")]
+                                for name in self._direct_handlers]
         await self._stop_unused_streams()
 
     async def _stop_unused_streams(self) -> None:
@@ -365,9 +367,7 @@ class VehicleLink:
             self._handle(handler, item)
 
     def _on_direct(self, message) -> None:
-        on_message = {"GLOBAL_POSITION_INT": self._on_position, "OBSTACLE_DISTANCE": self._on_sweep,
-                      "TIMESYNC": self._on_timesync}[message.message_name]
-        self._handle(on_message, message)
+        self._handle(self._direct_handlers[message.message_name], message)
 
     def _handle(self, handler, item) -> None:
         try:
