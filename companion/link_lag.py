@@ -56,8 +56,10 @@ class LagProbes:
 
     def answer(self, tc1_ns: int, ts1_ns: int) -> int | None:
         """The lag [ms] an answer shows, or None when it answers no request of ours (or is a request)."""
+        if tc1_ns == 0:
+            return None
         sent_ms = self._sent.pop(ts1_ns, None)
-        if tc1_ns == 0 or sent_ms is None:
+        if sent_ms is None:
             return None
         lag_ms = max(tc1_ns // NS_PER_MS - sent_ms, 0)
         self.answered += 1

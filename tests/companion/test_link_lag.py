@@ -24,6 +24,7 @@ def test_answers_to_others_and_requests_are_not_measurements():
     assert probes.answer(tc1_ns=2_000 * NS_PER_MS, ts1_ns=123_456_789) is None, "MAVSDK's own exchange"
     assert probes.answer(tc1_ns=0, ts1_ns=ts1) is None, "a request from the far end, not an answer"
     assert probes.answered == 0 and probes.latest_ms == 0
+    assert probes.answer(tc1_ns=1_200 * NS_PER_MS, ts1_ns=ts1) == 200, "our request is still awaited"
 
 
 def test_requests_in_the_same_ms_are_told_apart():
